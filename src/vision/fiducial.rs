@@ -30,9 +30,9 @@
 //! Written by hand (imageproc lacks them): the decimated histogram scan, the ray sampling,
 //! the dip test and the ellipse fit.
 
+use super::components::label_components;
 use image::{GrayImage, Luma, RgbImage};
 use imageproc::contours::{find_contours, BorderType};
-use imageproc::region_labelling::{connected_components, Connectivity};
 use nalgebra::Vector2;
 
 use super::ellipse_fit::{fit_ellipse, EllipseFit};
@@ -233,7 +233,7 @@ pub fn detect_fiducials(img: &RgbImage, options: &FiducialOptions) -> Vec<Fiduci
             grid.put_pixel((u / CELL) as u32, (v / CELL) as u32, Luma([255]));
         }
     }
-    let cells = connected_components(&grid, Connectivity::Eight, Luma([0]));
+    let cells = label_components(&grid, 0);
     let n_regions = cells.pixels().map(|p| p[0]).max().unwrap_or(0) as usize;
     let mut boxes = vec![(usize::MAX, usize::MAX, 0usize, 0usize); n_regions + 1];
     for (x, y, p) in cells.enumerate_pixels() {
@@ -312,7 +312,7 @@ fn hypotheses_in(
 ) -> Vec<FiducialDetection> {
     let (ou, ov) = (offset.0 as f64, offset.1 as f64);
     // Bright components: area and centroid.
-    let labels = connected_components(mask, Connectivity::Eight, Luma([0]));
+    let labels = label_components(mask, 0);
     let n = labels.pixels().map(|p| p[0]).max().unwrap_or(0) as usize;
     let mut stats = vec![(0usize, 0.0f64, 0.0f64); n + 1];
     for (x, y, p) in labels.enumerate_pixels() {

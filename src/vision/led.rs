@@ -20,8 +20,8 @@
 //! 6. Shape: area, the eigenvalues of the weighted second moments (elongation), and a
 //!    confidence in [0, 1] = SNR term × roundness term.
 
+use super::components::label_components;
 use image::{GrayImage, Luma, RgbImage};
-use imageproc::region_labelling::{connected_components, Connectivity};
 use nalgebra::Vector2;
 
 use super::burst_stats::BurstStats;
@@ -101,7 +101,7 @@ pub fn detect_leds_in_stats(stats: &BurstStats, options: &LedOptions) -> Vec<Led
     for &i in &candidates {
         mask.put_pixel((i % w - u0) as u32, (i / w - v0) as u32, Luma([255]));
     }
-    let labels = connected_components(&mask, Connectivity::Eight, Luma([0]));
+    let labels = label_components(&mask, 0);
     let n_labels = labels.pixels().map(|p| p[0]).max().unwrap_or(0) as usize;
     // Per component: area, box (image coordinates), brightest mean, peak deviation.
     #[derive(Clone, Copy)]

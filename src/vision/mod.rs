@@ -3,6 +3,7 @@
 //! top-left pixel).
 
 mod burst_stats;
+mod components;
 mod ellipse_fit;
 mod fiducial;
 mod frame_io;
