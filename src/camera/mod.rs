@@ -6,6 +6,7 @@
 mod cahv;
 mod cahvor;
 mod cahvor_file;
+mod disc_image;
 mod dlt;
 mod extrinsic;
 mod fit;
@@ -19,6 +20,7 @@ mod unit_vector;
 pub use cahv::Cahv;
 pub use cahvor::{Cahvor, Projection, CAHVOR_PARAMS};
 pub use cahvor_file::{read_cahvor, CameraModelFile, ModelKind};
+pub use disc_image::disc_image_centre;
 pub use dlt::{cahv_from_projection_matrix, dlt};
 pub use extrinsic::{fit_extrinsics, initial_cahvor_from_nominal, ExtrinsicFit};
 pub use fit::{fit_cahvor, fit_cahvor_from_dlt, FitOptions, FitReport, FitStatus};

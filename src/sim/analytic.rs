@@ -18,8 +18,7 @@ use rand_distr::{Distribution, Normal};
 
 use super::scene::Scene;
 use super::sensor::{on_fraction, BurstDraw};
-use crate::camera::Cahvor;
-use crate::vision::fit_ellipse;
+use crate::camera::{disc_image_centre, Cahvor};
 
 /// A 2-D Gaussian draw of σ per coordinate (zero for σ = 0).
 fn gaussian2<R: Rng>(sigma: f64, rng: &mut R) -> Vector2<f64> {
@@ -74,32 +73,6 @@ pub fn analytic_led<R: Rng>(
     inside.then_some(noisy)
 }
 
-/// The centre (px) of the image of a disc of radius `r` (m) centred at `centre_bf` with unit
-/// normal `normal_bf`, through `model`: the ellipse fitted to its projected rim.
-pub fn projected_disc_centre(
-    model: &Cahvor,
-    centre_bf: &Vector3<f64>,
-    normal_bf: &Vector3<f64>,
-    r: f64,
-) -> Option<Vector2<f64>> {
-    let n = normal_bf.normalize();
-    let e1 = n
-        .cross(&if n.x.abs() < 0.9 {
-            Vector3::x()
-        } else {
-            Vector3::y()
-        })
-        .normalize();
-    let e2 = n.cross(&e1);
-    let rim: Option<Vec<Vector2<f64>>> = (0..64)
-        .map(|k| {
-            let t = std::f64::consts::TAU * k as f64 / 64.0;
-            model.project(&(centre_bf + r * (t.cos() * e1 + t.sin() * e2)))
-        })
-        .collect();
-    Some(fit_ellipse(&rim?)?.centre)
-}
-
 /// The cues' detected centres (px) in a camera, in the order of `cues_bf`; None for a cue
 /// behind the camera or off the image.
 pub fn analytic_cues<R: Rng>(
@@ -117,7 +90,7 @@ pub fn analytic_cues<R: Rng>(
     cues_bf
         .iter()
         .map(|p| {
-            let uv = projected_disc_centre(model, p, &normal, scene.fixture.cue_radius_m)?
+            let uv = disc_image_centre(model, p, &normal, scene.fixture.cue_radius_m)?
                 + shift
                 + gaussian2(scene.analytic.cue_sigma_px, rng);
             let inside = uv.x >= 0.0

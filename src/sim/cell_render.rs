@@ -25,6 +25,20 @@ use crate::robot::{SerialChain, Shape, TrueRobot};
 /// Supersampling of the render views (2 × 2 per sensor pixel, then 2 × 2 sub-pixel rays).
 pub const RENDER_SCALE: f64 = 2.0;
 
+/// The fixture's nominal placement (PF → BF): at `nominal_position_m`, turned by
+/// `nominal_yaw_deg` about BF z, PF's y up (BF z).
+pub fn nominal_bf_from_pf(f: &super::scene::FixtureSpec) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::from(v3(&f.nominal_position_m)),
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), f.nominal_yaw_deg.to_radians())
+            * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2),
+    )
+}
+
+/// Thickness of the printed cue discs (m): their face is this far above the plate, which the
+/// engine does not know (a real label's thickness; 0.1 mm moves their image by ~0.05 px).
+pub const CUE_THICKNESS_M: f64 = 0.0001;
+
 /// The true state of the cell at one instant (BF, m). Ground truth.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct CellTruth {
@@ -157,12 +171,7 @@ impl CellRenderer {
 
     /// The fixture's NOMINAL pose (PF → BF): its position and a yaw about z; PF's y is up.
     pub fn nominal_bf_from_pf(&self) -> Isometry3<f64> {
-        let f = &self.scene.fixture;
-        Isometry3::from_parts(
-            Translation3::from(v3(&f.nominal_position_m)),
-            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), f.nominal_yaw_deg.to_radians())
-                * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2),
-        )
+        nominal_bf_from_pf(&self.scene.fixture)
     }
 
     /// A fixture pose drawn uniformly within the scene's placement range around the nominal one.
@@ -253,10 +262,13 @@ impl CellRenderer {
             out.push(Drawable {
                 shape: Shape::Cylinder {
                     radius: f.cue_radius_m,
-                    length: 0.0004,
+                    length: CUE_THICKNESS_M,
                 },
                 bf_from_shape: truth.bf_from_pf
-                    * Isometry3::from_parts(Translation3::new(c.x, c.y + 0.0002, c.z), disc_rot),
+                    * Isometry3::from_parts(
+                        Translation3::new(c.x, c.y + 0.5 * CUE_THICKNESS_M, c.z),
+                        disc_rot,
+                    ),
                 rgb: [0.93, 0.93, 0.92],
                 emissive: false,
             });

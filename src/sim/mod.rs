@@ -10,9 +10,10 @@ mod physics;
 mod scene;
 mod sensor;
 mod twin;
+mod twin_cell;
 mod view;
 
-pub use analytic::{analytic_cues, analytic_led, projected_disc_centre};
+pub use analytic::{analytic_cues, analytic_led};
 pub use cell_render::{CellRenderer, CellTruth, TwinCamera, RENDER_SCALE};
 pub use distortion::DistortionMap;
 pub use gpu::{ClipVertex, OffscreenRenderer};
@@ -23,5 +24,6 @@ pub use scene::{
     TableSpec, VibrationSpec,
 };
 pub use sensor::{compose_burst, on_fraction, BurstDraw, LinearImage};
-pub use twin::{SensorMode, TwinWorld};
+pub use twin::{cell_setup, SensorMode, TwinWorld};
+pub use twin_cell::INK_CONTACT_M;
 pub use view::{Drawable, PinholeView, FAR_M, NEAR_M};

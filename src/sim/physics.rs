@@ -173,6 +173,15 @@ impl PartSurface {
         Ok(PartSurface { mesh })
     }
 
+    /// The part's bounding box in PF: (min, max) corners (m).
+    pub fn bounds_pf(&self) -> [[f64; 3]; 2] {
+        let b = self.mesh.local_aabb();
+        [
+            [b.mins.x as f64, b.mins.y as f64, b.mins.z as f64],
+            [b.maxs.x as f64, b.maxs.y as f64, b.maxs.z as f64],
+        ]
+    }
+
     /// Distance (m) from a point in PF to the part's surface, and the closest surface point.
     pub fn closest(&self, p_pf: &Vector3<f64>) -> (f64, Vector3<f64>) {
         let q = Point3::new(p_pf.x as f32, p_pf.y as f32, p_pf.z as f32);

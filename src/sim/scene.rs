@@ -12,6 +12,7 @@ use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vect
 use serde::Deserialize;
 
 use crate::camera::{Cahvor, Intrinsics, Pinhole};
+use crate::engine::{Target, TeachConfig};
 use crate::error::{parse_toml, read_text, Error, Result};
 use crate::robot::RobotErrorModel;
 
@@ -41,6 +42,12 @@ pub struct Scene {
     pub vibration: VibrationSpec,
     /// Noise of the analytic sensor mode (no rendering).
     pub analytic: AnalyticSpec,
+    /// The engine's parameters (`[teach]`; every key optional, see [`TeachConfig`]).
+    #[serde(default)]
+    pub teach: TeachConfig,
+    /// The targets to teach, in path order (`[[targets]]`, in PF).
+    #[serde(default)]
+    pub targets: Vec<Target>,
     /// Where the file was read from (paths resolve against its folder).
     #[serde(skip)]
     pub path: PathBuf,
@@ -437,6 +444,13 @@ impl Scene {
             0.0,
             10.0,
         )?;
+        self.teach.validate()?;
+        for (k, t) in self.targets.iter().enumerate() {
+            t.validate()?;
+            if self.targets[..k].iter().any(|o| o.id == t.id) {
+                return bad("targets", format!("target id {:?} appears twice", t.id));
+            }
+        }
         Ok(())
     }
 }

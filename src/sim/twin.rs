@@ -16,12 +16,13 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use super::analytic::{analytic_cues, analytic_led};
-use super::cell_render::{CellRenderer, CellTruth};
+use super::cell_render::{nominal_bf_from_pf, CellRenderer, CellTruth};
 use super::physics::{settle_fixture, InkDot, PartSurface};
 use super::scene::Scene;
+use super::sensor::BurstDraw;
+use crate::engine::{cues_in_burst, led_in_burst, CameraSetup, CellSetup};
 use crate::error::{Error, Result};
 use crate::robot::{linear_path, Joints, LinearPathOptions, OpwArm, SerialChain};
-use crate::vision::{detect_fiducials, detect_leds, FiducialOptions, LedOptions};
 
 /// How the twin's cameras observe.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -43,6 +44,18 @@ pub struct TwinWorld {
     bf_from_pf: Isometry3<f64>,
     truth: CellTruth,
     clock_s: f64,
+    setup: CellSetup,
+    path_tips: Vec<Vector3<f64>>,
+    ink: Vec<InkDot>,
+    epoch: Option<Epoch>,
+}
+
+/// One synchronised exposure of the cameras (they are triggered together, as a stereo rig's
+/// are): one blink phase, vibration and drift for all; each camera's first capture in the
+/// epoch shares it, a second capture (or a move) starts a new one.
+struct Epoch {
+    draw: BurstDraw,
+    used: Vec<bool>,
 }
 
 impl std::fmt::Debug for TwinWorld {
@@ -71,7 +84,14 @@ impl TwinWorld {
         let q = cell.scene.robot.home_joints_deg.map(f64::to_radians);
         arm.chain.check_limits(&q)?;
         let truth = cell.truth(&q, &bf_from_pf, Some(&mut rng))?;
+        let mut setup = cell_setup(&cell.scene)?;
+        setup.nominal_bf_from_pf = cell.nominal_bf_from_pf();
+        setup.part_bounds_pf_m = Some(part.bounds_pf());
         Ok(TwinWorld {
+            setup,
+            path_tips: Vec::new(),
+            ink: Vec::new(),
+            epoch: None,
             cell,
             arm,
             part,
@@ -123,6 +143,7 @@ impl TwinWorld {
             });
         }
         self.arm.chain.check_limits(q)?;
+        self.epoch = None;
         self.clock_s += self.arm.chain.min_move_time(&self.q, q) / speed_fraction;
         self.q = *q;
         self.truth = self
@@ -161,6 +182,7 @@ impl TwinWorld {
                     .tip_bf,
             );
         }
+        self.epoch = None;
         self.clock_s += (goal.translation.vector - from.translation.vector).norm() / speed_m_s;
         self.q = *path.last().expect("at least one sample");
         self.truth = self
@@ -170,7 +192,8 @@ impl TwinWorld {
     }
 
     /// Runs a buffered path: linear moves of `frame` through every pose in turn, and returns
-    /// the ink the TRUE tip leaves on the part (within `contact_m` of its surface).
+    /// the ink the TRUE tip leaves on the part (within `contact_m` of its surface). The true
+    /// tip at each pose (with its repeatability draw) is kept: [`TwinWorld::path_tips`].
     pub fn run_path(
         &mut self,
         poses: &[Isometry3<f64>],
@@ -179,23 +202,71 @@ impl TwinWorld {
         contact_m: f64,
     ) -> Result<Vec<InkDot>> {
         let mut tips = Vec::new();
+        self.path_tips.clear();
         for p in poses {
             tips.extend(self.move_linear(p, frame, speed_m_s)?);
+            self.path_tips.push(self.truth.tip_bf);
         }
         Ok(self.part.ink(&tips, &self.bf_from_pf, contact_m))
     }
 
-    /// A burst of camera `cam` (rendered mode only); the clock advances by its frames.
+    /// GROUND TRUTH: the true tip (BF) at each pose of the last path run, in order.
+    pub fn path_tips(&self) -> &[Vector3<f64>] {
+        &self.path_tips
+    }
+
+    /// GROUND TRUTH: the ink the last path run through the `Cell` trait left on the part.
+    pub fn ink(&self) -> &[InkDot] {
+        &self.ink
+    }
+
+    /// GROUND TRUTH: the true state were the arm at commanded joints `q` (no repeatability
+    /// draw: the arm's systematic error only).
+    pub fn truth_at(&self, q: &Joints) -> Result<CellTruth> {
+        self.cell
+            .truth(q, &self.bf_from_pf, None::<&mut ChaCha8Rng>)
+    }
+
+    /// What the engine may know of this cell: the scene's NOMINAL values (see
+    /// [`cell_setup`]).
+    pub fn setup(&self) -> &CellSetup {
+        &self.setup
+    }
+
+    pub(crate) fn set_ink(&mut self, ink: Vec<InkDot>) {
+        self.ink = ink;
+    }
+
+    /// A burst of camera `cam` (rendered mode only), exposed with the other cameras' (see
+    /// [`Epoch`]); the clock advances by a burst's frames once per epoch.
     pub fn capture_burst(&mut self, cam: usize) -> Result<Vec<RgbImage>> {
-        let c = self.camera(cam)?;
-        let fps = c.fps;
-        let draw = {
+        let draw = self.burst_draw(cam)?;
+        self.cell.render_burst(cam, &self.truth, &draw)
+    }
+
+    /// The burst draw of camera `cam`: the current epoch's if this camera has not used it,
+    /// else a new epoch's (drawn at the current clock, which then advances by the burst).
+    /// Each camera gets its own sensor-noise stream.
+    fn burst_draw(&mut self, cam: usize) -> Result<BurstDraw> {
+        let fps = self.camera(cam)?.fps;
+        let fresh = self
+            .epoch
+            .as_ref()
+            .is_none_or(|e| e.used.get(cam).copied().unwrap_or(true));
+        if fresh {
             let drift = self.drift();
-            self.cell.draw_burst(&mut self.rng, self.clock_s, drift)
-        };
-        let frames = self.cell.render_burst(cam, &self.truth, &draw)?;
-        self.clock_s += frames.len() as f64 / fps;
-        Ok(frames)
+            let draw = self.cell.draw_burst(&mut self.rng, self.clock_s, drift);
+            self.clock_s += self.cell.scene.led.burst_frames as f64 / fps;
+            self.epoch = Some(Epoch {
+                draw,
+                used: vec![false; self.cell.cameras.len()],
+            });
+        }
+        let e = self.epoch.as_mut().expect("set above");
+        e.used[cam] = true;
+        let mut draw = e.draw;
+        draw.noise_seed ^= (cam as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        Ok(draw)
     }
 
     /// The LED's position in camera `cam` (px), or None when it is not seen.
@@ -203,18 +274,11 @@ impl TwinWorld {
         match self.mode {
             SensorMode::Rendered => {
                 let frames = self.capture_burst(cam)?;
-                let refs: Vec<&RgbImage> = frames.iter().collect();
-                let d = detect_leds(&refs, &LedOptions::default())?;
-                Ok((d.len() == 1).then(|| d[0].uv))
+                led_in_burst(&frames)
             }
             SensorMode::Analytic => {
-                let c = self.camera(cam)?;
-                let (model, fps) = (c.true_model, c.fps);
-                let draw = {
-                    let drift = self.drift();
-                    self.cell.draw_burst(&mut self.rng, self.clock_s, drift)
-                };
-                self.clock_s += self.cell.scene.led.burst_frames as f64 / fps;
+                let model = self.camera(cam)?.true_model;
+                let draw = self.burst_draw(cam)?;
                 Ok(analytic_led(
                     &self.cell.scene,
                     cam,
@@ -227,23 +291,18 @@ impl TwinWorld {
         }
     }
 
-    /// The cues' positions in camera `cam` (px), most confident first (rendered) or in the
-    /// fixture's order (analytic); the ones not seen are left out.
+    /// The cues' positions in camera `cam` (px), most often detected first (rendered; the
+    /// mean over every third frame of a burst) or in the fixture's order (analytic); the ones
+    /// not seen are left out.
     pub fn observe_cues(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
         match self.mode {
             SensorMode::Rendered => {
                 let frames = self.capture_burst(cam)?;
-                Ok(detect_fiducials(&frames[0], &FiducialOptions::default())
-                    .iter()
-                    .map(|d| d.uv)
-                    .collect())
+                Ok(cues_in_burst(&frames))
             }
             SensorMode::Analytic => {
                 let model = self.camera(cam)?.true_model;
-                let draw = {
-                    let drift = self.drift();
-                    self.cell.draw_burst(&mut self.rng, self.clock_s, drift)
-                };
+                let draw = self.burst_draw(cam)?;
                 Ok(analytic_cues(
                     &self.cell.scene,
                     cam,
@@ -270,6 +329,7 @@ impl TwinWorld {
             )
             * self.bf_from_pf;
         self.bf_from_pf = settle_fixture(&self.cell.scene, &moved, 0.005)?.bf_from_pf;
+        self.epoch = None;
         self.truth = self
             .cell
             .truth(&self.q, &self.bf_from_pf, Some(&mut self.rng))?;
@@ -301,4 +361,35 @@ impl TwinWorld {
         let d = self.cell.scene.vibration.drift_px * (self.clock_s / 300.0).min(1.0);
         (d, 0.5 * d)
     }
+}
+
+/// The engine's view of a scene: the cameras' NOMINAL pinholes, the cues as designed, the
+/// URDF's `led` and `tool_tip` frames (nominal offsets), the table top as the floor, the
+/// fixture's nominal placement, the home joints as the pose that hides nothing; the part's bounds are left to the caller (they need its mesh).
+pub fn cell_setup(scene: &Scene) -> Result<CellSetup> {
+    let cameras = scene
+        .cameras
+        .iter()
+        .map(|c| {
+            Ok(CameraSetup {
+                name: c.name.clone(),
+                width: c.width,
+                height: c.height,
+                nominal: c.nominal.pinhole()?,
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let f = &scene.fixture;
+    Ok(CellSetup {
+        cameras,
+        cues_pf_m: f.cues_pf_m.map(Vector3::from),
+        cue_radius_m: f.cue_radius_m,
+        cue_normal_pf: Vector3::y(),
+        led_frame: "led".into(),
+        tip_frame: "tool_tip".into(),
+        floor_z_bf_m: scene.table.top_centre_m[2],
+        nominal_bf_from_pf: nominal_bf_from_pf(&scene.fixture),
+        part_bounds_pf_m: None,
+        clear_joints: scene.robot.home_joints_deg.map(f64::to_radians),
+    })
 }
