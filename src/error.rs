@@ -62,6 +62,14 @@ pub enum Error {
     /// joint limits, or a path that would jump between configurations).
     #[error("unreachable: {0}")]
     Unreachable(String),
+    /// A teach target that could not be reached (too many steps, LED lost, no plan).
+    #[error("target `{target}`: {reason}")]
+    TargetFailed {
+        /// The target's id.
+        target: String,
+        /// What went wrong.
+        reason: String,
+    },
     /// A joint position outside its limits.
     #[error("joint `{joint}` at {value_deg:.4}° is outside its limits [{lower_deg:.4}°, {upper_deg:.4}°]")]
     OutOfLimits {

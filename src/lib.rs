@@ -12,10 +12,12 @@
 pub mod atomic_file;
 pub mod camera;
 pub mod cli;
+pub mod engine;
 pub mod error;
 pub mod fixture_frame;
 pub mod robot;
 pub mod sim;
+pub mod study;
 pub mod table;
 pub mod vision;
 

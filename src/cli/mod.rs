@@ -2,6 +2,7 @@
 
 pub mod camera;
 pub mod detect;
+pub mod rehearse;
 pub mod render;
 pub mod robot;
 
@@ -25,6 +26,9 @@ pub enum Command {
     /// Vision: blinking LEDs in a burst, circular fiducials in a frame (px, CS_i).
     #[command(subcommand)]
     Detect(detect::DetectCommand),
+    /// The main job on the twin: preplan, detection, teach, repeat, a moved fixture and the
+    /// re-teach, measured against ground truth (writes out/rehearse/).
+    Rehearse(rehearse::RehearseArgs),
     /// The twin: render what each camera of a scene sees (PNG) and the ground truth (JSON).
     Render(render::RenderArgs),
     /// The robot: forward and inverse kinematics (degrees, metres, BF).
@@ -37,6 +41,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Camera(c) => camera::run(c),
         Command::Detect(c) => detect::run(c),
+        Command::Rehearse(a) => rehearse::run(a),
         Command::Render(a) => render::run(a),
         Command::Robot(c) => robot::run(c),
     }

@@ -1,0 +1,161 @@
+//! The `Cell` trait: the one boundary between the teach/repeat engine and a world (the twin,
+//! or a real controller with cameras). The engine sees nothing else, so no result can be
+//! flattered by ground truth leaking in.
+
+use image::RgbImage;
+use nalgebra::{Isometry3, Vector2, Vector3};
+
+use crate::camera::Pinhole;
+use crate::error::Result;
+use crate::robot::{Joints, OpwArm};
+use crate::vision::{detect_fiducials, detect_leds, FiducialOptions, LedOptions};
+
+/// Detections in two frames of one burst closer than this (px) are the same cue.
+const CUE_MATCH_PX: f64 = 2.0;
+
+/// Groups the detections of several frames into tracks (each detection joins the nearest
+/// track within `match_px`, else starts one) and returns each track's mean position, tracks
+/// seen in at least half the frames only, most often seen first (ties: the order they
+/// started).
+pub fn mean_of_tracks(per_frame: &[Vec<Vector2<f64>>], match_px: f64) -> Vec<Vector2<f64>> {
+    let mut tracks: Vec<(Vector2<f64>, usize)> = Vec::new();
+    for frame in per_frame {
+        for uv in frame {
+            let nearest = tracks
+                .iter_mut()
+                .map(|t| ((t.0 / t.1 as f64 - uv).norm(), t))
+                .filter(|(d, _)| *d < match_px)
+                .min_by(|a, b| a.0.total_cmp(&b.0));
+            match nearest {
+                Some((_, t)) => {
+                    t.0 += uv;
+                    t.1 += 1;
+                }
+                None => tracks.push((*uv, 1)),
+            }
+        }
+    }
+    let needed = per_frame.len().div_ceil(2);
+    tracks.sort_by_key(|t| std::cmp::Reverse(t.1));
+    tracks
+        .into_iter()
+        .filter(|t| t.1 >= needed)
+        .map(|t| t.0 / t.1 as f64)
+        .collect()
+}
+
+/// The LED in a burst (px): the burst detector's one LED, or None when it finds none or
+/// several (then it cannot tell which is the tool's).
+pub fn led_in_burst(frames: &[RgbImage]) -> Result<Option<Vector2<f64>>> {
+    let refs: Vec<&RgbImage> = frames.iter().collect();
+    let d = detect_leds(&refs, &LedOptions::default())?;
+    Ok((d.len() == 1).then(|| d[0].uv))
+}
+
+/// The cues in a burst (px): the fiducial detector on every third frame (the cues are
+/// still; the LED's blink does not matter), each cue the mean of its detections, which
+/// averages sensor noise and vibration. Most often detected first.
+pub fn cues_in_burst(frames: &[RgbImage]) -> Vec<Vector2<f64>> {
+    let per_frame: Vec<Vec<Vector2<f64>>> = frames
+        .iter()
+        .step_by(3)
+        .map(|f| {
+            detect_fiducials(f, &FiducialOptions::default())
+                .iter()
+                .map(|d| d.uv)
+                .collect()
+        })
+        .collect();
+    mean_of_tracks(&per_frame, CUE_MATCH_PX)
+}
+
+/// What the user measured about one camera: its name, image size and NOMINAL pinhole (pose in
+/// BF, intrinsics in px) — the engine's starting point, off by centimetres and degrees.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CameraSetup {
+    /// The camera's name (used in file names and reports).
+    pub name: String,
+    /// Image width (px).
+    pub width: u32,
+    /// Image height (px).
+    pub height: u32,
+    /// The nominal pinhole model (BF, metres; px).
+    pub nominal: Pinhole,
+}
+
+/// What the engine knows of the cell before it looks: the cameras' nominal models, the
+/// fixture's cue geometry as designed, and the names of the tool's frames in the controller's
+/// kinematic model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CellSetup {
+    /// The cameras, in the order `Cell` methods index them.
+    pub cameras: Vec<CameraSetup>,
+    /// The cue centres in PF as designed (m).
+    pub cues_pf_m: [Vector3<f64>; 3],
+    /// The cues' radius (m).
+    pub cue_radius_m: f64,
+    /// The cue plane's normal in PF (unit; the side the cameras see).
+    pub cue_normal_pf: Vector3<f64>,
+    /// The frame of the controller's model at the LED's centre (nominal offset from the flange).
+    pub led_frame: String,
+    /// The frame of the controller's model at the tool tip (the TCP that reaches targets).
+    pub tip_frame: String,
+    /// The height in BF of the surface the fixture stands on (m): no tool point goes below it.
+    pub floor_z_bf_m: f64,
+    /// Where the fixture was meant to be put (PF → BF), good to a few centimetres and degrees.
+    pub nominal_bf_from_pf: Isometry3<f64>,
+    /// A pose of the arm from which it hides nothing of the fixture from any camera (rad):
+    /// the engine goes there before it looks at the cues.
+    pub clear_joints: Joints,
+    /// The part's bounding box in PF, (min, max) corners (m), from its CAD: the preplan keeps
+    /// the tool out of it. None: no part to avoid.
+    pub part_bounds_pf_m: Option<[[f64; 3]; 2]>,
+}
+
+/// A world the engine can drive. Poses are in BF (m), joints in rad, speeds in m/s or a
+/// fraction of the joints' speed limits; image positions in px (CS_i).
+pub trait Cell {
+    /// What the engine may know before it looks (nominal values only).
+    fn setup(&self) -> &CellSetup;
+
+    /// The controller's (NOMINAL) kinematic model, for planning, IK and limits.
+    fn arm(&self) -> &OpwArm;
+
+    /// The joints the controller reports (rad).
+    fn joints(&mut self) -> Result<Joints>;
+
+    /// The pose of `frame` the controller reports (its nominal kinematics, BF).
+    fn reported_pose(&mut self, frame: &str) -> Result<Isometry3<f64>> {
+        let q = self.joints()?;
+        self.arm().forward(&q, frame)
+    }
+
+    /// A joint move to `q` (rad) at `speed_fraction` (0, 1] of the joints' speed limits;
+    /// returns when the robot has arrived.
+    fn move_joints(&mut self, q: &Joints, speed_fraction: f64) -> Result<()>;
+
+    /// A linear move of `frame` to `goal` (BF) at `speed_m_s`; returns on arrival.
+    fn move_linear(&mut self, goal: &Isometry3<f64>, frame: &str, speed_m_s: f64) -> Result<()>;
+
+    /// Loads a whole path of `frame` poses (BF) and runs it as one buffered program, linear
+    /// moves at `speed_m_s` (the robot blends through them; no stop between).
+    fn run_path(&mut self, poses: &[Isometry3<f64>], frame: &str, speed_m_s: f64) -> Result<()>;
+
+    /// Captures a burst of frames from camera `cam`.
+    fn capture_burst(&mut self, cam: usize) -> Result<Vec<RgbImage>>;
+
+    /// The LED's image position in camera `cam` (px), or None when it is not seen (one LED
+    /// found, or none). Default: [`led_in_burst`] on a captured burst.
+    fn observe_led(&mut self, cam: usize) -> Result<Option<Vector2<f64>>> {
+        led_in_burst(&self.capture_burst(cam)?)
+    }
+
+    /// The cues' image positions in camera `cam` (px), any order, the ones not seen left out.
+    /// Default: [`cues_in_burst`] on a captured burst.
+    fn observe_cues(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
+        Ok(cues_in_burst(&self.capture_burst(cam)?))
+    }
+
+    /// Stops the robot (end of a job, or on an error).
+    fn stop(&mut self) -> Result<()>;
+}

@@ -1,0 +1,183 @@
+//! The engine's parameters (the scene's or cell file's `[teach]` table), with the defaults
+//! documented on each field and checked by `validate`, which names the key at fault.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+
+/// How the teach stage makes the camera models precise near the target (paper section III-D).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LocalModel {
+    /// Refit every camera's CAHVOR model to all samples with equal weights, then fit the
+    /// local part of the model: one translation of the whole stereo rig, from the samples
+    /// weighted by `W_k = exp(−(d/r)²)` around the target (d the sample's distance to the
+    /// LED's place at the target, r = `near_radius_m`). The rigid local part moves the LED
+    /// and the cues alike, so robot error near the target is absorbed where it is without
+    /// bending the model between the LED and the cues. The default.
+    RigidShift,
+    /// The paper's literal form: refit every CAHVOR model with weights
+    /// `W_k = 1 + near_weight·exp(−(d/r)²)`.
+    WeightedRefit,
+}
+
+/// Parameters of preplan, detection, teach and repeat. Every key may be left out of the file;
+/// `Default` gives the values documented here.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TeachConfig {
+    /// Algorithm 1's α: each step moves this fraction of the remaining distance (0, 1].
+    /// Default 0.5.
+    pub alpha: f64,
+    /// Algorithm 1's ε: the target is reached when the reported tip is within this of the
+    /// current target estimate (m). When the next α-step would leave less than ε, the step
+    /// goes the whole way. Default 0.0001 (0.1 mm).
+    pub epsilon_m: f64,
+    /// Most approach steps per target before it is given up with a named error. Default 25.
+    pub max_steps: usize,
+    /// The approach starts this far back from the target along the tool axis (m). Default 0.04.
+    pub approach_standoff_m: f64,
+    /// Extra weight `W_k` of a sample at the target: `W_k = 1 + near_weight·exp(−(d/r)²)`,
+    /// `d` the sample's distance to the current target estimate, `r = near_radius_m`.
+    /// Default 20.
+    pub near_weight: f64,
+    /// The radius of the weighting above (m). Default 0.02.
+    pub near_radius_m: f64,
+    /// Repeat re-teaches when a cue moved by more than this in any camera (px). Default 1.0.
+    pub reteach_threshold_px: f64,
+    /// A camera whose model reprojects the LED worse than this (px) at the check before a
+    /// re-teach has moved: the preplan is redone. Default 3.0.
+    pub camera_moved_px: f64,
+    /// Preplan grid: number of LED positions along BF x, y, z. Default [5, 4, 3].
+    pub preplan_grid: [usize; 3],
+    /// Preplan volume: the box's size along BF x, y, z (m), centred over the cues as first
+    /// seen. Default [0.40, 0.34, 0.20].
+    pub preplan_size_m: [f64; 3],
+    /// Preplan volume: the box's bottom is this far above the cue plane (m). Default 0.03.
+    pub preplan_clearance_m: f64,
+    /// Planned LED positions keep this far inside every image's border (px). Default 25.
+    pub image_margin_px: f64,
+    /// Joint moves run at this fraction of the speed limits. Default 0.5.
+    pub joint_speed_fraction: f64,
+    /// Approach (teach) moves run at this speed (m/s). Default 0.05.
+    pub approach_speed_m_s: f64,
+    /// Repeat runs the taught path at this process speed (m/s). Default 0.1.
+    pub process_speed_m_s: f64,
+    /// Two cue triangle sides closer than this cannot label the cues (m). Default 0.005.
+    pub min_side_difference_m: f64,
+    /// Stereo matches of the cues whose reprojection is worse than this are rejected (px).
+    /// Default 3.0.
+    pub max_cue_residual_px: f64,
+    /// Missed LED observations tolerated per target before it is skipped. Default 3.
+    pub max_led_misses: usize,
+    /// How the models are made precise near the target. Default `rigid_shift`.
+    pub local_model: LocalModel,
+    /// Cue observations (bursts per camera) averaged at each detection. Default 3.
+    pub cue_observations: usize,
+    /// LED observations added at the reached pose before the target is accepted (their mean
+    /// beats the noise of one stereo sample, ~1 mm in depth at this baseline). Default 4.
+    pub dwell_observations: usize,
+    /// Detect the cues again before each target, so slow drift of the camera support
+    /// between detection and the LED samples near the target does not bias it. Default true.
+    pub redetect_each_target: bool,
+}
+
+impl Default for TeachConfig {
+    fn default() -> Self {
+        TeachConfig {
+            alpha: 0.5,
+            epsilon_m: 0.0001,
+            max_steps: 25,
+            approach_standoff_m: 0.04,
+            near_weight: 20.0,
+            near_radius_m: 0.02,
+            reteach_threshold_px: 1.0,
+            camera_moved_px: 3.0,
+            preplan_grid: [5, 4, 3],
+            preplan_size_m: [0.40, 0.34, 0.20],
+            preplan_clearance_m: 0.03,
+            image_margin_px: 25.0,
+            joint_speed_fraction: 0.5,
+            approach_speed_m_s: 0.05,
+            process_speed_m_s: 0.1,
+            min_side_difference_m: 0.005,
+            max_cue_residual_px: 3.0,
+            max_led_misses: 3,
+            local_model: LocalModel::RigidShift,
+            cue_observations: 3,
+            dwell_observations: 4,
+            redetect_each_target: true,
+        }
+    }
+}
+
+fn bad(key: &str, message: String) -> Error {
+    Error::InvalidArgument {
+        name: format!("teach.{key}"),
+        message,
+    }
+}
+
+impl TeachConfig {
+    /// Checks every value's range; the error names the key.
+    pub fn validate(&self) -> Result<()> {
+        let positive = [
+            ("epsilon_m", self.epsilon_m),
+            ("approach_standoff_m", self.approach_standoff_m),
+            ("near_radius_m", self.near_radius_m),
+            ("reteach_threshold_px", self.reteach_threshold_px),
+            ("camera_moved_px", self.camera_moved_px),
+            ("approach_speed_m_s", self.approach_speed_m_s),
+            ("process_speed_m_s", self.process_speed_m_s),
+            ("min_side_difference_m", self.min_side_difference_m),
+            ("max_cue_residual_px", self.max_cue_residual_px),
+        ];
+        for (k, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(bad(k, format!("{v} must be a positive number")));
+            }
+        }
+        let non_negative = [
+            ("near_weight", self.near_weight),
+            ("preplan_clearance_m", self.preplan_clearance_m),
+            ("image_margin_px", self.image_margin_px),
+        ];
+        for (k, v) in non_negative {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(bad(k, format!("{v} must be zero or positive")));
+            }
+        }
+        if !(self.alpha > 0.0 && self.alpha <= 1.0) {
+            return Err(bad("alpha", format!("{} is outside (0, 1]", self.alpha)));
+        }
+        if !(self.joint_speed_fraction > 0.0 && self.joint_speed_fraction <= 1.0) {
+            return Err(bad(
+                "joint_speed_fraction",
+                format!("{} is outside (0, 1]", self.joint_speed_fraction),
+            ));
+        }
+        if self.cue_observations == 0 {
+            return Err(bad("cue_observations", "must be at least 1".into()));
+        }
+        if self.max_steps == 0 {
+            return Err(bad("max_steps", "must be at least 1".into()));
+        }
+        if self.preplan_grid.iter().any(|&n| n < 2) {
+            return Err(bad(
+                "preplan_grid",
+                format!("{:?}: at least 2 positions per axis", self.preplan_grid),
+            ));
+        }
+        if self
+            .preplan_size_m
+            .iter()
+            .any(|v| !(v.is_finite() && *v > 0.0))
+        {
+            return Err(bad(
+                "preplan_size_m",
+                format!("{:?} must be positive", self.preplan_size_m),
+            ));
+        }
+        Ok(())
+    }
+}

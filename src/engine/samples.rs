@@ -1,0 +1,137 @@
+//! The engine's data for eq 4: every LED sample — where the robot says the LED was (BF) and
+//! where each camera saw it (CS_i) — and the weighted refit of the camera models from them.
+
+use nalgebra::{Vector2, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::camera::{fit_cahvor, Cahvor, FitOptions, Observation};
+use crate::error::{Error, Result};
+
+/// Which stage took a sample.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "kind")]
+pub enum SampleStage {
+    /// The preplan's sweep of the volume.
+    Preplan,
+    /// An approach step of the teach stage toward the named target.
+    Teach {
+        /// The target's id.
+        target: String,
+    },
+    /// The LED check before a re-teach.
+    Check,
+}
+
+/// One LED sample.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Sample {
+    /// The LED centre as the controller reports it (nominal kinematics), BF (m).
+    pub led_bf_m: Vector3<f64>,
+    /// The LED's image position in each camera (px); None where it was not seen.
+    pub uv_px: Vec<Option<Vector2<f64>>>,
+    /// The stage that took it.
+    pub stage: SampleStage,
+    /// Set when a fit found this sample an outlier in that camera (then it is left out).
+    #[serde(default)]
+    pub outlier: Vec<bool>,
+}
+
+/// The outcome of refitting one camera.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RefitReport {
+    /// The camera's index.
+    pub camera: usize,
+    /// Samples used.
+    pub samples: usize,
+    /// Weighted-fit RMS residual over the used samples (px).
+    pub rms_px: f64,
+    /// Samples newly marked as outliers.
+    pub new_outliers: usize,
+}
+
+/// A sample whose residual exceeds `OUTLIER_FACTOR ×` the fit's RMS and `OUTLIER_FLOOR_PX`
+/// is a false detection (a reflection, a half-occluded LED) and is left out of the fit.
+const OUTLIER_FACTOR: f64 = 6.0;
+/// See [`OUTLIER_FACTOR`] (px).
+const OUTLIER_FLOOR_PX: f64 = 1.5;
+/// Fewest samples a camera needs for an 18-parameter fit with a margin.
+pub const MIN_FIT_SAMPLES: usize = 20;
+
+/// The weight `W_k = 1 + near_weight·exp(−(d/r)²)` of a sample at `led_bf`, with `d` its
+/// distance to `focus_bf` (the LED's place when the tip is at the current target), or 1 with
+/// no focus (preplan: equal weights, as the paper's section III-B).
+pub fn sample_weight(
+    led_bf: &Vector3<f64>,
+    focus_bf: Option<&Vector3<f64>>,
+    near_weight: f64,
+    near_radius_m: f64,
+) -> f64 {
+    match focus_bf {
+        None => 1.0,
+        Some(f) => {
+            let d = (led_bf - f).norm() / near_radius_m;
+            1.0 + near_weight * (-d * d).exp()
+        }
+    }
+}
+
+/// Refits camera `cam`'s model to the samples, warm-started from `model`, weighted around
+/// `focus_bf`; marks gross outliers (first pass only) and fits once more without them. A failed fit is an
+/// error and leaves `model` unchanged (the caller keeps the previous model).
+pub fn refit_camera(
+    samples: &mut [Sample],
+    cam: usize,
+    model: &mut Cahvor,
+    focus_bf: Option<&Vector3<f64>>,
+    near_weight: f64,
+    near_radius_m: f64,
+) -> Result<RefitReport> {
+    let mut new_outliers = 0;
+    let mut pass = 0;
+    loop {
+        let (obs, index): (Vec<Observation>, Vec<usize>) = samples
+            .iter()
+            .enumerate()
+            .filter_map(|(k, s)| {
+                let uv = (*s.uv_px.get(cam)?)?;
+                if s.outlier.get(cam).copied().unwrap_or(false) {
+                    return None;
+                }
+                let mut o = Observation::new(s.led_bf_m, uv);
+                o.weight = sample_weight(&s.led_bf_m, focus_bf, near_weight, near_radius_m);
+                Some((o, k))
+            })
+            .unzip();
+        if obs.len() < MIN_FIT_SAMPLES {
+            return Err(Error::TooFewPoints {
+                what: "camera fit (LED samples seen by the camera)",
+                needed: MIN_FIT_SAMPLES,
+                got: obs.len(),
+            });
+        }
+        let fit = fit_cahvor(&obs, model, &FitOptions::default())?;
+        let limit = (OUTLIER_FACTOR * fit.rms_px).max(OUTLIER_FLOOR_PX);
+        let mut marked = 0;
+        if pass == 0 {
+            for (r, &k) in fit.residuals_px.iter().zip(&index) {
+                if r.norm() > limit {
+                    let s = &mut samples[k];
+                    s.outlier.resize(s.uv_px.len(), false);
+                    s.outlier[cam] = true;
+                    marked += 1;
+                }
+            }
+        }
+        new_outliers += marked;
+        if marked == 0 || pass == 1 {
+            *model = fit.model;
+            return Ok(RefitReport {
+                camera: cam,
+                samples: obs.len(),
+                rms_px: fit.rms_px,
+                new_outliers,
+            });
+        }
+        pass += 1;
+    }
+}

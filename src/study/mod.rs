@@ -1,0 +1,10 @@
+//! Studies on the twin: they drive the engine through the `Cell` trait and then, unlike the
+//! engine, read the twin's ground truth to measure what the engine achieved.
+
+mod rehearsal;
+mod stats;
+
+pub use rehearsal::{
+    rehearse, RehearsalOptions, RehearsalReport, ReteachReport, Summary, TargetReport,
+};
+pub use stats::percentile;

@@ -1,0 +1,388 @@
+//! The rehearsal: the whole job on the twin — preplan, detection, teach, repeat; then the
+//! operator moves the fixture, repeat notices and re-teaches — measured against ground truth,
+//! beside the "fully calibrated" baseline the paper argues against (calibrate once in preplan,
+//! map the targets through the estimated fixture pose, no local refinement).
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use image::{Rgb, RgbImage};
+use nalgebra::{Isometry3, Point3};
+use serde::Serialize;
+
+use super::stats::percentile;
+use crate::atomic_file::write_atomic;
+use crate::engine::{Engine, PreplanReport, Progress, TaughtProgram};
+use crate::error::{Error, Result};
+use crate::sim::{Scene, SensorMode, TwinWorld};
+use crate::vision::{draw_label, write_png};
+
+/// What to rehearse and where to write it.
+#[derive(Debug, Clone)]
+pub struct RehearsalOptions {
+    /// The scene file.
+    pub scene: PathBuf,
+    /// Seed of every random draw (None: the scene's).
+    pub seed: Option<u64>,
+    /// Rendered frames with the detectors, or the analytic sensor.
+    pub sensor: SensorMode,
+    /// Output folder (None: write nothing).
+    pub out: Option<PathBuf>,
+    /// How the operator moves the fixture before the second repeat: (dx, dy) in BF (m) and a
+    /// turn about its origin (deg). Default (12 mm, 9 mm, 3°): 15 mm and 3°.
+    pub fixture_move: (f64, f64, f64),
+}
+
+impl RehearsalOptions {
+    /// The default scene's rehearsal options for `scene`.
+    pub fn new(scene: impl Into<PathBuf>) -> Self {
+        RehearsalOptions {
+            scene: scene.into(),
+            seed: None,
+            sensor: SensorMode::Rendered,
+            out: None,
+            fixture_move: (0.012, 0.009, 3.0),
+        }
+    }
+}
+
+/// One target's outcome, measured against ground truth.
+#[derive(Debug, Clone, Serialize)]
+pub struct TargetReport {
+    /// The target's id.
+    pub id: String,
+    /// Approach steps of the teach.
+    pub steps: usize,
+    /// Distance of the TRUE tip at the taught joints from the TRUE target (mm).
+    pub error_mm: f64,
+    /// Angle between the TRUE tool orientation there and the target's (deg).
+    pub error_deg: f64,
+    /// The same distance for the baseline's pose (mm).
+    pub baseline_error_mm: f64,
+    /// Distance of the TRUE tip from the target when repeat ran the path (mm), if it ran.
+    pub repeat_error_mm: Option<f64>,
+    /// Final distance between the reported tip and the engine's estimate (mm).
+    pub final_distance_mm: f64,
+    /// LED observations missed on the approach.
+    pub led_misses: usize,
+}
+
+/// Summary figures.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// Median tool-tip error of the taught targets (mm).
+    pub p50_error_mm: f64,
+    /// 95th percentile (mm).
+    pub p95_error_mm: f64,
+    /// Largest (mm).
+    pub max_error_mm: f64,
+    /// Largest orientation error (deg).
+    pub max_error_deg: f64,
+    /// The baseline's median (mm).
+    pub baseline_p50_error_mm: f64,
+    /// The baseline's 95th percentile (mm).
+    pub baseline_p95_error_mm: f64,
+    /// The baseline's largest (mm).
+    pub baseline_max_error_mm: f64,
+    /// `baseline_p95_error_mm / p95_error_mm`.
+    pub gain_p95: f64,
+    /// 95th percentile of the repeat run's tip error (mm).
+    pub repeat_p95_error_mm: f64,
+    /// Targets taught / given.
+    pub targets_taught: usize,
+    /// Targets given.
+    pub targets_total: usize,
+    /// Wall time of preplan, detection and teach (s).
+    pub teach_wall_s: f64,
+    /// The twin's clock over the same (robot moves and image capture), s.
+    pub teach_cell_s: f64,
+    /// Wall time of the whole rehearsal (s).
+    pub total_wall_s: f64,
+}
+
+/// The re-teach after the operator moved the fixture.
+#[derive(Debug, Clone, Serialize)]
+pub struct ReteachReport {
+    /// Whether repeat re-taught after the move.
+    pub triggered: bool,
+    /// The largest cue shift it saw (px).
+    pub cue_shift_px: f64,
+    /// Whether the first repeat (nothing moved) re-taught (it should not).
+    pub triggered_without_move: bool,
+    /// The cue shift the first repeat saw (px).
+    pub cue_shift_without_move_px: f64,
+    /// How the fixture was moved: dx, dy (mm), turn (deg).
+    pub fixture_move: [f64; 3],
+    /// The new program's targets against the moved fixture's truth.
+    pub targets: Vec<TargetReport>,
+    /// 95th percentile tool-tip error after the re-teach (mm).
+    pub p95_error_mm: f64,
+    /// Largest (mm).
+    pub max_error_mm: f64,
+}
+
+/// Everything the rehearsal measured (written as `report.json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct RehearsalReport {
+    /// The scene file.
+    pub scene: String,
+    /// The seed.
+    pub seed: u64,
+    /// `rendered` or `analytic`.
+    pub sensor: String,
+    /// The preplan.
+    pub preplan: PreplanReport,
+    /// The taught targets.
+    pub targets: Vec<TargetReport>,
+    /// Targets skipped, with reasons.
+    pub skipped: Vec<crate::engine::SkippedTarget>,
+    /// Summary figures.
+    pub summary: Summary,
+    /// The re-teach.
+    pub reteach: ReteachReport,
+    /// What the engine worked around.
+    pub notes: Vec<String>,
+}
+
+/// Measures a program against the twin's truth: per target the true tip at the taught joints
+/// vs the true target, and the baseline's pose (`baseline_bf_from_pf`, if given) likewise.
+fn measure(
+    twin: &TwinWorld,
+    program: &TaughtProgram,
+    baseline_bf_from_pf: Option<&Isometry3<f64>>,
+) -> Result<Vec<TargetReport>> {
+    let scene = twin.scene();
+    let truth_pf = twin.truth().bf_from_pf;
+    let tip = &program.tip_frame;
+    let mut out = Vec::new();
+    for t in &program.targets {
+        let spec =
+            scene
+                .targets
+                .iter()
+                .find(|s| s.id == t.id)
+                .ok_or_else(|| Error::InvalidArgument {
+                    name: "program".into(),
+                    message: format!("target {:?} is not in the scene", t.id),
+                })?;
+        let target_bf = truth_pf * Point3::from(spec.position_pf());
+        let at = twin.truth_at(&t.joints_rad)?;
+        let error_mm = (at.tip_bf - target_bf.coords).norm() * 1e3;
+        let tool0_from_tip = twin.arm().forward(&t.joints_rad, "tool0")?.inverse()
+            * twin.arm().forward(&t.joints_rad, tip)?;
+        let true_rot = at.bf_from_tool0.rotation * tool0_from_tip.rotation;
+        let want_rot = truth_pf.rotation * t.pf_from_tool.rotation;
+        let error_deg = true_rot.angle_to(&want_rot).to_degrees();
+        let baseline_error_mm = match baseline_bf_from_pf {
+            Some(b) => {
+                let goal = b * t.pf_from_tool;
+                let q = twin.arm().inverse_nearest(&goal, tip, &t.joints_rad)?;
+                (twin.truth_at(&q)?.tip_bf - target_bf.coords).norm() * 1e3
+            }
+            None => f64::NAN,
+        };
+        out.push(TargetReport {
+            id: t.id.clone(),
+            steps: t.steps,
+            error_mm,
+            error_deg,
+            baseline_error_mm,
+            repeat_error_mm: None,
+            final_distance_mm: t.final_distance_m * 1e3,
+            led_misses: t.led_misses,
+        });
+    }
+    Ok(out)
+}
+
+/// Adds the repeat run's true tip errors (the twin's path tips, one per taught pose).
+fn add_repeat_errors(twin: &TwinWorld, reports: &mut [TargetReport]) {
+    let truth_pf = twin.truth().bf_from_pf;
+    for (r, tip) in reports.iter_mut().zip(twin.path_tips()) {
+        if let Some(spec) = twin.scene().targets.iter().find(|s| s.id == r.id) {
+            let target_bf = truth_pf * Point3::from(spec.position_pf());
+            r.repeat_error_mm = Some((tip - target_bf.coords).norm() * 1e3);
+        }
+    }
+}
+
+/// Draws the cues' detections (green rings), the fixture cues reprojected through the
+/// program's models (red crosses) and the taught tips reprojected (yellow crosses, labelled).
+fn overlay(
+    img: &mut RgbImage,
+    program: &TaughtProgram,
+    cam: usize,
+    setup: &crate::engine::CellSetup,
+) {
+    use imageproc::drawing::{draw_cross_mut, draw_hollow_circle_mut};
+    let model = program.cameras[cam].model;
+    for uv in &program.fixture.cues_uv_px[cam] {
+        draw_hollow_circle_mut(
+            img,
+            (uv.x.round() as i32, uv.y.round() as i32),
+            9,
+            Rgb([40, 220, 40]),
+        );
+    }
+    for c in &setup.cues_pf_m {
+        let p = program.fixture.bf_from_pf * Point3::from(*c);
+        if let Some(uv) = model.project(&p.coords) {
+            draw_cross_mut(
+                img,
+                Rgb([255, 40, 40]),
+                uv.x.round() as i32,
+                uv.y.round() as i32,
+            );
+        }
+    }
+    for t in &program.targets {
+        if let Some(uv) = model.project(&t.bf_from_tool.translation.vector) {
+            let (x, y) = (uv.x.round() as i32, uv.y.round() as i32);
+            draw_cross_mut(img, Rgb([255, 230, 0]), x, y);
+        }
+    }
+    if let (Some(first), Some(last)) = (program.targets.first(), program.targets.last()) {
+        for t in [first, last] {
+            if let Some(uv) = model.project(&t.bf_from_tool.translation.vector) {
+                draw_label(
+                    img,
+                    uv.x as i32 + 4,
+                    uv.y as i32 + 4,
+                    &t.id,
+                    Rgb([255, 230, 0]),
+                );
+            }
+        }
+    }
+    draw_label(
+        img,
+        4,
+        4,
+        &format!(
+            "{}: cues found (green), reprojected (red), taught tips (yellow)",
+            program.cameras[cam].name
+        ),
+        Rgb([255, 255, 255]),
+    );
+}
+
+fn summary_of(reports: &[TargetReport], total: usize) -> Summary {
+    let e: Vec<f64> = reports.iter().map(|r| r.error_mm).collect();
+    let b: Vec<f64> = reports.iter().map(|r| r.baseline_error_mm).collect();
+    let rep: Vec<f64> = reports.iter().filter_map(|r| r.repeat_error_mm).collect();
+    let p95 = percentile(&e, 95.0);
+    let bp95 = percentile(&b, 95.0);
+    Summary {
+        p50_error_mm: percentile(&e, 50.0),
+        p95_error_mm: p95,
+        max_error_mm: e.iter().copied().fold(f64::NAN, f64::max),
+        max_error_deg: reports.iter().map(|r| r.error_deg).fold(f64::NAN, f64::max),
+        baseline_p50_error_mm: percentile(&b, 50.0),
+        baseline_p95_error_mm: bp95,
+        baseline_max_error_mm: b.iter().copied().fold(f64::NAN, f64::max),
+        gain_p95: bp95 / p95,
+        repeat_p95_error_mm: percentile(&rep, 95.0),
+        targets_taught: reports.len(),
+        targets_total: total,
+        teach_wall_s: 0.0,
+        teach_cell_s: 0.0,
+        total_wall_s: 0.0,
+    }
+}
+
+/// Runs the rehearsal; `progress` receives a line per step of note.
+pub fn rehearse(options: &RehearsalOptions, progress: Progress) -> Result<RehearsalReport> {
+    let started = Instant::now();
+    let scene = Scene::load(&options.scene)?;
+    if scene.targets.is_empty() {
+        return Err(Error::InvalidArgument {
+            name: "scene targets".into(),
+            message: format!("{} lists no [[targets]] to teach", options.scene.display()),
+        });
+    }
+    let seed = options.seed.unwrap_or(scene.seed);
+    let targets = scene.targets.clone();
+    let config = scene.teach.clone();
+    let mut twin = TwinWorld::new(scene, seed, options.sensor)?;
+    let mut engine = Engine::new(&mut twin, config)?.with_progress(progress);
+
+    let preplan = engine.preplan(&mut twin)?;
+    engine.detect(&mut twin)?;
+    let baseline_pf = engine.fixture().expect("detected").bf_from_pf;
+    let program = engine.teach(&mut twin, &targets)?;
+    let teach_wall_s = started.elapsed().as_secs_f64();
+    let teach_cell_s = twin.clock_s();
+    let mut reports = measure(&twin, &program, Some(&baseline_pf))?;
+
+    if let Some(dir) = &options.out {
+        program.save(&dir.join("program"))?;
+        if options.sensor == SensorMode::Rendered {
+            let setup = twin.setup().clone();
+            for cam in 0..program.cameras.len() {
+                let mut frame = twin.capture_burst(cam)?.swap_remove(0);
+                overlay(&mut frame, &program, cam, &setup);
+                write_png(
+                    &dir.join(format!("overlay_{}.png", program.cameras[cam].name)),
+                    &frame,
+                )?;
+            }
+        }
+    }
+
+    // Repeat with nothing moved: no re-teach expected.
+    let first = engine.repeat(&mut twin, &program, &targets)?;
+    add_repeat_errors(&twin, &mut reports);
+
+    // The operator moves the fixture; repeat must notice and re-teach.
+    let (dx, dy, dyaw) = options.fixture_move;
+    twin.move_fixture(dx, dy, dyaw)?;
+    let second = engine.repeat(&mut twin, &first.program, &targets)?;
+    let mut moved = measure(&twin, &second.program, None)?;
+    add_repeat_errors(&twin, &mut moved);
+    if let Some(dir) = &options.out {
+        if second.reteach {
+            second.program.save(&dir.join("program_reteach"))?;
+        }
+    }
+    let moved_e: Vec<f64> = moved.iter().map(|r| r.error_mm).collect();
+    let reteach = ReteachReport {
+        triggered: second.reteach,
+        cue_shift_px: second.cue_shift_px,
+        triggered_without_move: first.reteach,
+        cue_shift_without_move_px: first.cue_shift_px,
+        fixture_move: [dx * 1e3, dy * 1e3, dyaw],
+        p95_error_mm: percentile(&moved_e, 95.0),
+        max_error_mm: moved_e.iter().copied().fold(f64::NAN, f64::max),
+        targets: moved,
+    };
+    let mut summary = summary_of(&reports, targets.len());
+    summary.teach_wall_s = teach_wall_s;
+    summary.teach_cell_s = teach_cell_s;
+    summary.total_wall_s = started.elapsed().as_secs_f64();
+    let report = RehearsalReport {
+        scene: options.scene.display().to_string(),
+        seed,
+        sensor: match options.sensor {
+            SensorMode::Rendered => "rendered".into(),
+            SensorMode::Analytic => "analytic".into(),
+        },
+        preplan,
+        targets: reports,
+        skipped: program.skipped.clone(),
+        summary,
+        reteach,
+        notes: engine.notes().to_vec(),
+    };
+    if let Some(dir) = &options.out {
+        write_report(dir, &report)?;
+    }
+    Ok(report)
+}
+
+fn write_report(dir: &Path, report: &RehearsalReport) -> Result<()> {
+    let text = serde_json::to_string_pretty(report).map_err(|e| Error::InvalidArgument {
+        name: "report".into(),
+        message: e.to_string(),
+    })?;
+    write_atomic(&dir.join("report.json"), text.as_bytes())
+}

@@ -1,0 +1,369 @@
+//! The teach/repeat engine on the twin: the whole rehearsal end to end, determinism, the
+//! structural guarantee that the engine never sees ground truth, and one test per bad thing
+//! that can happen on a cell (occluded LED, a false LED, a lost cue, an unreachable target,
+//! a damaged program file, a bad parameter). Precision is measured against the twin's ground
+//! truth (true arm, true fixture, true cameras), which only this test and the rehearsal read.
+
+use std::path::{Path, PathBuf};
+
+use image::RgbImage;
+use nalgebra::{Isometry3, Vector2};
+use teachless::engine::{Cell, CellSetup, Engine, Target, TaughtProgram};
+use teachless::robot::{Joints, OpwArm};
+use teachless::sim::{Scene, SensorMode, TwinWorld};
+use teachless::study::{rehearse, RehearsalOptions};
+use teachless::Error;
+
+fn scene_path() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/glue_cell.toml")
+}
+
+fn scene() -> Scene {
+    Scene::load(&scene_path()).unwrap()
+}
+
+fn out_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("teachless-engine-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// The rehearsal on the analytic sensor: every target taught, repeat re-teaches when (and only
+/// when) the fixture moved, the method beats the calibrated-once baseline, and the outputs
+/// carry the keys other tools read. The bound on p95 is the figure measured today (1.6–2.1 mm
+/// over seeds 1, 2, 2012), not the 1.0 mm goal, which is not reached yet.
+#[test]
+fn analytic_rehearsal_end_to_end() {
+    let out = out_dir("analytic");
+    let mut o = RehearsalOptions::new(scene_path());
+    o.sensor = SensorMode::Analytic;
+    o.out = Some(out.clone());
+    let r = rehearse(&o, Box::new(|_| {})).unwrap();
+    assert_eq!(r.summary.targets_taught, 14, "skipped: {:?}", r.skipped);
+    assert!(
+        r.reteach.triggered,
+        "moving the fixture must trigger a re-teach"
+    );
+    assert!(
+        !r.reteach.triggered_without_move,
+        "{}",
+        r.reteach.cue_shift_without_move_px
+    );
+    assert!(r.reteach.cue_shift_px > 5.0 && r.reteach.cue_shift_without_move_px < 1.0);
+    let s = &r.summary;
+    assert!(s.p95_error_mm < 2.5, "p95 {} mm", s.p95_error_mm);
+    assert!(
+        s.p95_error_mm < s.baseline_p95_error_mm,
+        "method p95 {} mm vs baseline {} mm",
+        s.p95_error_mm,
+        s.baseline_p95_error_mm
+    );
+    assert!(r.reteach.p95_error_mm < 3.0, "{}", r.reteach.p95_error_mm);
+    // Repeat plays the taught joints: its true tips are the taught ones within repeatability.
+    for t in &r.targets {
+        let rep = t.repeat_error_mm.expect("repeat ran");
+        assert!(
+            (rep - t.error_mm).abs() < 0.1,
+            "{}: {} vs {}",
+            t.id,
+            rep,
+            t.error_mm
+        );
+    }
+    // report.json carries the keys other tools read.
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    for k in ["id", "error_mm", "error_deg", "steps"] {
+        assert!(
+            v["targets"][0][k].is_number() || v["targets"][0][k].is_string(),
+            "{k}"
+        );
+    }
+    for k in [
+        "p50_error_mm",
+        "p95_error_mm",
+        "max_error_mm",
+        "baseline_p95_error_mm",
+        "teach_wall_s",
+    ] {
+        assert!(v["summary"][k].is_number(), "{k}");
+    }
+    assert!(v["reteach"]["triggered"].is_boolean());
+    assert!(v["reteach"]["p95_error_mm"].is_number());
+    // The program loads back and is the one taught; its camera files are there.
+    let p = TaughtProgram::load(&out.join("program/program.json")).unwrap();
+    assert_eq!(p.targets.len(), 14);
+    assert!(
+        out.join("program/left.cahvor").exists()
+            && out.join("program_reteach/program.json").exists()
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// The rendered rehearsal (the quick start's main job): frames through the wgpu twin and the
+/// detectors. Skipped with a note where there is no graphics adapter, except on CI.
+#[test]
+fn rendered_rehearsal_end_to_end() {
+    let mut o = RehearsalOptions::new(scene_path());
+    o.sensor = SensorMode::Rendered;
+    let r = match rehearse(&o, Box::new(|_| {})) {
+        Ok(r) => r,
+        Err(e @ Error::NoGraphicsAdapter(_)) => {
+            assert!(std::env::var_os("CI").is_none(), "{e}");
+            eprintln!("note: {e}; skipping");
+            return;
+        }
+        Err(e) => panic!("{e}"),
+    };
+    assert_eq!(r.summary.targets_taught, 14, "skipped: {:?}", r.skipped);
+    assert!(r.reteach.triggered && !r.reteach.triggered_without_move);
+    // Measured (seed 2012): p95 3.45 mm against 4.48 mm for the baseline; the goal (1.0 mm)
+    // is not reached yet, so this bounds today's figure, not the goal.
+    assert!(r.summary.p95_error_mm < 4.5, "{}", r.summary.p95_error_mm);
+    assert!(r.summary.p95_error_mm < r.summary.baseline_p95_error_mm);
+}
+
+/// Same seed, same result, to the last bit; another seed, another cell.
+#[test]
+fn same_seed_same_rehearsal() {
+    let run = |seed| {
+        let mut o = RehearsalOptions::new(scene_path());
+        o.sensor = SensorMode::Analytic;
+        o.seed = Some(seed);
+        let r = rehearse(&o, Box::new(|_| {})).unwrap();
+        r.targets.iter().map(|t| t.error_mm).collect::<Vec<_>>()
+    };
+    let a = run(5);
+    assert_eq!(a, run(5));
+    assert_ne!(a, run(6));
+}
+
+/// Structural: the engine's code names nothing of the twin, so it cannot read ground truth.
+#[test]
+fn engine_never_sees_the_twin() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("src/engine");
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        let text = std::fs::read_to_string(&path).unwrap();
+        for word in ["crate::sim", "TwinWorld", "CellTruth", "truth("] {
+            assert!(!text.contains(word), "{} mentions {word}", path.display());
+        }
+    }
+}
+
+/// A cell that passes everything to the twin but spoils chosen observations.
+struct Spoiled<'a> {
+    twin: &'a mut TwinWorld,
+    led_calls: usize,
+    hide_led_calls: std::ops::Range<usize>,
+    bend_led_calls: std::ops::Range<usize>,
+    drop_cue_in_camera: Option<usize>,
+}
+
+impl<'a> Spoiled<'a> {
+    fn new(twin: &'a mut TwinWorld) -> Self {
+        Spoiled {
+            twin,
+            led_calls: 0,
+            hide_led_calls: 0..0,
+            bend_led_calls: 0..0,
+            drop_cue_in_camera: None,
+        }
+    }
+}
+
+impl Cell for Spoiled<'_> {
+    fn setup(&self) -> &CellSetup {
+        Cell::setup(self.twin)
+    }
+    fn arm(&self) -> &OpwArm {
+        Cell::arm(self.twin)
+    }
+    fn joints(&mut self) -> teachless::Result<Joints> {
+        Cell::joints(self.twin)
+    }
+    fn move_joints(&mut self, q: &Joints, f: f64) -> teachless::Result<()> {
+        Cell::move_joints(self.twin, q, f)
+    }
+    fn move_linear(&mut self, g: &Isometry3<f64>, fr: &str, v: f64) -> teachless::Result<()> {
+        Cell::move_linear(self.twin, g, fr, v)
+    }
+    fn run_path(&mut self, p: &[Isometry3<f64>], fr: &str, v: f64) -> teachless::Result<()> {
+        Cell::run_path(self.twin, p, fr, v)
+    }
+    fn capture_burst(&mut self, cam: usize) -> teachless::Result<Vec<RgbImage>> {
+        Cell::capture_burst(self.twin, cam)
+    }
+    fn observe_led(&mut self, cam: usize) -> teachless::Result<Option<Vector2<f64>>> {
+        let k = self.led_calls;
+        self.led_calls += 1;
+        let uv = Cell::observe_led(self.twin, cam)?;
+        if self.hide_led_calls.contains(&k) {
+            return Ok(None);
+        }
+        if self.bend_led_calls.contains(&k) {
+            return Ok(uv.map(|p| p + Vector2::new(30.0, -20.0)));
+        }
+        Ok(uv)
+    }
+    fn observe_cues(&mut self, cam: usize) -> teachless::Result<Vec<Vector2<f64>>> {
+        let mut d = Cell::observe_cues(self.twin, cam)?;
+        if self.drop_cue_in_camera == Some(cam) {
+            d.pop();
+        }
+        Ok(d)
+    }
+    fn stop(&mut self) -> teachless::Result<()> {
+        Ok(())
+    }
+}
+
+fn analytic_twin(seed: u64) -> TwinWorld {
+    TwinWorld::new(scene(), seed, SensorMode::Analytic).unwrap()
+}
+
+/// An LED hidden at a few approach steps: the engine asks again, goes on without the sample,
+/// notes it, and still reaches the target.
+#[test]
+fn occluded_led_is_retried_and_noted() {
+    let mut twin = analytic_twin(3);
+    let s = scene();
+    let mut cell = Spoiled::new(&mut twin);
+    let mut e = Engine::new(&mut cell, s.teach.clone()).unwrap();
+    e.preplan(&mut cell).unwrap();
+    e.detect(&mut cell).unwrap();
+    let start = cell.led_calls;
+    // Both cameras, twice each (the retry too), at the second approach step.
+    cell.hide_led_calls = start + 2..start + 8;
+    let t = e.teach_target(&mut cell, &s.targets[0]).unwrap();
+    assert!(t.led_misses >= 1, "{t:?}");
+    assert!(
+        e.notes().iter().any(|n| n.contains("not seen")),
+        "{:?}",
+        e.notes()
+    );
+}
+
+/// An LED that never shows up: the target is skipped with the reason, the others are taught.
+#[test]
+fn lost_led_skips_the_target_with_a_reason() {
+    let mut twin = analytic_twin(3);
+    let s = scene();
+    let mut cell = Spoiled::new(&mut twin);
+    let mut e = Engine::new(&mut cell, s.teach.clone()).unwrap();
+    e.preplan(&mut cell).unwrap();
+    e.detect(&mut cell).unwrap();
+    let start = cell.led_calls;
+    cell.hide_led_calls = start..start + 1000;
+    let p = e.teach(&mut cell, &s.targets[..1]).unwrap();
+    assert!(p.targets.is_empty());
+    assert_eq!(p.skipped.len(), 1);
+    assert!(
+        p.skipped[0].reason.contains("not seen"),
+        "{}",
+        p.skipped[0].reason
+    );
+}
+
+/// A false LED detection 36 px off in the preplan (a reflection): the fit finds it an outlier
+/// and leaves it out; the fit's RMS stays at the noise level.
+#[test]
+fn false_led_detection_is_left_out_of_the_fit() {
+    let mut twin = analytic_twin(4);
+    let s = scene();
+    let mut cell = Spoiled::new(&mut twin);
+    cell.bend_led_calls = 20..21;
+    let mut e = Engine::new(&mut cell, s.teach.clone()).unwrap();
+    let pre = e.preplan(&mut cell).unwrap();
+    assert!(e.samples().iter().any(|s| s.outlier.iter().any(|&o| o)));
+    assert!(pre.rms_px.iter().all(|&r| r < 1.0), "{:?}", pre.rms_px);
+}
+
+/// A cue lost in one camera: detection fails with an error that names the camera and says a
+/// cue is lost — never a pose from two cues.
+#[test]
+fn lost_cue_is_a_named_error() {
+    let mut twin = analytic_twin(4);
+    let s = scene();
+    let mut cell = Spoiled::new(&mut twin);
+    let mut e = Engine::new(&mut cell, s.teach.clone()).unwrap();
+    e.preplan(&mut cell).unwrap();
+    cell.drop_cue_in_camera = Some(1);
+    let err = e.detect(&mut cell).unwrap_err().to_string();
+    assert!(
+        err.contains("camera 1 (right) sees 2 of the 3 cues"),
+        "{err}"
+    );
+}
+
+/// A target out of reach is skipped with its reason; the next one is still taught.
+#[test]
+fn unreachable_target_is_skipped_with_a_reason() {
+    let mut twin = analytic_twin(2);
+    let s = scene();
+    let far = Target {
+        id: "far".into(),
+        position_pf_m: [1.5, 0.3, 0.0],
+        tool_z_pf: [0.0, -1.0, 0.0],
+        spin_deg: None,
+    };
+    let mut e = Engine::new(&mut twin, s.teach.clone()).unwrap();
+    e.preplan(&mut twin).unwrap();
+    e.detect(&mut twin).unwrap();
+    let p = e.teach(&mut twin, &[far, s.targets[0].clone()]).unwrap();
+    assert_eq!(p.targets.len(), 1);
+    assert_eq!(p.skipped[0].id, "far");
+    assert!(
+        p.skipped[0].reason.contains("unreachable"),
+        "{}",
+        p.skipped[0].reason
+    );
+}
+
+/// A truncated or edited program file is an error naming the file, never a silent program.
+#[test]
+fn damaged_program_file_is_a_named_error() {
+    let out = out_dir("damaged");
+    let mut o = RehearsalOptions::new(scene_path());
+    o.sensor = SensorMode::Analytic;
+    o.out = Some(out.clone());
+    rehearse(&o, Box::new(|_| {})).unwrap();
+    let path = out.join("program/program.json");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let cut = out.join("cut.json");
+    std::fs::write(&cut, &text[..text.len() / 2]).unwrap();
+    let err = TaughtProgram::load(&cut).unwrap_err().to_string();
+    assert!(err.contains("cut.json"), "{err}");
+    let edited = out.join("edited.json");
+    std::fs::write(
+        &edited,
+        text.replacen("\"version\": 1", "\"version\": 7", 1),
+    )
+    .unwrap();
+    let err = TaughtProgram::load(&edited).unwrap_err().to_string();
+    assert!(err.contains("version 7"), "{err}");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// A bad `[teach]` value or an unknown key is an error that names the key.
+#[test]
+fn teach_parameters_are_checked_by_name() {
+    let text = std::fs::read_to_string(scene_path()).unwrap();
+    let dir = out_dir("config");
+    std::fs::create_dir_all(&dir).unwrap();
+    let write = |name: &str, extra: &str| {
+        // The scene's relative paths resolve against its folder: keep the copy beside it.
+        let p = scene_path().with_file_name(format!(".test-{name}-{}.toml", std::process::id()));
+        std::fs::write(&p, format!("{text}\n{extra}")).unwrap();
+        p
+    };
+    let bad = write("alpha", "[teach]\nalpha = 1.5\n");
+    let err = Scene::load(&bad).unwrap_err().to_string();
+    let _ = std::fs::remove_file(&bad);
+    assert!(err.contains("teach.alpha"), "{err}");
+    let unknown = write("unknown", "[teach]\nalfa = 0.5\n");
+    let err = Scene::load(&unknown).unwrap_err().to_string();
+    let _ = std::fs::remove_file(&unknown);
+    assert!(err.contains("alfa"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
