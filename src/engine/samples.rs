@@ -36,6 +36,23 @@ pub struct Sample {
     pub outlier: Vec<bool>,
 }
 
+impl Sample {
+    /// A sample at the reported LED position `led_bf_m` seen at `uv_px`, no outliers yet.
+    pub fn new(
+        led_bf_m: Vector3<f64>,
+        uv_px: Vec<Option<Vector2<f64>>>,
+        stage: SampleStage,
+    ) -> Self {
+        let n = uv_px.len();
+        Sample {
+            led_bf_m,
+            uv_px,
+            stage,
+            outlier: vec![false; n],
+        }
+    }
+}
+
 /// The outcome of refitting one camera.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RefitReport {

@@ -278,13 +278,8 @@ impl Engine {
             if uvs.iter().all(Option::is_some) {
                 seen += 1;
             }
-            let n = uvs.len();
-            self.samples.push(Sample {
-                led_bf_m: led,
-                uv_px: uvs,
-                stage: SampleStage::Preplan,
-                outlier: vec![false; n],
-            });
+            self.samples
+                .push(Sample::new(led, uvs, SampleStage::Preplan));
             if (k + 1) % 10 == 0 || k + 1 == plan.len() {
                 self.say(&format!("preplan: {}/{} poses observed", k + 1, plan.len()));
             }
@@ -658,13 +653,7 @@ impl Engine {
                 let led_bf = cell.reported_pose(&led)?.translation.vector;
                 for _ in 0..self.config.dwell_observations {
                     let uvs = self.observe_led_all(cell)?;
-                    let n = uvs.len();
-                    self.samples.push(Sample {
-                        led_bf_m: led_bf,
-                        uv_px: uvs,
-                        stage: stage.clone(),
-                        outlier: vec![false; n],
-                    });
+                    self.samples.push(Sample::new(led_bf, uvs, stage.clone()));
                 }
                 self.refit_all(&self.led_from_tip(&goal));
                 self.reestimate_fixture(&target.id);
@@ -707,14 +696,8 @@ impl Engine {
                     });
                 }
             }
-            let n = uvs.len();
             let led_bf = cell.reported_pose(&led)?.translation.vector;
-            self.samples.push(Sample {
-                led_bf_m: led_bf,
-                uv_px: uvs,
-                stage: stage.clone(),
-                outlier: vec![false; n],
-            });
+            self.samples.push(Sample::new(led_bf, uvs, stage.clone()));
             self.refit_all(&self.led_from_tip(&goal));
             self.reestimate_fixture(&target.id);
         };
