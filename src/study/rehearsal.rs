@@ -241,6 +241,7 @@ fn overlay(
             draw_cross_mut(img, Rgb([255, 230, 0]), x, y);
         }
     }
+    draw_label(img, 4, 18, "taught tips (yellow)", Rgb([255, 230, 0]));
     if let (Some(first), Some(last)) = (program.targets.first(), program.targets.last()) {
         for t in [first, last] {
             if let Some(uv) = model.project(&t.bf_from_tool.translation.vector) {

@@ -1,9 +1,9 @@
 //! Debugging overlays: detections, their ids and confidences drawn on a frame.
 //!
 //! LEDs are drawn in magenta (a cross and a ring), fiducial cues in green (the fitted ellipse
-//! and a cross), each labelled `#id c.cc` in a built-in 3×5 pixel font (digits and a few
-//! signs, drawn at 2×): it keeps the overlay free of font files, which imageproc's text drawing
-//! would need.
+//! and a cross), each labelled `#id c.cc` in a built-in 3×5 pixel font (digits, capitals —
+//! lower case is drawn as capitals — and a few signs, drawn at 2×): it keeps the overlay free
+//! of font files, which imageproc's text drawing would need.
 
 use image::{Rgb, RgbImage};
 use imageproc::drawing::{draw_cross_mut, draw_hollow_circle_mut, draw_line_segment_mut};
@@ -30,8 +30,43 @@ fn glyph(c: char) -> Option<[u8; 5]> {
         '.' => [0, 0, 0, 0, 2],
         '#' => [5, 7, 5, 7, 5],
         'c' => [0, 7, 4, 4, 7],
-        'L' => [4, 4, 4, 4, 7],
         ' ' => [0, 0, 0, 0, 0],
+        ':' => [0, 2, 0, 2, 0],
+        '(' => [1, 2, 2, 2, 1],
+        ')' => [4, 2, 2, 2, 4],
+        ',' => [0, 0, 0, 2, 4],
+        '-' => [0, 0, 7, 0, 0],
+        '/' => [1, 1, 2, 4, 4],
+        '=' => [0, 7, 0, 7, 0],
+        '+' => [0, 2, 7, 2, 0],
+        'A' => [2, 5, 7, 5, 5],
+        'B' => [6, 5, 6, 5, 6],
+        'C' => [3, 4, 4, 4, 3],
+        'D' => [6, 5, 5, 5, 6],
+        'E' => [7, 4, 6, 4, 7],
+        'F' => [7, 4, 6, 4, 4],
+        'G' => [3, 4, 5, 5, 3],
+        'H' => [5, 5, 7, 5, 5],
+        'I' => [7, 2, 2, 2, 7],
+        'J' => [1, 1, 1, 5, 2],
+        'K' => [5, 5, 6, 5, 5],
+        'L' => [4, 4, 4, 4, 7],
+        'M' => [5, 7, 7, 5, 5],
+        'N' => [6, 5, 5, 5, 5],
+        'O' => [2, 5, 5, 5, 2],
+        'P' => [6, 5, 6, 4, 4],
+        'Q' => [2, 5, 5, 6, 3],
+        'R' => [6, 5, 6, 5, 5],
+        'S' => [3, 4, 2, 1, 6],
+        'T' => [7, 2, 2, 2, 2],
+        'U' => [5, 5, 5, 5, 7],
+        'V' => [5, 5, 5, 5, 2],
+        'W' => [5, 5, 7, 7, 5],
+        'X' => [5, 5, 2, 5, 5],
+        'Y' => [5, 5, 2, 2, 2],
+        'Z' => [7, 1, 2, 4, 7],
+        // Other lower-case letters are drawn as capitals.
+        l if l.is_ascii_lowercase() => return glyph(l.to_ascii_uppercase()),
         _ => return None,
     })
 }
