@@ -66,11 +66,16 @@ pub struct RefitReport {
     pub new_outliers: usize,
 }
 
-/// A sample whose residual exceeds `OUTLIER_FACTOR ×` the fit's RMS and `OUTLIER_FLOOR_PX`
-/// is a false detection (a reflection, a half-occluded LED) and is left out of the fit.
-const OUTLIER_FACTOR: f64 = 6.0;
+/// A sample whose residual exceeds `OUTLIER_FACTOR ×` the fit's median residual and
+/// `OUTLIER_FLOOR_PX` is a false or biased detection (a reflection, an LED half hidden by the
+/// tool) and is left out of the fit. The median, not the RMS, so that the outliers themselves
+/// do not widen the limit; in the twin the good samples' median is ~0.05 px and half-hidden
+/// LEDs sit 0.3–0.9 px off.
+const OUTLIER_FACTOR: f64 = 5.0;
 /// See [`OUTLIER_FACTOR`] (px).
-const OUTLIER_FLOOR_PX: f64 = 1.5;
+const OUTLIER_FLOOR_PX: f64 = 0.25;
+/// Rounds of outlier rejection (each refits without the samples the last one marked).
+const OUTLIER_ROUNDS: usize = 3;
 /// Fewest samples a camera needs for an 18-parameter fit with a margin.
 pub const MIN_FIT_SAMPLES: usize = 20;
 
@@ -93,7 +98,7 @@ pub fn sample_weight(
 }
 
 /// Refits camera `cam`'s model to the samples, warm-started from `model`, weighted around
-/// `focus_bf`; marks gross outliers (first pass only) and fits once more without them. A failed fit is an
+/// `focus_bf`; marks outliers and fits again without them (at most `OUTLIER_ROUNDS` fits). A failed fit is an
 /// error and leaves `model` unchanged (the caller keeps the previous model).
 pub fn refit_camera(
     samples: &mut [Sample],
@@ -127,9 +132,12 @@ pub fn refit_camera(
             });
         }
         let fit = fit_cahvor(&obs, model, &FitOptions::default())?;
-        let limit = (OUTLIER_FACTOR * fit.rms_px).max(OUTLIER_FLOOR_PX);
+        let mut norms: Vec<f64> = fit.residuals_px.iter().map(|r| r.norm()).collect();
+        norms.sort_by(f64::total_cmp);
+        let median = norms[norms.len() / 2];
+        let limit = (OUTLIER_FACTOR * median).max(OUTLIER_FLOOR_PX);
         let mut marked = 0;
-        if pass == 0 {
+        if pass + 1 < OUTLIER_ROUNDS {
             for (r, &k) in fit.residuals_px.iter().zip(&index) {
                 if r.norm() > limit {
                     let s = &mut samples[k];
@@ -140,7 +148,7 @@ pub fn refit_camera(
             }
         }
         new_outliers += marked;
-        if marked == 0 || pass == 1 {
+        if marked == 0 || pass + 1 >= OUTLIER_ROUNDS {
             *model = fit.model;
             return Ok(RefitReport {
                 camera: cam,
