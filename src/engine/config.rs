@@ -9,12 +9,16 @@ use crate::error::{Error, Result};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum LocalModel {
-    /// Refit every camera's CAHVOR model to all samples with equal weights, then fit the
+    /// Keep every camera's CAHVOR model as the preplan fitted it (equal weights, one arm
+    /// configuration, one tool orientation: consistent data) and refit, at every step, the
     /// local part of the model: one translation of the whole stereo rig, from the samples
     /// weighted by `W_k = exp(−(d/r)²)` around the target (d the sample's distance to the
     /// LED's place at the target, r = `near_radius_m`). The rigid local part moves the LED
-    /// and the cues alike, so robot error near the target is absorbed where it is without
-    /// bending the model between the LED and the cues. The default.
+    /// and the cues alike, so the robot's error near the target, in the target's
+    /// orientation, is absorbed where it is without bending the model between the LED and
+    /// the cues. The default. (Refitting the full models to the approach samples, which the
+    /// arm takes in other orientations, bent them by up to 1.5 mm between LED and cues in the
+    /// twin; see README.)
     RigidShift,
     /// The paper's literal form: refit every CAHVOR model with weights
     /// `W_k = 1 + near_weight·exp(−(d/r)²)`.
@@ -78,7 +82,9 @@ pub struct TeachConfig {
     /// beats the noise of one stereo sample, ~1 mm in depth at this baseline). Default 4.
     pub dwell_observations: usize,
     /// Detect the cues again before each target, so slow drift of the camera support
-    /// between detection and the LED samples near the target does not bias it. Default true.
+    /// between detection and the LED samples near the target does not bias it. Each new
+    /// detection brings its own noise, which in the twin costs more than the drift saves.
+    /// Default false.
     pub redetect_each_target: bool,
 }
 
@@ -106,7 +112,7 @@ impl Default for TeachConfig {
             local_model: LocalModel::RigidShift,
             cue_observations: 3,
             dwell_observations: 4,
-            redetect_each_target: true,
+            redetect_each_target: false,
         }
     }
 }

@@ -17,28 +17,26 @@ use crate::camera::{
     fit_cahvor, initial_cahvor_from_nominal, triangulate, Cahvor, FitOptions, Observation,
 };
 use crate::error::{Error, Result};
-use crate::robot::{linear_path, Joints, LinearPathOptions};
+use crate::robot::{configuration, linear_path, Joints, LinearPathOptions, OpwArm};
 
 /// The preplan keeps the tool this far outside the part's box (m): the rough fixture
 /// estimate is good to a few centimetres and degrees.
 pub const KEEP_OUT_MARGIN_M: f64 = 0.05;
 
-/// Of IK solutions sorted nearest first, the nearest whose joint 6 is within ±270°, else the
-/// nearest: following the nearest solution from pose to pose would wind joint 6 toward its
-/// limit, where the wrist must flip; a wrist flip between neighbouring targets would change
-/// the arm's configuration (and its true pose) along the path.
-/// Among those, the ones keeping the wrist on the side of `from` (the sign of joint 5) come
-/// first.
-fn unwound(sols: &[Joints], from: &Joints) -> Joints {
+/// Of IK solutions sorted nearest first, the nearest in the arm configuration of
+/// `reference` (ABB's `cfx`: the same side of axis 1, of the lower arm, and of the wrist) with
+/// joint 6 within ±270°, if any. One configuration for all samples and targets matters: the
+/// real arm's errors differ between configurations that reach the same pose (a flipped wrist
+/// or shoulder turns its joint offsets the other way), and data from two configurations
+/// cannot be fitted by one camera model (mixing them tripled the preplan's residual in the
+/// twin); following the nearest solution from pose to pose would also wind joint 6 toward
+/// its limit.
+fn in_configuration(arm: &OpwArm, sols: &[Joints], reference: &Joints) -> Option<Joints> {
     let limit = 1.5 * std::f64::consts::PI;
-    let side = from[4].signum();
-    let keeps_side = |q: &&Joints| from[4].abs() < 5f64.to_radians() || q[4].signum() == side;
-    *sols
-        .iter()
-        .filter(|q| q[5].abs() <= limit)
-        .find(keeps_side)
-        .or_else(|| sols.iter().find(|q| q[5].abs() <= limit))
-        .unwrap_or(&sols[0])
+    let cfx = configuration(&arm.chain, reference).cfx;
+    sols.iter()
+        .find(|q| q[5].abs() <= limit && configuration(&arm.chain, q).cfx == cfx)
+        .copied()
 }
 
 /// A line of progress for the user (the CLI prints them; tests drop them).
@@ -334,7 +332,7 @@ impl Engine {
     /// The preplan's joint targets: a grid of LED positions in a box above `centre_bf` (the
     /// cues' rough centroid), tool pointing down with the LED toward the cameras, kept where
     /// the arm reaches it within its limits, the tip stays `preplan_clearance_m` above the cue
-    /// plane, the tool stays out of the part's box (placed by the fixture's nominal
+    /// plane, the arm stays in the configuration of `clear_joints`, the tool stays out of the part's box (placed by the fixture's nominal
     /// orientation at the rough centroid, grown by [`KEEP_OUT_MARGIN_M`]) and the LED is
     /// predicted inside every image; ordered as a serpentine.
     fn plan_preplan(&self, cell: &mut dyn Cell, centre_bf: &Vector3<f64>) -> Result<Vec<Joints>> {
@@ -387,8 +385,12 @@ impl Engine {
                     if hits_part(&pose) {
                         continue;
                     }
-                    if let Ok(sols) = cell.arm().inverse(&pose, &self.setup.tip_frame, Some(&q)) {
-                        q = unwound(&sols, &q);
+                    let sols = cell.arm().inverse(&pose, &self.setup.tip_frame, Some(&q));
+                    if let Some(sol) = sols
+                        .ok()
+                        .and_then(|s| in_configuration(cell.arm(), &s, &self.setup.clear_joints))
+                    {
+                        q = sol;
                         out.push(q);
                     }
                 }
@@ -546,7 +548,15 @@ impl Engine {
             }
             let arm = cell.arm();
             let q_start = match arm.inverse(&start, &self.setup.tip_frame, Some(&q0)) {
-                Ok(sols) => unwound(&sols, &q0),
+                Ok(sols) => match in_configuration(arm, &sols, &self.setup.clear_joints) {
+                    Some(q) => q,
+                    None => {
+                        last = format!(
+                            "spin {k:+.0}°: approach start reachable only in another arm configuration"
+                        );
+                        continue;
+                    }
+                },
                 Err(e) => {
                     last = format!("spin {k:+.0}°: approach start unreachable: {e}");
                     continue;
@@ -570,10 +580,16 @@ impl Engine {
         })
     }
 
-    /// Refits every camera around `focus_bf` (the LED's place at the target); a camera whose
+    /// Refits the models around `focus_bf` (the LED's place at the target): with
+    /// `LocalModel::RigidShift` only the local part (the preplan's CAHVOR models stay as
+    /// fitted); with `WeightedRefit` every camera's CAHVOR model, weighted — a camera whose
     /// fit fails keeps its previous model and the failure is noted.
     fn refit_all(&mut self, focus_bf: &Vector3<f64>) {
         let weighted = self.config.local_model == LocalModel::WeightedRefit;
+        if !weighted {
+            self.update_local_shift(focus_bf);
+            return;
+        }
         for cam in 0..self.models.len() {
             let mut m = self.models[cam];
             match refit_camera(
