@@ -30,8 +30,8 @@ fn out_dir(name: &str) -> PathBuf {
 
 /// The rehearsal on the analytic sensor: every target taught, repeat re-teaches when (and only
 /// when) the fixture moved, the method beats the calibrated-once baseline, and the outputs
-/// carry the keys other tools read. The bound on p95 is the figure measured today (1.6–2.1 mm
-/// over seeds 1, 2, 2012), not the 1.0 mm goal, which is not reached yet.
+/// carry the keys other tools read. Measured on the default seed: p95 0.43 mm against 0.68 mm
+/// for the baseline, 1.12 mm after the re-teach.
 #[test]
 fn analytic_rehearsal_end_to_end() {
     let out = out_dir("analytic");
@@ -51,14 +51,14 @@ fn analytic_rehearsal_end_to_end() {
     );
     assert!(r.reteach.cue_shift_px > 5.0 && r.reteach.cue_shift_without_move_px < 1.0);
     let s = &r.summary;
-    assert!(s.p95_error_mm < 2.5, "p95 {} mm", s.p95_error_mm);
+    assert!(s.p95_error_mm <= 1.0, "p95 {} mm", s.p95_error_mm);
     assert!(
         s.p95_error_mm < s.baseline_p95_error_mm,
         "method p95 {} mm vs baseline {} mm",
         s.p95_error_mm,
         s.baseline_p95_error_mm
     );
-    assert!(r.reteach.p95_error_mm < 3.0, "{}", r.reteach.p95_error_mm);
+    assert!(r.reteach.p95_error_mm < 1.5, "{}", r.reteach.p95_error_mm);
     // Repeat plays the taught joints: its true tips are the taught ones within repeatability.
     for t in &r.targets {
         let rep = t.repeat_error_mm.expect("repeat ran");
@@ -117,9 +117,9 @@ fn rendered_rehearsal_end_to_end() {
     };
     assert_eq!(r.summary.targets_taught, 14, "skipped: {:?}", r.skipped);
     assert!(r.reteach.triggered && !r.reteach.triggered_without_move);
-    // Measured (seed 2012): p95 3.45 mm against 4.48 mm for the baseline; the goal (1.0 mm)
-    // is not reached yet, so this bounds today's figure, not the goal.
-    assert!(r.summary.p95_error_mm < 4.5, "{}", r.summary.p95_error_mm);
+    // The goal: p95 ≤ 1.0 mm. Measured (seed 2012): 0.85 mm, against 1.63 mm for the
+    // baseline (the 3× is not reached: 1.9×).
+    assert!(r.summary.p95_error_mm <= 1.0, "{}", r.summary.p95_error_mm);
     assert!(r.summary.p95_error_mm < r.summary.baseline_p95_error_mm);
 }
 
