@@ -117,8 +117,8 @@ fn rendered_rehearsal_end_to_end() {
     };
     assert_eq!(r.summary.targets_taught, 14, "skipped: {:?}", r.skipped);
     assert!(r.reteach.triggered && !r.reteach.triggered_without_move);
-    // The goal: p95 ≤ 1.0 mm. Measured (seed 2012): 0.85 mm, against 1.63 mm for the
-    // baseline (the 3× is not reached: 1.9×).
+    // The goal: p95 ≤ 1.0 mm. Measured (seed 2012): 0.63 mm, against 1.28 mm for the
+    // baseline (the 3× is not reached: 2.0×; other seeds: README).
     assert!(r.summary.p95_error_mm <= 1.0, "{}", r.summary.p95_error_mm);
     assert!(r.summary.p95_error_mm < r.summary.baseline_p95_error_mm);
 }
@@ -366,4 +366,31 @@ fn teach_parameters_are_checked_by_name() {
     let _ = std::fs::remove_file(&unknown);
     assert!(err.contains("alfa"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `--animate`: the bystander's GIF of the whole rehearsal, captioned by the engine's
+/// progress; it decodes, loops through many frames, and is the bystander's size.
+#[test]
+fn animation_is_written() {
+    let out = out_dir("animate");
+    let mut o = RehearsalOptions::new(scene_path());
+    o.sensor = SensorMode::Analytic;
+    o.out = Some(out.clone());
+    o.animate = true;
+    match rehearse(&o, Box::new(|_| {})) {
+        Ok(_) => {}
+        Err(e @ Error::NoGraphicsAdapter(_)) => {
+            assert!(std::env::var_os("CI").is_none(), "{e}");
+            eprintln!("note: {e}; skipping");
+            return;
+        }
+        Err(e) => panic!("{e}"),
+    }
+    let file = std::fs::File::open(out.join("animation.gif")).unwrap();
+    let decoder = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(file)).unwrap();
+    use image::AnimationDecoder;
+    let frames = decoder.into_frames().collect_frames().unwrap();
+    assert!(frames.len() >= 100, "{} frames", frames.len());
+    assert_eq!(frames[0].buffer().dimensions(), (480, 360));
+    let _ = std::fs::remove_dir_all(&out);
 }

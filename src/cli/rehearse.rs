@@ -31,6 +31,10 @@ pub struct RehearseArgs {
     /// Output folder: report.json, program/, program_reteach/, overlay images.
     #[arg(long, default_value = "out/rehearse")]
     pub out: PathBuf,
+    /// Also write animation.gif: the arm teaching, seen by a bystander camera (needs a
+    /// graphics adapter, also with the analytic sensor).
+    #[arg(long)]
+    pub animate: bool,
 }
 
 /// Prints the per-target table and the summary.
@@ -92,8 +96,12 @@ pub fn run(args: RehearseArgs) -> anyhow::Result<()> {
         Sensor::Analytic => SensorMode::Analytic,
     };
     options.out = Some(args.out.clone());
+    options.animate = args.animate;
     let report = rehearse(&options, Box::new(|line| eprintln!("{line}")))?;
     print_report(&report);
     println!("wrote {}", args.out.join("report.json").display());
+    if args.animate {
+        println!("wrote {}", args.out.join("animation.gif").display());
+    }
     Ok(())
 }

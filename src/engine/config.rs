@@ -59,6 +59,15 @@ pub struct TeachConfig {
     pub preplan_size_m: [f64; 3],
     /// Preplan volume: the box's bottom is this far above the cue plane (m). Default 0.03.
     pub preplan_clearance_m: f64,
+    /// The preplan's tool tilt from pointing straight down (deg), toward lifting the tip to the
+    /// LED's height: lets the LED sample low over the plate (see `cue_visit_height_m`).
+    /// Default 0. (At 45°, with low visits, the analytic twin's p95 fell from 0.72 to 0.81 mm
+    /// median but its worst seed from 1.74 to 1.34 mm; in the rendered twin the tool then hides
+    /// the LED from a camera at a third of the poses and p95 rose to 1.2–4.9 mm.)
+    pub preplan_tilt_deg: f64,
+    /// Height of the preplan's low LED visits above each cue (m; 0: no visits). They need a
+    /// `preplan_tilt_deg` that lifts the tip to the LED's height. Default 0.
+    pub cue_visit_height_m: f64,
     /// Planned LED positions keep this far inside every image's border (px). Default 25.
     pub image_margin_px: f64,
     /// Joint moves run at this fraction of the speed limits. Default 0.5.
@@ -103,6 +112,8 @@ impl Default for TeachConfig {
             preplan_size_m: [0.40, 0.34, 0.20],
             preplan_clearance_m: 0.03,
             image_margin_px: 25.0,
+            cue_visit_height_m: 0.0,
+            preplan_tilt_deg: 0.0,
             joint_speed_fraction: 0.5,
             approach_speed_m_s: 0.05,
             process_speed_m_s: 0.1,
@@ -146,6 +157,7 @@ impl TeachConfig {
         let non_negative = [
             ("near_weight", self.near_weight),
             ("preplan_clearance_m", self.preplan_clearance_m),
+            ("cue_visit_height_m", self.cue_visit_height_m),
             ("image_margin_px", self.image_margin_px),
         ];
         for (k, v) in non_negative {
@@ -164,6 +176,12 @@ impl TeachConfig {
         }
         if self.cue_observations == 0 {
             return Err(bad("cue_observations", "must be at least 1".into()));
+        }
+        if !(self.preplan_tilt_deg.is_finite() && self.preplan_tilt_deg.abs() <= 80.0) {
+            return Err(bad(
+                "preplan_tilt_deg",
+                format!("{} is outside -80..80", self.preplan_tilt_deg),
+            ));
         }
         if self.max_steps == 0 {
             return Err(bad("max_steps", "must be at least 1".into()));

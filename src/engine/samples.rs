@@ -69,11 +69,12 @@ pub struct RefitReport {
 /// A sample whose residual exceeds `OUTLIER_FACTOR ×` the fit's median residual and
 /// `OUTLIER_FLOOR_PX` is a false or biased detection (a reflection, an LED half hidden by the
 /// tool) and is left out of the fit. The median, not the RMS, so that the outliers themselves
-/// do not widen the limit; in the twin the good samples' median is ~0.05 px and half-hidden
-/// LEDs sit 0.3–0.9 px off.
-const OUTLIER_FACTOR: f64 = 5.0;
+/// do not widen the limit. For Gaussian noise of σ per coordinate the median residual is
+/// 1.18 σ, so the limit is 3.5 σ (0.2 % of good samples lost); in the twin good samples'
+/// median is ~0.06 px and LEDs half hidden by the tool sit 0.2–0.9 px off.
+const OUTLIER_FACTOR: f64 = 3.0;
 /// See [`OUTLIER_FACTOR`] (px).
-const OUTLIER_FLOOR_PX: f64 = 0.25;
+const OUTLIER_FLOOR_PX: f64 = 0.15;
 /// Rounds of outlier rejection (each refits without the samples the last one marked).
 const OUTLIER_ROUNDS: usize = 3;
 /// Fewest samples a camera needs for an 18-parameter fit with a margin.

@@ -39,6 +39,11 @@ fn in_configuration(arm: &OpwArm, sols: &[Joints], reference: &Joints) -> Option
         .copied()
 }
 
+/// Spacing of the low LED visits around each cue (m).
+const CUE_VISIT_SPREAD_M: f64 = 0.025;
+/// No point of the tool comes closer than this to the cue plane on a low visit (m).
+const CUE_VISIT_CLEARANCE_M: f64 = 0.012;
+
 /// A line of progress for the user (the CLI prints them; tests drop them).
 pub type Progress = Box<dyn FnMut(&str)>;
 
@@ -210,6 +215,26 @@ impl Engine {
         ))
     }
 
+    /// The preplan's tool rotation for an LED at `led_bf`: pointing down with the LED toward
+    /// the cameras, then tipped by `preplan_tilt_deg` about the horizontal axis across the
+    /// LED's side, the way that lifts the tip toward the LED's height (so the LED can go low
+    /// without the tip touching the plate).
+    fn preplan_rotation(&self, led_bf: &Vector3<f64>) -> UnitQuaternion<f64> {
+        let base = self.facing_rotation(led_bf, &-Vector3::z(), 0.0);
+        let l = self.tip_from_led.translation.vector;
+        let lat_w = base * Vector3::new(l.x, l.y, 0.0).normalize();
+        let axis = nalgebra::Unit::new_normalize(Vector3::z().cross(&lat_w));
+        let t = self.config.preplan_tilt_deg.to_radians();
+        [t, -t]
+            .iter()
+            .map(|a| UnitQuaternion::from_axis_angle(&axis, *a) * base)
+            .max_by(|a, b| {
+                let lift = |r: &UnitQuaternion<f64>| -(r * l).z;
+                lift(a).total_cmp(&lift(b))
+            })
+            .expect("two candidates")
+    }
+
     /// Observes the LED in every camera; a camera that misses is asked once more.
     fn observe_led_all(&mut self, cell: &mut dyn Cell) -> Result<Vec<Option<Vector2<f64>>>> {
         let mut uvs = Vec::with_capacity(self.models.len());
@@ -338,8 +363,9 @@ impl Engine {
     fn plan_preplan(&self, cell: &mut dyn Cell, centre_bf: &Vector3<f64>) -> Result<Vec<Joints>> {
         let [nx, ny, nz] = self.config.preplan_grid;
         let [sx, sy, sz] = self.config.preplan_size_m;
-        let led_above_tip = -self.tip_from_led.translation.vector.z;
-        let z0 = centre_bf.z + self.config.preplan_clearance_m + led_above_tip;
+        let r0 = self.preplan_rotation(centre_bf);
+        let led_above_tip = (r0 * self.tip_from_led.translation.vector).z;
+        let z0 = centre_bf.z + self.config.preplan_clearance_m + led_above_tip.max(0.0);
         let rot = self.setup.nominal_bf_from_pf.rotation;
         let cues = &self.setup.cues_pf_m;
         let centroid_pf = (cues[0] + cues[1] + cues[2]) / 3.0;
@@ -379,10 +405,10 @@ impl Engine {
                     if !self.in_view(&led) {
                         continue;
                     }
-                    let rot = self.facing_rotation(&led, &-Vector3::z(), 0.0);
+                    let rot = self.preplan_rotation(&led);
                     let tip = led - rot * self.tip_from_led.translation.vector;
                     let pose = Isometry3::from_parts(Translation3::from(tip), rot);
-                    if hits_part(&pose) {
+                    if hits_part(&pose) || tip.z < centre_bf.z + self.config.preplan_clearance_m {
                         continue;
                     }
                     let sols = cell.arm().inverse(&pose, &self.setup.tip_frame, Some(&q));
@@ -390,6 +416,45 @@ impl Engine {
                         .ok()
                         .and_then(|s| in_configuration(cell.arm(), &s, &self.setup.clear_joints))
                     {
+                        q = sol;
+                        out.push(q);
+                    }
+                }
+            }
+        }
+        // Low visits: the grid keeps the LED ≥ 11 cm above the cue plane (it rides 7.8 cm
+        // above the tip of a tool pointing down), so the cues would be triangulated by
+        // extrapolating the models. A 3 × 3 pattern of LED positions just above each cue, the
+        // tool tilted until its tip is no lower than the LED, puts samples where the cues are.
+        if self.config.cue_visit_height_m > 0.0 {
+            let plane = centre_bf.z;
+            for c in cues {
+                let c_bf = (rough_bf_from_pf * Point3::from(*c)).coords;
+                for (dx, dy) in [-1.0, 0.0, 1.0]
+                    .iter()
+                    .flat_map(|a| [-1.0, 0.0, 1.0].map(|b| (*a, b)))
+                {
+                    let d = CUE_VISIT_SPREAD_M;
+                    let led = c_bf + Vector3::new(d * dx, d * dy, self.config.cue_visit_height_m);
+                    if !self.in_view(&led) {
+                        continue;
+                    }
+                    let rot = self.preplan_rotation(&led);
+                    let tip = led - rot * self.tip_from_led.translation.vector;
+                    let pose = Isometry3::from_parts(Translation3::from(tip), rot);
+                    let tool_clear = (0..=8).all(|k| {
+                        (pose * Point3::new(0.0, 0.0, -0.025 * k as f64)).z
+                            >= plane + CUE_VISIT_CLEARANCE_M
+                    });
+                    if !tool_clear || hits_part(&pose) {
+                        continue;
+                    }
+                    let found = cell
+                        .arm()
+                        .inverse(&pose, &self.setup.tip_frame, Some(&q))
+                        .ok()
+                        .and_then(|s| in_configuration(cell.arm(), &s, &self.setup.clear_joints));
+                    if let Some(sol) = found {
                         q = sol;
                         out.push(q);
                     }

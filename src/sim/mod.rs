@@ -2,6 +2,7 @@
 //! noise, and ground truth (physics and the twin's Cell come with later work).
 
 mod analytic;
+mod bystander;
 mod cell_render;
 mod distortion;
 mod gpu;
@@ -14,6 +15,7 @@ mod twin_cell;
 mod view;
 
 pub use analytic::{analytic_cues, analytic_led};
+pub use bystander::Bystander;
 pub use cell_render::{CellRenderer, CellTruth, TwinCamera, RENDER_SCALE};
 pub use distortion::DistortionMap;
 pub use gpu::{ClipVertex, OffscreenRenderer};

@@ -220,6 +220,16 @@ impl TwinWorld {
         &self.ink
     }
 
+    /// What a bystander sees of the cell now (the TRUE state: for pictures, not for the
+    /// engine), the LED lit or not.
+    pub fn bystander_frame(
+        &self,
+        bystander: &super::bystander::Bystander,
+        led_on: bool,
+    ) -> Result<RgbImage> {
+        bystander.frame(&self.cell.drawables(&self.truth, led_on)?)
+    }
+
     /// GROUND TRUTH: the true state were the arm at commanded joints `q` (no repeatability
     /// draw: the arm's systematic error only).
     pub fn truth_at(&self, q: &Joints) -> Result<CellTruth> {

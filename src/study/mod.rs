@@ -1,9 +1,11 @@
 //! Studies on the twin: they drive the engine through the `Cell` trait and then, unlike the
 //! engine, read the twin's ground truth to measure what the engine achieved.
 
+mod animation;
 mod rehearsal;
 mod stats;
 
+pub use animation::{Recorder, MAX_FRAMES};
 pub use rehearsal::{
     rehearse, RehearsalOptions, RehearsalReport, ReteachReport, Summary, TargetReport,
 };

@@ -3,18 +3,21 @@
 //! beside the "fully calibrated" baseline the paper argues against (calibrate once in preplan,
 //! map the targets through the estimated fixture pose, no local refinement).
 
+use std::cell::RefCell;
 use std::path::{Path, PathBuf};
+use std::rc::Rc;
 use std::time::Instant;
 
 use image::{Rgb, RgbImage};
 use nalgebra::{Isometry3, Point3};
 use serde::Serialize;
 
+use super::animation::Recorder;
 use super::stats::percentile;
 use crate::atomic_file::write_atomic;
 use crate::engine::{Engine, PreplanReport, Progress, TaughtProgram};
 use crate::error::{Error, Result};
-use crate::sim::{Scene, SensorMode, TwinWorld};
+use crate::sim::{Bystander, Scene, SensorMode, TwinWorld};
 use crate::vision::{draw_label, write_png};
 
 /// What to rehearse and where to write it.
@@ -31,6 +34,9 @@ pub struct RehearsalOptions {
     /// How the operator moves the fixture before the second repeat: (dx, dy) in BF (m) and a
     /// turn about its origin (deg). Default (12 mm, 9 mm, 3°): 15 mm and 3°.
     pub fixture_move: (f64, f64, f64),
+    /// Also write `animation.gif` (needs `out` and a graphics adapter): the arm teaching, seen
+    /// by a bystander camera. Default false.
+    pub animate: bool,
 }
 
 impl RehearsalOptions {
@@ -42,6 +48,7 @@ impl RehearsalOptions {
             sensor: SensorMode::Rendered,
             out: None,
             fixture_move: (0.012, 0.009, 3.0),
+            animate: false,
         }
     }
 }
@@ -304,23 +311,44 @@ pub fn rehearse(options: &RehearsalOptions, progress: Progress) -> Result<Rehear
     let seed = options.seed.unwrap_or(scene.seed);
     let targets = scene.targets.clone();
     let config = scene.teach.clone();
-    let mut twin = TwinWorld::new(scene, seed, options.sensor)?;
-    let mut engine = Engine::new(&mut twin, config)?.with_progress(progress);
+    let bystander = match (options.animate, &options.out) {
+        (false, _) => None,
+        (true, None) => {
+            return Err(Error::InvalidArgument {
+                name: "animate".into(),
+                message: "an animation needs an output folder".into(),
+            })
+        }
+        (true, Some(_)) => Some(Bystander::new(&scene, 480, 360)?),
+    };
+    let twin = TwinWorld::new(scene, seed, options.sensor)?;
+    // The engine's progress lines go to the caller and caption the animation's frames.
+    let caption = Rc::new(RefCell::new(String::from("start")));
+    let progress = {
+        let caption = caption.clone();
+        let mut outer = progress;
+        Box::new(move |line: &str| {
+            *caption.borrow_mut() = line.to_string();
+            outer(line);
+        })
+    };
+    let mut cell = Recorder::new(twin, bystander, caption);
+    let mut engine = Engine::new(&mut cell, config)?.with_progress(progress);
 
-    let preplan = engine.preplan(&mut twin)?;
-    engine.detect(&mut twin)?;
+    let preplan = engine.preplan(&mut cell)?;
+    engine.detect(&mut cell)?;
     let baseline_pf = engine.fixture().expect("detected").bf_from_pf;
-    let program = engine.teach(&mut twin, &targets)?;
+    let program = engine.teach(&mut cell, &targets)?;
     let teach_wall_s = started.elapsed().as_secs_f64();
-    let teach_cell_s = twin.clock_s();
-    let mut reports = measure(&twin, &program, Some(&baseline_pf))?;
+    let teach_cell_s = cell.twin.clock_s();
+    let mut reports = measure(&cell.twin, &program, Some(&baseline_pf))?;
 
     if let Some(dir) = &options.out {
         program.save(&dir.join("program"))?;
         if options.sensor == SensorMode::Rendered {
-            let setup = twin.setup().clone();
+            let setup = cell.twin.setup().clone();
             for cam in 0..program.cameras.len() {
-                let mut frame = twin.capture_burst(cam)?.swap_remove(0);
+                let mut frame = cell.twin.capture_burst(cam)?.swap_remove(0);
                 overlay(&mut frame, &program, cam, &setup);
                 write_png(
                     &dir.join(format!("overlay_{}.png", program.cameras[cam].name)),
@@ -331,18 +359,21 @@ pub fn rehearse(options: &RehearsalOptions, progress: Progress) -> Result<Rehear
     }
 
     // Repeat with nothing moved: no re-teach expected.
-    let first = engine.repeat(&mut twin, &program, &targets)?;
-    add_repeat_errors(&twin, &mut reports);
+    let first = engine.repeat(&mut cell, &program, &targets)?;
+    add_repeat_errors(&cell.twin, &mut reports);
 
     // The operator moves the fixture; repeat must notice and re-teach.
     let (dx, dy, dyaw) = options.fixture_move;
-    twin.move_fixture(dx, dy, dyaw)?;
-    let second = engine.repeat(&mut twin, &first.program, &targets)?;
-    let mut moved = measure(&twin, &second.program, None)?;
-    add_repeat_errors(&twin, &mut moved);
+    cell.twin.move_fixture(dx, dy, dyaw)?;
+    let second = engine.repeat(&mut cell, &first.program, &targets)?;
+    let mut moved = measure(&cell.twin, &second.program, None)?;
+    add_repeat_errors(&cell.twin, &mut moved);
     if let Some(dir) = &options.out {
         if second.reteach {
             second.program.save(&dir.join("program_reteach"))?;
+        }
+        if options.animate {
+            cell.write_gif(&dir.join("animation.gif"), 120)?;
         }
     }
     let moved_e: Vec<f64> = moved.iter().map(|r| r.error_mm).collect();

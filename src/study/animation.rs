@@ -1,0 +1,143 @@
+//! The rehearsal's animation: the twin driven through a recording [`Cell`] that draws a
+//! bystander's frame after every move, captioned with the engine's latest progress line, and
+//! the frames written as an animated GIF.
+
+use std::cell::RefCell;
+use std::path::Path;
+use std::rc::Rc;
+
+use image::codecs::gif::{GifEncoder, Repeat};
+use image::{Delay, Frame, Rgb, RgbImage, RgbaImage};
+use nalgebra::{Isometry3, Vector2};
+
+use crate::atomic_file::write_atomic;
+use crate::engine::{Cell, CellSetup};
+use crate::error::{Error, Result};
+use crate::robot::{Joints, OpwArm};
+use crate::sim::{Bystander, TwinWorld};
+use crate::vision::draw_label;
+
+/// Most frames kept in an animation (evenly chosen), so that the GIF stays a few MB.
+pub const MAX_FRAMES: usize = 160;
+
+/// The twin as the engine's `Cell`, drawing a bystander frame after each move when asked.
+pub struct Recorder {
+    /// The twin (ground truth stays reachable for the study through it).
+    pub twin: TwinWorld,
+    bystander: Option<Bystander>,
+    caption: Rc<RefCell<String>>,
+    frames: Vec<RgbImage>,
+}
+
+impl std::fmt::Debug for Recorder {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Recorder")
+            .field("frames", &self.frames.len())
+            .finish()
+    }
+}
+
+impl Recorder {
+    /// Wraps `twin`; with a bystander, every move adds a frame captioned with `caption`'s
+    /// current text.
+    pub fn new(
+        twin: TwinWorld,
+        bystander: Option<Bystander>,
+        caption: Rc<RefCell<String>>,
+    ) -> Self {
+        Recorder {
+            twin,
+            bystander,
+            caption,
+            frames: Vec::new(),
+        }
+    }
+
+    fn snap(&mut self) -> Result<()> {
+        if let Some(b) = &self.bystander {
+            let mut img = self.twin.bystander_frame(b, true)?;
+            let text = self.caption.borrow().clone();
+            let y = img.height() as i32 - 16;
+            draw_label(&mut img, 6, y, &text, Rgb([255, 255, 255]));
+            self.frames.push(img);
+        }
+        Ok(())
+    }
+
+    /// Frames recorded so far.
+    pub fn frame_count(&self) -> usize {
+        self.frames.len()
+    }
+
+    /// Writes the frames as an animated GIF (looping, `delay_ms` per frame, at most
+    /// [`MAX_FRAMES`] evenly chosen), atomically.
+    pub fn write_gif(&self, path: &Path, delay_ms: u32) -> Result<()> {
+        if self.frames.is_empty() {
+            return Err(Error::InvalidArgument {
+                name: "animation".into(),
+                message: "no frames were recorded".into(),
+            });
+        }
+        let n = self.frames.len();
+        let keep = n.min(MAX_FRAMES);
+        let mut bytes = Vec::new();
+        {
+            let mut enc = GifEncoder::new_with_speed(&mut bytes, 20);
+            let gif_err = |e: image::ImageError| Error::InvalidArgument {
+                name: "animation".into(),
+                message: format!("GIF encoding failed: {e}"),
+            };
+            enc.set_repeat(Repeat::Infinite).map_err(gif_err)?;
+            for k in 0..keep {
+                let img = &self.frames[k * n / keep];
+                let rgba = RgbaImage::from_fn(img.width(), img.height(), |x, y| {
+                    let p = img.get_pixel(x, y);
+                    image::Rgba([p[0], p[1], p[2], 255])
+                });
+                let delay = Delay::from_numer_denom_ms(delay_ms, 1);
+                enc.encode_frame(Frame::from_parts(rgba, 0, 0, delay))
+                    .map_err(gif_err)?;
+            }
+        }
+        write_atomic(path, &bytes)
+    }
+}
+
+impl Cell for Recorder {
+    fn setup(&self) -> &CellSetup {
+        Cell::setup(&self.twin)
+    }
+    fn arm(&self) -> &OpwArm {
+        Cell::arm(&self.twin)
+    }
+    fn joints(&mut self) -> Result<Joints> {
+        Cell::joints(&mut self.twin)
+    }
+    fn reported_pose(&mut self, frame: &str) -> Result<Isometry3<f64>> {
+        Cell::reported_pose(&mut self.twin, frame)
+    }
+    fn move_joints(&mut self, q: &Joints, speed_fraction: f64) -> Result<()> {
+        Cell::move_joints(&mut self.twin, q, speed_fraction)?;
+        self.snap()
+    }
+    fn move_linear(&mut self, goal: &Isometry3<f64>, frame: &str, speed_m_s: f64) -> Result<()> {
+        Cell::move_linear(&mut self.twin, goal, frame, speed_m_s)?;
+        self.snap()
+    }
+    fn run_path(&mut self, poses: &[Isometry3<f64>], frame: &str, speed_m_s: f64) -> Result<()> {
+        Cell::run_path(&mut self.twin, poses, frame, speed_m_s)?;
+        self.snap()
+    }
+    fn capture_burst(&mut self, cam: usize) -> Result<Vec<RgbImage>> {
+        Cell::capture_burst(&mut self.twin, cam)
+    }
+    fn observe_led(&mut self, cam: usize) -> Result<Option<Vector2<f64>>> {
+        Cell::observe_led(&mut self.twin, cam)
+    }
+    fn observe_cues(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
+        Cell::observe_cues(&mut self.twin, cam)
+    }
+    fn stop(&mut self) -> Result<()> {
+        Cell::stop(&mut self.twin)
+    }
+}
