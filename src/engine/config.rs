@@ -87,6 +87,9 @@ pub struct TeachConfig {
     pub local_model: LocalModel,
     /// Cue observations (bursts per camera) averaged at each detection. Default 3.
     pub cue_observations: usize,
+    /// The fixture rests on a level table: its pose is a turn about BF's z and a shift (see
+    /// `estimate_fixture`). Default true.
+    pub level_fixture: bool,
     /// LED observations added at the reached pose before the target is accepted (their mean
     /// beats the noise of one stereo sample, ~1 mm in depth at this baseline). Default 4.
     pub dwell_observations: usize,
@@ -123,6 +126,7 @@ impl Default for TeachConfig {
             local_model: LocalModel::RigidShift,
             cue_observations: 3,
             dwell_observations: 4,
+            level_fixture: true,
             redetect_each_target: false,
         }
     }

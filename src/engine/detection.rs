@@ -71,6 +71,34 @@ pub fn rigid_fit(from: &[Vector3<f64>; 3], to: &[Vector3<f64>; 3]) -> Result<Iso
     Ok(Isometry3::from_parts(Translation3::from(ct - q * cf), q))
 }
 
+/// The transform `T = shift · Rz(ψ) · level` minimising `Σ |T·from_i − to_i|²` over the shift
+/// and the turn ψ about BF's z, `level` fixed (a fixture resting on a level table): the 2-D
+/// Kabsch solution in the horizontal plane, the height from the mean.
+pub fn level_fit(
+    from: &[Vector3<f64>; 3],
+    to: &[Vector3<f64>; 3],
+    level: &UnitQuaternion<f64>,
+) -> Result<Isometry3<f64>> {
+    let f: Vec<Vector3<f64>> = from.iter().map(|p| level * p).collect();
+    let cf = (f[0] + f[1] + f[2]) / 3.0;
+    let ct = (to[0] + to[1] + to[2]) / 3.0;
+    let (mut sxx, mut sxy) = (0.0, 0.0);
+    for (a, b) in f.iter().zip(to) {
+        let (a, b) = (a - cf, b - ct);
+        sxx += a.x * b.x + a.y * b.y;
+        sxy += a.x * b.y - a.y * b.x;
+    }
+    if sxx.abs() + sxy.abs() < 1e-12 {
+        return Err(Error::DegeneratePoints {
+            what: "fixture pose",
+            detail: "the cues do not span the plane".into(),
+        });
+    }
+    let turn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), sxy.atan2(sxx));
+    let q = turn * level;
+    Ok(Isometry3::from_parts(Translation3::from(ct - turn * cf), q))
+}
+
 fn sides(p: &[Vector3<f64>; 3]) -> [f64; 3] {
     [
         (p[1] - p[2]).norm(),
@@ -244,10 +272,19 @@ pub fn match_cues(
 
 /// Algorithm 1's `estimate3DPose(P_C^U, Γ_C)`: the fixture pose from labelled cue images
 /// (`cues_uv_px[i]` for camera i, design order) and the current models.
+///
+/// With `level`, the fixture is taken to rest on a level table, as the cell file says (its
+/// PF axis along the cue plane's normal is BF's z, as at its nominal pose): the cue plane's
+/// height is the mean height of the triangulated cues, each cue is where the cameras' rays
+/// through it meet that plane (the mean over cameras), and the pose is a turn about BF's z
+/// plus a shift ([`level_fit`]). At a 150 mm baseline stereo depth is 14 mm per pixel of
+/// disparity while a ray meets a known plane to a tenth of that, so this trades the depth
+/// noise of three cues (which tilts the frame) for that of their mean height.
 pub fn estimate_fixture(
     models: &[Cahvor],
     setup: &CellSetup,
     cues_uv_px: &[[Vector2<f64>; 3]],
+    level: bool,
 ) -> Result<FixtureEstimate> {
     let mut corrected: Vec<[Vector2<f64>; 3]> = cues_uv_px.to_vec();
     let mut result = None;
@@ -262,7 +299,26 @@ pub fn estimate_fixture(
                 worst_px = worst_px.max(r.norm());
             }
         }
-        let bf_from_pf = rigid_fit(&setup.cues_pf_m, &pts)?;
+        let bf_from_pf = if level {
+            let height = (pts[0].z + pts[1].z + pts[2].z) / 3.0;
+            for (c, p) in pts.iter_mut().enumerate() {
+                let mut sum = Vector3::zeros();
+                for (m, cam) in models.iter().zip(&corrected) {
+                    let ray = m.unproject(&cam[c]);
+                    let t = (height - ray.origin.z) / ray.direction.z;
+                    if !(t.is_finite() && t > 0.0) {
+                        return Err(Error::Triangulation(format!(
+                            "cue {c}: a camera's ray does not meet the cue plane (z = {height:.4} m)"
+                        )));
+                    }
+                    sum += ray.origin + t * ray.direction;
+                }
+                *p = sum / models.len() as f64;
+            }
+            level_fit(&setup.cues_pf_m, &pts, &setup.nominal_bf_from_pf.rotation)?
+        } else {
+            rigid_fit(&setup.cues_pf_m, &pts)?
+        };
         let shape = (0..3)
             .map(|c| {
                 (bf_from_pf * nalgebra::Point3::from(setup.cues_pf_m[c])

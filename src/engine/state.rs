@@ -507,7 +507,12 @@ impl Engine {
             self.config.max_cue_residual_px,
             self.config.min_side_difference_m,
         )?;
-        let f = estimate_fixture(&self.models, &self.setup, &labelled)?;
+        let f = estimate_fixture(
+            &self.models,
+            &self.setup,
+            &labelled,
+            self.config.level_fixture,
+        )?;
         self.fixture = Some(f.clone());
         Ok(f)
     }
@@ -687,7 +692,7 @@ impl Engine {
         let Some(cues) = self.fixture.as_ref().map(|f| f.cues_uv_px.clone()) else {
             return;
         };
-        match estimate_fixture(&self.models, &self.setup, &cues) {
+        match estimate_fixture(&self.models, &self.setup, &cues, self.config.level_fixture) {
             Ok(f) => self.fixture = Some(f),
             Err(e) => {
                 let note = format!("target {target_id}: fixture re-estimate failed ({e}); kept");
@@ -833,7 +838,8 @@ impl Engine {
         }
         // The final models and fixture describe the program; re-estimate once with them.
         let cues = self.fixture_or_err()?.cues_uv_px.clone();
-        let fixture = estimate_fixture(&self.models, &self.setup, &cues)?;
+        let fixture =
+            estimate_fixture(&self.models, &self.setup, &cues, self.config.level_fixture)?;
         Ok(TaughtProgram {
             version: PROGRAM_VERSION,
             tip_frame: self.setup.tip_frame.clone(),
