@@ -158,6 +158,7 @@ struct Spoiled<'a> {
     hide_led_calls: std::ops::Range<usize>,
     bend_led_calls: std::ops::Range<usize>,
     drop_cue_in_camera: Option<usize>,
+    scramble_led: bool,
 }
 
 impl<'a> Spoiled<'a> {
@@ -168,6 +169,7 @@ impl<'a> Spoiled<'a> {
             hide_led_calls: 0..0,
             bend_led_calls: 0..0,
             drop_cue_in_camera: None,
+            scramble_led: false,
         }
     }
 }
@@ -203,6 +205,12 @@ impl Cell for Spoiled<'_> {
         }
         if self.bend_led_calls.contains(&k) {
             return Ok(uv.map(|p| p + Vector2::new(30.0, -20.0)));
+        }
+        if self.scramble_led {
+            // A deterministic scramble: 0..200 px in each coordinate.
+            let h = (k as f64 * 0.618_033_988_75).fract();
+            let g = (k as f64 * 0.414_213_562_37).fract();
+            return Ok(uv.map(|p| p + Vector2::new(200.0 * h, 200.0 * g)));
         }
         Ok(uv)
     }
@@ -277,6 +285,23 @@ fn false_led_detection_is_left_out_of_the_fit() {
     let pre = e.preplan(&mut cell).unwrap();
     assert!(e.samples().iter().any(|s| s.outlier.iter().any(|&o| o)));
     assert!(pre.rms_px.iter().all(|&r| r < 1.0), "{:?}", pre.rms_px);
+}
+
+/// LED detections that make no sense (every one thrown 0–200 px off, as a camera pointed at
+/// the wrong robot would give): the preplan's fit does not converge to a model and the
+/// rehearsal stops with an error that says so — no panic, no model.
+#[test]
+fn diverging_fit_is_a_named_error() {
+    let mut twin = analytic_twin(4);
+    let s = scene();
+    let mut cell = Spoiled::new(&mut twin);
+    cell.scramble_led = true;
+    let mut e = Engine::new(&mut cell, s.teach.clone()).unwrap();
+    let err = e.preplan(&mut cell).unwrap_err().to_string();
+    assert!(
+        err.contains("diverged") && err.contains("camera 0 (left)"),
+        "{err}"
+    );
 }
 
 /// A cue lost in one camera: detection fails with an error that names the camera and says a

@@ -321,10 +321,19 @@ impl Engine {
                     got: obs.len(),
                 });
             }
-            let c = &self.setup.cameras[cam];
+            let c = self.setup.cameras[cam].clone();
+            // Errors name the camera.
+            let name = |e: Error| match e {
+                Error::FitDiverged { what, reason } => Error::FitDiverged {
+                    what,
+                    reason: format!("camera {} ({}): {reason}", cam, c.name),
+                },
+                other => other,
+            };
             let start =
-                initial_cahvor_from_nominal(&c.nominal.k, &obs, Some(c.nominal.camera_from_world))?;
-            let fit = fit_cahvor(&obs, &start, &FitOptions::default())?;
+                initial_cahvor_from_nominal(&c.nominal.k, &obs, Some(c.nominal.camera_from_world))
+                    .map_err(name)?;
+            let fit = fit_cahvor(&obs, &start, &FitOptions::default()).map_err(name)?;
             self.models[cam] = fit.model;
             let report = refit_camera(
                 &mut self.samples,
@@ -333,7 +342,8 @@ impl Engine {
                 None,
                 0.0,
                 1.0,
-            )?;
+            )
+            .map_err(name)?;
             rms.push(report.rms_px);
             self.say(&format!(
                 "preplan: camera {} fitted to {} samples, RMS {:.3} px{}",
