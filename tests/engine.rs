@@ -419,3 +419,30 @@ fn animation_is_written() {
     assert_eq!(frames[0].buffer().dimensions(), (480, 360));
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// A program saved and loaded back repeats without teaching: a fresh engine on the same cell
+/// adopts it, finds the cues where they were, and the twin's true tip retraces the taught one.
+#[test]
+fn loaded_program_repeats_without_teaching() {
+    let out = out_dir("reload");
+    let s = scene();
+    let mut twin = analytic_twin(8);
+    let taught = {
+        let mut e = Engine::new(&mut twin, s.teach.clone()).unwrap();
+        e.preplan(&mut twin).unwrap();
+        e.detect(&mut twin).unwrap();
+        e.teach(&mut twin, &s.targets[..3]).unwrap()
+    };
+    let path = taught.save(&out).unwrap();
+    let loaded = TaughtProgram::load(&path).unwrap();
+    assert_eq!(loaded.targets.len(), 3);
+    let mut fresh = Engine::new(&mut twin, s.teach.clone()).unwrap();
+    let outcome = fresh.repeat(&mut twin, &loaded, &s.targets[..3]).unwrap();
+    assert!(!outcome.reteach, "cue shift {} px", outcome.cue_shift_px);
+    for (t, tip) in loaded.targets.iter().zip(twin.path_tips()) {
+        let at = twin.truth_at(&t.joints_rad).unwrap().tip_bf;
+        // Repeatability only: 12 µrad per joint.
+        assert!((tip - at).norm() < 1e-4, "{}: {} m", t.id, (tip - at).norm());
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
