@@ -30,8 +30,8 @@ fn out_dir(name: &str) -> PathBuf {
 
 /// The rehearsal on the analytic sensor: every target taught, repeat re-teaches when (and only
 /// when) the fixture moved, the method beats the calibrated-once baseline, and the outputs
-/// carry the keys other tools read. Measured on the default seed: p95 0.44 mm against 0.77 mm
-/// for the baseline, 1.10 mm after the re-teach.
+/// carry the keys other tools read. Measured on the default seed: p95 0.71 mm against 1.35 mm
+/// for the baseline, 0.45 mm after the re-teach.
 #[test]
 fn analytic_rehearsal_end_to_end() {
     let out = out_dir("analytic");
@@ -442,7 +442,12 @@ fn loaded_program_repeats_without_teaching() {
     for (t, tip) in loaded.targets.iter().zip(twin.path_tips()) {
         let at = twin.truth_at(&t.joints_rad).unwrap().tip_bf;
         // Repeatability only: 12 µrad per joint.
-        assert!((tip - at).norm() < 1e-4, "{}: {} m", t.id, (tip - at).norm());
+        assert!(
+            (tip - at).norm() < 1e-4,
+            "{}: {} m",
+            t.id,
+            (tip - at).norm()
+        );
     }
     let _ = std::fs::remove_dir_all(&out);
 }

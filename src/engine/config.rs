@@ -61,9 +61,9 @@ pub struct TeachConfig {
     pub preplan_clearance_m: f64,
     /// The preplan's tool tilt from pointing straight down (deg), toward lifting the tip to the
     /// LED's height: lets the LED sample low over the plate (see `cue_visit_height_m`).
-    /// Default 0. (At 45°, with low visits, the analytic twin's p95 fell from 0.72 to 0.81 mm
-    /// median but its worst seed from 1.74 to 1.34 mm; in the rendered twin the tool then hides
-    /// the LED from a camera at a third of the poses and p95 rose to 1.2–4.9 mm.)
+    /// Default 0. (At 45°, with low visits, an analytic twin without occlusion improved its
+    /// worst seed from 1.74 to 1.34 mm p95; but the tool then hides the LED from a camera at a
+    /// third of the poses, and in the rendered twin p95 rose to 1.2–4.9 mm.)
     pub preplan_tilt_deg: f64,
     /// Height of the preplan's low LED visits above each cue (m; 0: no visits). They need a
     /// `preplan_tilt_deg` that lifts the tip to the LED's height. Default 0.

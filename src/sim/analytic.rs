@@ -10,7 +10,9 @@
 //!   included, and fitted), not the projection of the disc's centre — moved by the first
 //!   frame's vibration and Gaussian noise of `analytic.cue_sigma_px`.
 //!
-//! Occlusion is not modelled: every point in front of a camera is seen.
+//! Occlusion of the LED by the arm and the tool is decided by the twin (a ray cast:
+//! [`super::occlusion`]); a partly hidden LED's biased centre, and cues hidden by the arm, are
+//! not modelled.
 
 use nalgebra::{Isometry3, Vector2, Vector3};
 use rand::Rng;

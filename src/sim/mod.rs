@@ -7,6 +7,7 @@ mod cell_render;
 mod distortion;
 mod gpu;
 mod mesh;
+mod occlusion;
 mod physics;
 mod scene;
 mod sensor;
@@ -20,6 +21,7 @@ pub use cell_render::{CellRenderer, CellTruth, TwinCamera, RENDER_SCALE};
 pub use distortion::DistortionMap;
 pub use gpu::{ClipVertex, OffscreenRenderer};
 pub use mesh::{load_mesh, triangles, Triangle};
+pub use occlusion::line_of_sight_blocked;
 pub use physics::{settle_fixture, InkDot, PartSurface, SettledFixture};
 pub use scene::{
     CameraPose, CameraSpec, FixtureSpec, LedSpec, LightingSpec, RobotSpec, Scene, SensorSpec,

@@ -17,12 +17,17 @@ use rand_chacha::ChaCha8Rng;
 
 use super::analytic::{analytic_cues, analytic_led};
 use super::cell_render::{nominal_bf_from_pf, CellRenderer, CellTruth};
+use super::occlusion::line_of_sight_blocked;
 use super::physics::{settle_fixture, InkDot, PartSurface};
 use super::scene::Scene;
 use super::sensor::BurstDraw;
 use crate::engine::{cues_in_burst, led_in_burst, CameraSetup, CellSetup};
 use crate::error::{Error, Result};
 use crate::robot::{linear_path, Joints, LinearPathOptions, OpwArm, SerialChain};
+
+/// The analytic sensor's line of sight to the LED ends this far (m) short of the LED's surface,
+/// so that the LED's own mount does not count as hiding it.
+const LED_SIGHT_MARGIN_M: f64 = 0.002;
 
 /// How the twin's cameras observe.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -289,14 +294,22 @@ impl TwinWorld {
             SensorMode::Analytic => {
                 let model = self.camera(cam)?.true_model;
                 let draw = self.burst_draw(cam)?;
-                Ok(analytic_led(
+                let uv = analytic_led(
                     &self.cell.scene,
                     cam,
                     &model,
                     &self.truth.led_bf,
                     &draw,
                     &mut self.rng,
-                ))
+                );
+                // Hidden by the arm or the tool: as the rendered frames would show it.
+                let blocked = line_of_sight_blocked(
+                    &self.cell.drawables(&self.truth, true)?,
+                    &model.c,
+                    &self.truth.led_bf,
+                    self.cell.scene.led.radius_m + LED_SIGHT_MARGIN_M,
+                );
+                Ok(if blocked { None } else { uv })
             }
         }
     }
