@@ -57,3 +57,73 @@ pub fn line_of_sight_blocked(
 fn z_along_y() -> Isometry3<f32> {
     Isometry3::rotation(Vector3::x() * std::f32::consts::FRAC_PI_2)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Translation3;
+
+    fn drawable(shape: Shape, at: [f64; 3], emissive: bool) -> Drawable {
+        Drawable {
+            shape,
+            bf_from_shape: Isometry3::from_parts(
+                Translation3::new(at[0], at[1], at[2]),
+                nalgebra::UnitQuaternion::identity(),
+            ),
+            rgb: [1.0; 3],
+            emissive,
+        }
+    }
+
+    /// Hand-checked geometry: a segment along x from the origin to (1, 0, 0).
+    #[test]
+    fn blocked_only_by_what_stands_on_the_segment() {
+        let (a, b) = (Vector3::zeros(), Vector3::new(1.0, 0.0, 0.0));
+        let cube = |y: f64| {
+            drawable(
+                Shape::Box {
+                    size: Vector3::repeat(0.1),
+                },
+                [0.5, y, 0.0],
+                false,
+            )
+        };
+        assert!(line_of_sight_blocked(&[cube(0.0)], &a, &b, 0.0));
+        assert!(!line_of_sight_blocked(&[cube(0.2)], &a, &b, 0.0));
+        // A cylinder along z at x = 0.5 crosses the segment; one 0.2 m aside does not.
+        let cyl = |y: f64| {
+            drawable(
+                Shape::Cylinder {
+                    radius: 0.05,
+                    length: 0.4,
+                },
+                [0.5, y, 0.0],
+                false,
+            )
+        };
+        assert!(line_of_sight_blocked(&[cyl(0.0)], &a, &b, 0.0));
+        assert!(!line_of_sight_blocked(&[cyl(0.2)], &a, &b, 0.0));
+        // A cylinder along z standing above the segment's plane (z from 0.1 to 0.5) does not.
+        let high = drawable(
+            Shape::Cylinder {
+                radius: 0.05,
+                length: 0.4,
+            },
+            [0.5, 0.0, 0.3],
+            false,
+        );
+        assert!(!line_of_sight_blocked(&[high], &a, &b, 0.0));
+        // The emissive LED at the end never hides itself; an obstacle at the end is ignored
+        // when the segment stops short of it.
+        let led = drawable(Shape::Sphere { radius: 0.01 }, [1.0, 0.0, 0.0], true);
+        assert!(!line_of_sight_blocked(&[led], &a, &b, 0.0));
+        let at_end = drawable(Shape::Sphere { radius: 0.01 }, [1.0, 0.0, 0.0], false);
+        assert!(line_of_sight_blocked(
+            std::slice::from_ref(&at_end),
+            &a,
+            &b,
+            0.0
+        ));
+        assert!(!line_of_sight_blocked(&[at_end], &a, &b, 0.02));
+    }
+}
