@@ -22,6 +22,14 @@ fn scene() -> Scene {
     Scene::load(&scene_path()).unwrap()
 }
 
+/// The default scene's rehearsal on the analytic sensor, writing into `out` if given.
+fn analytic_options(out: Option<PathBuf>) -> RehearsalOptions {
+    let mut o = RehearsalOptions::new(scene_path());
+    o.sensor = SensorMode::Analytic;
+    o.out = out;
+    o
+}
+
 fn out_dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("teachless-engine-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
@@ -35,9 +43,7 @@ fn out_dir(name: &str) -> PathBuf {
 #[test]
 fn analytic_rehearsal_end_to_end() {
     let out = out_dir("analytic");
-    let mut o = RehearsalOptions::new(scene_path());
-    o.sensor = SensorMode::Analytic;
-    o.out = Some(out.clone());
+    let o = analytic_options(Some(out.clone()));
     let r = rehearse(&o, Box::new(|_| {})).unwrap();
     assert_eq!(r.summary.targets_taught, 14, "skipped: {:?}", r.skipped);
     assert!(
@@ -127,8 +133,7 @@ fn rendered_rehearsal_end_to_end() {
 #[test]
 fn same_seed_same_rehearsal() {
     let run = |seed| {
-        let mut o = RehearsalOptions::new(scene_path());
-        o.sensor = SensorMode::Analytic;
+        let mut o = analytic_options(None);
         o.seed = Some(seed);
         let r = rehearse(&o, Box::new(|_| {})).unwrap();
         r.targets.iter().map(|t| t.error_mm).collect::<Vec<_>>()
@@ -349,9 +354,7 @@ fn unreachable_target_is_skipped_with_a_reason() {
 #[test]
 fn damaged_program_file_is_a_named_error() {
     let out = out_dir("damaged");
-    let mut o = RehearsalOptions::new(scene_path());
-    o.sensor = SensorMode::Analytic;
-    o.out = Some(out.clone());
+    let o = analytic_options(Some(out.clone()));
     rehearse(&o, Box::new(|_| {})).unwrap();
     let path = out.join("program/program.json");
     let text = std::fs::read_to_string(&path).unwrap();
@@ -374,8 +377,6 @@ fn damaged_program_file_is_a_named_error() {
 #[test]
 fn teach_parameters_are_checked_by_name() {
     let text = std::fs::read_to_string(scene_path()).unwrap();
-    let dir = out_dir("config");
-    std::fs::create_dir_all(&dir).unwrap();
     let write = |name: &str, extra: &str| {
         // The scene's relative paths resolve against its folder: keep the copy beside it.
         let p = scene_path().with_file_name(format!(".test-{name}-{}.toml", std::process::id()));
@@ -390,7 +391,6 @@ fn teach_parameters_are_checked_by_name() {
     let err = Scene::load(&unknown).unwrap_err().to_string();
     let _ = std::fs::remove_file(&unknown);
     assert!(err.contains("alfa"), "{err}");
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// `--animate`: the bystander's GIF of the whole rehearsal, captioned by the engine's
@@ -398,9 +398,7 @@ fn teach_parameters_are_checked_by_name() {
 #[test]
 fn animation_is_written() {
     let out = out_dir("animate");
-    let mut o = RehearsalOptions::new(scene_path());
-    o.sensor = SensorMode::Analytic;
-    o.out = Some(out.clone());
+    let mut o = analytic_options(Some(out.clone()));
     o.animate = true;
     match rehearse(&o, Box::new(|_| {})) {
         Ok(_) => {}

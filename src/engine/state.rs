@@ -548,9 +548,9 @@ impl Engine {
     /// spin or, left open, the spin that puts the LED toward the cameras, turned by `extra_spin`.
     fn pf_from_tool(&self, target: &Target, extra_spin_rad: f64) -> Result<Isometry3<f64>> {
         let f = self.fixture_or_err()?;
-        if target.spin_deg.is_some() {
+        if let Some(spin) = target.spin_deg {
             let mut t = target.clone();
-            t.spin_deg = Some(target.spin_deg.unwrap_or(0.0) + extra_spin_rad.to_degrees());
+            t.spin_deg = Some(spin + extra_spin_rad.to_degrees());
             return Ok(t.pf_from_tool(&Vector3::x()));
         }
         let at_bf = f.bf_from_pf * Point3::from(target.position_pf());

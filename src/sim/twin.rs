@@ -90,7 +90,6 @@ impl TwinWorld {
         arm.chain.check_limits(&q)?;
         let truth = cell.truth(&q, &bf_from_pf, Some(&mut rng))?;
         let mut setup = cell_setup(&cell.scene)?;
-        setup.nominal_bf_from_pf = cell.nominal_bf_from_pf();
         setup.part_bounds_pf_m = Some(part.bounds_pf());
         Ok(TwinWorld {
             setup,
