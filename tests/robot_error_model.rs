@@ -162,7 +162,7 @@ fn gravity_torques_match_a_hand_computation() {
     let beyond_2 = [
         (14.0, 0.070),                        // link_2, com x = 0 in its frame
         (16.0, 0.070 + 0.01),                 // link_3
-        (9.0, 0.070 + 0.380 + 0.17),          // link_4
+        (9.0, 0.070 + 0.380 - 0.19),          // link_4: the forearm tube behind the wrist
         (3.0, 0.070 + 0.380 + 0.02),          // link_5
         (0.5, 0.070 + 0.380 + 0.065 - 0.005), // link_6
         (0.4, 0.515 + 0.05),                  // tool: 0.05 along tool0 z = +x

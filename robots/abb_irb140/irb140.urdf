@@ -55,11 +55,13 @@
     <collision><origin xyz="-0.02 0 0.02"/><geometry><box size="0.22 0.20 0.16"/></geometry></collision>
   </link>
 
+  <!-- Joint 4's frame sits at the wrist centre (on the forearm's axis), so the forearm tube
+       reaches back from it towards the elbow. -->
   <link name="link_4">
-    <inertial><origin xyz="0.17 0 0"/><mass value="9.0"/>
+    <inertial><origin xyz="-0.19 0 0"/><mass value="9.0"/>
       <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.08" iyz="0" izz="0.08"/></inertial>
-    <visual><origin xyz="0.17 0 0" rpy="0 1.5708 0"/><geometry><cylinder radius="0.055" length="0.30"/></geometry><material name="abb_orange"/></visual>
-    <collision><origin xyz="0.17 0 0" rpy="0 1.5708 0"/><geometry><cylinder radius="0.06" length="0.30"/></geometry></collision>
+    <visual><origin xyz="-0.19 0 0" rpy="0 1.5708 0"/><geometry><cylinder radius="0.055" length="0.30"/></geometry><material name="abb_orange"/></visual>
+    <collision><origin xyz="-0.19 0 0" rpy="0 1.5708 0"/><geometry><cylinder radius="0.06" length="0.30"/></geometry></collision>
   </link>
 
   <link name="link_5">
@@ -84,7 +86,10 @@
       <inertia ixx="0.0004" ixy="0" ixz="0" iyy="0.0004" iyz="0" izz="0.0001"/></inertial>
     <visual><origin xyz="0 0 0.04"/><geometry><cylinder radius="0.02" length="0.08"/></geometry><material name="white"/></visual>
     <visual><origin xyz="0 0 0.115"/><geometry><cylinder radius="0.006" length="0.07"/></geometry><material name="black"/></visual>
-    <collision><origin xyz="0 0 0.07"/><geometry><cylinder radius="0.02" length="0.14"/></geometry></collision>
+    <collision><origin xyz="0 0 0.04"/><geometry><cylinder radius="0.02" length="0.08"/></geometry></collision>
+    <!-- The nozzle to its tip; the twin's collision check leaves out its last 3 mm (the felt tip
+         that touches the part to draw). -->
+    <collision><origin xyz="0 0 0.115"/><geometry><cylinder radius="0.006" length="0.07"/></geometry></collision>
   </link>
   <link name="tool_tip"/>
 
