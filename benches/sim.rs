@@ -1,13 +1,43 @@
 //! Twin benchmarks (criterion), on llvmpipe here. Targets from issue 3 on a 2-core machine: a
-//! stereo pair rendered and read back ≤ 8 ms; a 10-frame stereo burst ≤ 15 ms.
+//! stereo pair rendered and read back ≤ 8 ms; a 10-frame stereo burst ≤ 15 ms; a simulated
+//! move with settling ≤ 2 ms of CPU (the arm's rapier multibody, servos and collision checks).
 
 use std::hint::black_box;
 use std::path::Path;
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use nalgebra::{Isometry3, Translation3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use teachless::sim::{CellRenderer, Scene};
+use teachless::sim::{CellRenderer, Scene, SensorMode, TwinWorld};
+
+/// Simulated moves of the twin's arm, each to its settled end, alternating between two goals:
+/// a 3 mm linear step of the tool tip at 20 mm/s (what an approach step of the teach does),
+/// and a 40° joint move of the whole arm at full speed (a preplan move).
+fn moves(c: &mut Criterion) {
+    let scene =
+        Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/glue_cell.toml")).unwrap();
+    let mut w = TwinWorld::new(scene, 1, SensorMode::Analytic).unwrap();
+    let a = w.reported_pose("tool_tip").unwrap();
+    let b = Translation3::new(0.003, 0.0, 0.0) * a;
+    let mut flip = false;
+    c.bench_function("move_linear_3mm_settled", |bn| {
+        bn.iter(|| {
+            flip = !flip;
+            let goal: &Isometry3<f64> = if flip { &b } else { &a };
+            black_box(w.move_linear(goal, "tool_tip", 0.02).unwrap());
+        })
+    });
+    let q0 = w.joints();
+    let mut q1 = q0;
+    q1[0] += 40f64.to_radians();
+    c.bench_function("move_joints_40deg_settled", |bn| {
+        bn.iter(|| {
+            flip = !flip;
+            w.move_joints(if flip { &q1 } else { &q0 }, 1.0).unwrap();
+        })
+    });
+}
 
 fn bench(c: &mut Criterion) {
     let scene =
@@ -41,5 +71,5 @@ fn bench(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench);
+criterion_group!(benches, moves, bench);
 criterion_main!(benches);

@@ -62,6 +62,22 @@ pub enum Error {
     /// joint limits, or a path that would jump between configurations).
     #[error("unreachable: {0}")]
     Unreachable(String),
+    /// The arm (or its tool) touched an obstacle of the cell during a move: the controller's
+    /// collision detection stopped it there.
+    #[error("collision: `{link}` touched the {obstacle} near ({:.1}, {:.1}, {:.1}) mm BF at joints {joints_deg:.2?}°", near_bf_m[0] * 1e3, near_bf_m[1] * 1e3, near_bf_m[2] * 1e3)]
+    Collision {
+        /// The arm's link (URDF name) that touched.
+        link: String,
+        /// What it touched.
+        obstacle: String,
+        /// Where the arm stopped: its joints (deg).
+        joints_deg: [f64; 6],
+        /// The touching link's origin (BF, m).
+        near_bf_m: [f64; 3],
+    },
+    /// A move that could not be completed (e.g. a servo that did not settle).
+    #[error("move failed: {0}")]
+    MoveFailed(String),
     /// A teach target that could not be reached (too many steps, LED lost, no plan).
     #[error("target `{target}`: {reason}")]
     TargetFailed {

@@ -21,14 +21,18 @@ fn analytic_world_moves_reports_and_observes() {
         (0.0002..0.004).contains(&gap),
         "reported vs true tip: {gap} m"
     );
-    // A joint move takes the slowest joint's time.
+    // A joint move takes the slowest joint's time on a min-jerk profile (peak rate 15/8 of
+    // the mean) at half its speed limit, then settles (a fine point, well under 0.5 s).
     let q0 = w.joints();
     let mut q1 = q0;
     q1[0] += 20f64.to_radians();
     let t0 = w.clock_s();
     w.move_joints(&q1, 0.5).unwrap();
     let dt = w.clock_s() - t0;
-    assert!((dt - 2.0 * 20.0 / 200.0).abs() < 1e-9, "{dt} s");
+    let profile = 15.0 / 8.0 * 2.0 * 20.0 / 200.0;
+    assert!(dt >= profile && dt < profile + 0.5, "{dt} s");
+    let settled = w.last_move().unwrap();
+    assert!(settled.settle_s > 0.0 && (settled.duration_s - dt).abs() < 1e-9);
     // Observations land on the true projections (analytic noise is ~0.05–0.1 px).
     let models = w.true_camera_models();
     for (cam, model) in models.iter().enumerate() {

@@ -15,7 +15,7 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix3, Translation3, Unit, UnitQuaternion, Vector3};
 
 use crate::error::{read_text, Error, Result};
 
@@ -107,6 +107,8 @@ pub struct ChainLink {
     pub mass: f64,
     /// Centre of mass in the link frame (m).
     pub centre_of_mass: Vector3<f64>,
+    /// Inertia tensor about the centre of mass, in the link frame's axes (kg·m²).
+    pub inertia: Matrix3<f64>,
     /// Visual geometry.
     pub visuals: Vec<LinkShape>,
     /// Collision geometry.
@@ -348,12 +350,21 @@ impl SerialChain {
             )?;
             frame_index.insert(l.name.clone(), links.len());
             let [cx, cy, cz] = l.inertial.origin.xyz.0;
+            let i = &l.inertial.inertia;
+            let inertia_local = Matrix3::new(
+                i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz,
+            );
+            let [r, p, y] = l.inertial.origin.rpy.0;
+            let rot = *UnitQuaternion::from_euler_angles(r, p, y)
+                .to_rotation_matrix()
+                .matrix();
             links.push(ChainLink {
                 name: l.name.clone(),
                 after_joints: v.actuated.len(),
                 fixed_from: v.fixed,
                 mass: l.inertial.mass.value,
                 centre_of_mass: Vector3::new(cx, cy, cz),
+                inertia: rot * inertia_local * rot.transpose(),
                 visuals,
                 collisions,
             });

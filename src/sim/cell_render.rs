@@ -198,7 +198,19 @@ impl CellRenderer {
         bf_from_pf: &Isometry3<f64>,
         rng: Option<&mut R>,
     ) -> Result<CellTruth> {
-        let joints_true = self.robot.true_joints(q, rng);
+        self.truth_servo(q, q, bf_from_pf, rng)
+    }
+
+    /// The truth for commanded joints `q` (rad) when the servos hold `q_servo` (rad: where
+    /// the arm's dynamics left the motors); `rng` as in [`CellRenderer::truth`].
+    pub fn truth_servo<R: Rng>(
+        &self,
+        q: &[f64; 6],
+        q_servo: &[f64; 6],
+        bf_from_pf: &Isometry3<f64>,
+        rng: Option<&mut R>,
+    ) -> Result<CellTruth> {
+        let joints_true = self.robot.true_joints(q_servo, rng);
         let bf_from_tool0 = self.robot.chain.forward(&joints_true, "tool0")?;
         let led_bf = (bf_from_tool0 * Point3::from(v3(&self.scene.robot.led_true_m))).coords;
         let tip_bf = (bf_from_tool0 * Point3::from(v3(&self.scene.robot.tip_true_m))).coords;

@@ -1,7 +1,8 @@
 //! The digital twin: scene files, the rendered stereo rig with the true lens and sensor
-//! noise, and ground truth (physics and the twin's Cell come with later work).
+//! noise, the arm's dynamics and the cell's physics, the twin's `Cell`, and ground truth.
 
 mod analytic;
+mod arm_dynamics;
 mod bystander;
 mod cell_render;
 mod distortion;
@@ -16,6 +17,10 @@ mod twin_cell;
 mod view;
 
 pub use analytic::{analytic_cues, analytic_led};
+pub use arm_dynamics::{
+    ArmDynamics, Hold, JointMove, JointTrajectory, MoveOutcome, Obstacle, SampledPath, ServoSpec,
+    FELT_TIP_M,
+};
 pub use bystander::Bystander;
 pub use cell_render::{CellRenderer, CellTruth, TwinCamera, RENDER_SCALE};
 pub use distortion::DistortionMap;

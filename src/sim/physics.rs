@@ -8,6 +8,7 @@
 use nalgebra::{Isometry3, Point3, Vector3};
 use rapier3d::prelude::*;
 
+use super::arm_dynamics::Obstacle;
 use super::mesh::load_mesh;
 use super::scene::Scene;
 use crate::error::{Error, Result};
@@ -173,6 +174,11 @@ impl PartSurface {
         Ok(PartSurface { mesh })
     }
 
+    /// The part's mesh as a shape for rapier (PF, m).
+    pub fn shape(&self) -> SharedShape {
+        SharedShape::new(self.mesh.clone())
+    }
+
     /// The part's bounding box in PF: (min, max) corners (m).
     pub fn bounds_pf(&self) -> [[f64; 3]; 2] {
         let b = self.mesh.local_aabb();
@@ -211,4 +217,44 @@ impl PartSurface {
             })
             .collect()
     }
+}
+
+/// What the arm may run into in the cell (BF): the table, the fixture plate and the part at
+/// the fixture's TRUE pose `bf_from_pf`. (The cues are printed on the plate.)
+pub fn cell_obstacles(
+    scene: &Scene,
+    part: &PartSurface,
+    bf_from_pf: &Isometry3<f64>,
+) -> Vec<Obstacle> {
+    let t = &scene.table;
+    let f = &scene.fixture;
+    let half = |s: &[f64; 3]| [s[0] / 2.0, s[1] / 2.0, s[2] / 2.0];
+    let [tx, ty, tz] = half(&t.size_m);
+    let [px, py, pz] = half(&f.plate_size_m);
+    vec![
+        Obstacle {
+            name: "table".into(),
+            shape: SharedShape::cuboid(tx as f32, ty as f32, tz as f32),
+            bf_from_obstacle: Isometry3::translation(
+                t.top_centre_m[0],
+                t.top_centre_m[1],
+                t.top_centre_m[2] - tz,
+            ),
+        },
+        Obstacle {
+            name: "fixture plate".into(),
+            shape: SharedShape::cuboid(px as f32, py as f32, pz as f32),
+            bf_from_obstacle: bf_from_pf
+                * Isometry3::translation(
+                    f.plate_centre_pf_m[0],
+                    f.plate_centre_pf_m[1],
+                    f.plate_centre_pf_m[2],
+                ),
+        },
+        Obstacle {
+            name: "part".into(),
+            shape: part.shape(),
+            bf_from_obstacle: *bf_from_pf,
+        },
+    ]
 }

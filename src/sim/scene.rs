@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use serde::Deserialize;
 
+use super::arm_dynamics::ServoSpec;
 use crate::camera::{Cahvor, Intrinsics, Pinhole};
 use crate::engine::{Target, TeachConfig};
 use crate::error::{parse_toml, read_text, Error, Result};
@@ -68,6 +69,9 @@ pub struct RobotSpec {
     pub led_true_m: [f64; 3],
     /// TRUE position of the tool tip in tool0 (m); the URDF's `tool_tip` frame is NOMINAL.
     pub tip_true_m: [f64; 3],
+    /// The joint servos of the twin's arm (`[robot.servo]`, every key optional).
+    #[serde(default)]
+    pub servo: ServoSpec,
 }
 
 /// A pinhole pose and intrinsics as a user would give them.
@@ -337,6 +341,7 @@ impl Scene {
             }
         };
         finite("robot.home_joints_deg", &self.robot.home_joints_deg)?;
+        self.robot.servo.validate()?;
         for (k, v) in [
             ("robot.led_true_m", &self.robot.led_true_m),
             ("robot.tip_true_m", &self.robot.tip_true_m),

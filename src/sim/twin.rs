@@ -6,9 +6,13 @@
 //! at the commanded joints, as a real controller's. Where things really are comes from the
 //! TRUE arm ([`crate::robot::TrueRobot`]: offsets, link errors, compliance, and a fresh draw of
 //! repeatability noise at every move) and the TRUE fixture pose (placed at random within the
-//! scene's range, then settled by physics). Moves take the time the slowest joint needs at its
-//! speed limit (scaled by the speed fraction); a burst takes its frames' time.
-//! The engine's `Cell` trait (issue 4) is meant to be implemented over this type.
+//! scene's range, then settled by physics). Every move is simulated ([`ArmDynamics`]): the
+//! controller's trajectory (min-jerk, at the joints' speed and acceleration limits, or the
+//! tool's speed along a line), tracked by the joint servos until the arm settles; the clock
+//! advances by the simulated time, the true tip is where the settled servos put it, the ink
+//! comes from the tip's simulated motion, and an arm that touches the table, fixture or part
+//! stops there with [`Error::Collision`]. A burst takes its frames' time.
+//! The engine's `Cell` is implemented over this type (`twin_cell.rs`).
 
 use image::RgbImage;
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector2, Vector3};
@@ -16,9 +20,12 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use super::analytic::{analytic_cues, analytic_led};
+use super::arm_dynamics::{
+    ArmDynamics, Hold, JointMove, JointTrajectory, MoveOutcome, SampledPath,
+};
 use super::cell_render::{nominal_bf_from_pf, CellRenderer, CellTruth};
 use super::occlusion::line_of_sight_blocked;
-use super::physics::{settle_fixture, InkDot, PartSurface};
+use super::physics::{cell_obstacles, settle_fixture, InkDot, PartSurface};
 use super::scene::Scene;
 use super::sensor::BurstDraw;
 use crate::engine::{cues_in_burst, led_in_burst, CameraSetup, CellSetup};
@@ -53,6 +60,8 @@ pub struct TwinWorld {
     path_tips: Vec<Vector3<f64>>,
     ink: Vec<InkDot>,
     epoch: Option<Epoch>,
+    dynamics: ArmDynamics,
+    last_move: Option<MoveOutcome>,
 }
 
 /// One synchronised exposure of the cameras (they are triggered together, as a stereo rig's
@@ -88,7 +97,16 @@ impl TwinWorld {
         let bf_from_pf = settle_fixture(&cell.scene, &placed, 0.01)?.bf_from_pf;
         let q = cell.scene.robot.home_joints_deg.map(f64::to_radians);
         arm.chain.check_limits(&q)?;
-        let truth = cell.truth(&q, &bf_from_pf, Some(&mut rng))?;
+        let mut dynamics = ArmDynamics::new(
+            &cell.robot.chain,
+            &q,
+            &Vector3::from(cell.scene.robot.tip_true_m),
+            &cell_obstacles(&cell.scene, &part, &bf_from_pf),
+            &cell.scene.robot.servo,
+        )?;
+        // Servos on: the arm settles against gravity before anything starts.
+        dynamics.run(&Hold { q, duration_s: 0.5 }, |_, _| {})?;
+        let truth = cell.truth_servo(&q, &dynamics.joints(), &bf_from_pf, Some(&mut rng))?;
         let mut setup = cell_setup(&cell.scene)?;
         setup.part_bounds_pf_m = Some(part.bounds_pf());
         Ok(TwinWorld {
@@ -96,6 +114,8 @@ impl TwinWorld {
             path_tips: Vec::new(),
             ink: Vec::new(),
             epoch: None,
+            dynamics,
+            last_move: None,
             cell,
             arm,
             part,
@@ -138,7 +158,8 @@ impl TwinWorld {
         self.arm.forward(&self.q, frame)
     }
 
-    /// A joint move to `q` (rad) at `speed_fraction` (0..1] of the joints' speed limits.
+    /// A joint move to `q` (rad) at `speed_fraction` (0..1] of the joints' speed limits,
+    /// simulated until the arm settles.
     pub fn move_joints(&mut self, q: &Joints, speed_fraction: f64) -> Result<()> {
         if !(speed_fraction > 0.0 && speed_fraction <= 1.0) {
             return Err(Error::InvalidArgument {
@@ -147,17 +168,20 @@ impl TwinWorld {
             });
         }
         self.arm.chain.check_limits(q)?;
-        self.epoch = None;
-        self.clock_s += self.arm.chain.min_move_time(&self.q, q) / speed_fraction;
-        self.q = *q;
-        self.truth = self
-            .cell
-            .truth(&self.q, &self.bf_from_pf, Some(&mut self.rng))?;
-        Ok(())
+        let speeds: [f64; 6] = std::array::from_fn(|i| self.arm.chain.joints[i].max_speed);
+        let trajectory = JointMove::new(
+            &self.q,
+            q,
+            &speeds,
+            speed_fraction,
+            &self.cell.scene.robot.servo,
+        );
+        self.simulate(&trajectory, *q, None)
     }
 
     /// A linear move of `frame` to `goal` (BF) at `speed_m_s`, checked for reach, limits and
-    /// joint jumps; returns the true tip positions along it (BF, one per sample).
+    /// joint jumps; returns the true tip positions along it (BF, one per physics step).
+    /// A pure reorientation is timed as a tool point 0.1 m from the axis would be.
     pub fn move_linear(
         &mut self,
         goal: &Isometry3<f64>,
@@ -178,21 +202,73 @@ impl TwinWorld {
             frame,
             &LinearPathOptions::default(),
         )?;
-        let mut tips = Vec::with_capacity(path.len());
-        for q in &path {
-            tips.push(
-                self.cell
-                    .truth(q, &self.bf_from_pf, None::<&mut ChaCha8Rng>)?
-                    .tip_bf,
-            );
-        }
-        self.epoch = None;
-        self.clock_s += (goal.translation.vector - from.translation.vector).norm() / speed_m_s;
-        self.q = *path.last().expect("at least one sample");
-        self.truth = self
-            .cell
-            .truth(&self.q, &self.bf_from_pf, Some(&mut self.rng))?;
+        let end = *path.last().expect("at least one sample");
+        let length_m = (goal.translation.vector - from.translation.vector)
+            .norm()
+            .max(0.1 * from.rotation.angle_to(&goal.rotation));
+        let mut samples = Vec::with_capacity(path.len() + 1);
+        samples.push(self.q);
+        samples.extend(path);
+        let trajectory =
+            SampledPath::new(samples, length_m, speed_m_s, &self.cell.scene.robot.servo);
+        let mut tips = Vec::new();
+        self.simulate(&trajectory, end, Some(&mut tips))?;
         Ok(tips)
+    }
+
+    /// Runs `trajectory` (ending at the commanded joints `goal`) through the arm's dynamics:
+    /// the clock advances by the move, the truth is drawn at the settled servo angles (a
+    /// fresh repeatability draw); with `tips`, the true tip after every physics step. After
+    /// a collision the controller holds the arm where it stopped.
+    fn simulate(
+        &mut self,
+        trajectory: &dyn JointTrajectory,
+        goal: Joints,
+        mut tips: Option<&mut Vec<Vector3<f64>>>,
+    ) -> Result<()> {
+        self.epoch = None;
+        let start_clock = self.dynamics.clock_s();
+        let cell = &self.cell;
+        let bf_from_pf = self.bf_from_pf;
+        let mut tip_error = None;
+        let outcome = self.dynamics.run(trajectory, |_, q_servo| {
+            if let Some(tips) = tips.as_deref_mut() {
+                match cell.truth_servo(q_servo, q_servo, &bf_from_pf, None::<&mut ChaCha8Rng>) {
+                    Ok(t) => tips.push(t.tip_bf),
+                    Err(e) => tip_error = Some(e),
+                }
+            }
+        });
+        self.clock_s += self.dynamics.clock_s() - start_clock;
+        if let Some(e) = tip_error {
+            return Err(e);
+        }
+        let q_servo = self.dynamics.joints();
+        match outcome {
+            Ok(o) => {
+                self.q = goal;
+                self.last_move = Some(o);
+            }
+            Err(e) => {
+                self.q = q_servo;
+                self.truth = self.cell.truth_servo(
+                    &self.q,
+                    &q_servo,
+                    &self.bf_from_pf,
+                    None::<&mut ChaCha8Rng>,
+                )?;
+                return Err(e);
+            }
+        }
+        self.truth =
+            self.cell
+                .truth_servo(&self.q, &q_servo, &self.bf_from_pf, Some(&mut self.rng))?;
+        Ok(())
+    }
+
+    /// How the last completed move went (duration, settling, following error).
+    pub fn last_move(&self) -> Option<&MoveOutcome> {
+        self.last_move.as_ref()
     }
 
     /// Runs a buffered path: linear moves of `frame` through every pose in turn, and returns
@@ -351,10 +427,16 @@ impl TwinWorld {
             )
             * self.bf_from_pf;
         self.bf_from_pf = settle_fixture(&self.cell.scene, &moved, 0.005)?.bf_from_pf;
+        self.dynamics.set_obstacles(&cell_obstacles(
+            &self.cell.scene,
+            &self.part,
+            &self.bf_from_pf,
+        ));
         self.epoch = None;
-        self.truth = self
-            .cell
-            .truth(&self.q, &self.bf_from_pf, Some(&mut self.rng))?;
+        let q_servo = self.dynamics.joints();
+        self.truth =
+            self.cell
+                .truth_servo(&self.q, &q_servo, &self.bf_from_pf, Some(&mut self.rng))?;
         Ok(())
     }
 

@@ -1,0 +1,772 @@
+//! The twin's arm in motion: the TRUE arm as a rapier3d multibody (one revolute joint per axis,
+//! the URDF's masses and inertias), driven by joint servos that track the controller's
+//! trajectory, so that moves take time, lag, overshoot a little and settle; and the arm's and
+//! tool's collision shapes checked against the table, fixture and part at every step (the
+//! controller's collision detection: the arm stops at first touch, the move fails).
+//!
+//! The servo of each joint is rapier's joint motor (acceleration-based spring-damper: natural
+//! frequency `bandwidth_hz`, damping ratio `damping_ratio`) whose set-point is the trajectory
+//! plus an integral term (`integral_hz`), the integral action that takes out gravity's steady
+//! error, as a real drive's position loop does. A move is done when every joint is within
+//! `in_position_urad` of its goal and nearly still (a `fine` point), or fails after
+//! `settle_timeout_s`.
+//!
+//! Joint angles are the motor (encoder) side: the gearbox compliance and zero offsets of
+//! [`crate::robot::TrueRobot`] act on top, as they do on a real arm. Rapier's multibody keeps a
+//! revolute coordinate unwrapped, so joint 6's ±400° range needs no special care; the angle is
+//! read back from the link's rotation and unwrapped against the previous step's.
+//!
+//! The colliders are sensors: rapier reports intersections, no contact forces act (the arm
+//! is stopped on the first one, as a real controller's collision detection would). The tool's
+//! last few millimetres (the felt tip that must touch the part to draw) are not a collider;
+//! their touching is the ink ([`super::physics::PartSurface::ink`]).
+//!
+//! Rapier works in f32: angles of a few radians resolve to ~0.5 µrad, poses to micrometres.
+
+use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
+use rapier3d::prelude::*;
+use serde::Deserialize;
+
+use crate::error::{Error, Result};
+use crate::robot::{SerialChain, Shape};
+
+/// How the twin's joint servos behave (`[robot.servo]` in a scene; every key optional).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ServoSpec {
+    /// Natural frequency of each joint's position loop (Hz).
+    pub bandwidth_hz: f64,
+    /// Damping ratio of the position loop (1 = critical).
+    pub damping_ratio: f64,
+    /// Corner frequency of the integral action (Hz; 0: none, the gravity the controller's
+    /// model misses then leaves an error).
+    pub integral_hz: f64,
+    /// Fraction of the links' weight the controller's gravity feedforward misses (its
+    /// model's error; the integral action takes out the rest).
+    pub gravity_model_error: f64,
+    /// Physics time step (s).
+    pub step_s: f64,
+    /// A move is done when every joint is this close to its goal (µrad) ...
+    pub in_position_urad: f64,
+    /// ... and moves slower than this (µrad/s).
+    pub in_position_speed_urad_s: f64,
+    /// A move that has not settled this long after its trajectory ended fails (s).
+    pub settle_timeout_s: f64,
+    /// Acceleration limit of every joint for the trajectory (rad/s²).
+    pub max_acceleration_rad_s2: f64,
+    /// Acceleration limit of the tool along a linear move (m/s²).
+    pub max_linear_acceleration_m_s2: f64,
+}
+
+impl Default for ServoSpec {
+    fn default() -> Self {
+        ServoSpec {
+            bandwidth_hz: 12.0,
+            damping_ratio: 1.0,
+            integral_hz: 2.0,
+            gravity_model_error: 0.05,
+            step_s: 1.0 / 250.0,
+            in_position_urad: 5.0,
+            in_position_speed_urad_s: 100.0,
+            settle_timeout_s: 2.0,
+            max_acceleration_rad_s2: 12.0,
+            max_linear_acceleration_m_s2: 2.0,
+        }
+    }
+}
+
+impl ServoSpec {
+    /// Checks every value's range; the error names the key.
+    pub fn validate(&self) -> Result<()> {
+        let checks: [(&str, f64, f64, f64); 10] = [
+            (
+                "robot.servo.gravity_model_error",
+                self.gravity_model_error,
+                0.0,
+                1.0,
+            ),
+            ("robot.servo.bandwidth_hz", self.bandwidth_hz, 0.5, 50.0),
+            ("robot.servo.damping_ratio", self.damping_ratio, 0.2, 5.0),
+            ("robot.servo.integral_hz", self.integral_hz, 0.0, 10.0),
+            ("robot.servo.step_s", self.step_s, 1e-4, 0.01),
+            (
+                "robot.servo.in_position_urad",
+                self.in_position_urad,
+                0.1,
+                1e4,
+            ),
+            (
+                "robot.servo.in_position_speed_urad_s",
+                self.in_position_speed_urad_s,
+                1.0,
+                1e6,
+            ),
+            (
+                "robot.servo.settle_timeout_s",
+                self.settle_timeout_s,
+                0.1,
+                60.0,
+            ),
+            (
+                "robot.servo.max_acceleration_rad_s2",
+                self.max_acceleration_rad_s2,
+                0.1,
+                100.0,
+            ),
+            (
+                "robot.servo.max_linear_acceleration_m_s2",
+                self.max_linear_acceleration_m_s2,
+                0.01,
+                50.0,
+            ),
+        ];
+        for (key, v, lo, hi) in checks {
+            if !(v.is_finite() && (lo..=hi).contains(&v)) {
+                return Err(Error::InvalidArgument {
+                    name: key.into(),
+                    message: format!("{v} is outside {lo}..{hi}"),
+                });
+            }
+        }
+        if self.step_s * self.bandwidth_hz > 0.05 {
+            return Err(Error::InvalidArgument {
+                name: "robot.servo.step_s".into(),
+                message: format!(
+                    "{} s is too coarse for a {} Hz servo (needs step × bandwidth ≤ 0.05)",
+                    self.step_s, self.bandwidth_hz
+                ),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// A commanded joint trajectory: set-points (rad) and their rates (rad/s) over `duration_s`.
+pub trait JointTrajectory {
+    /// Its length (s).
+    fn duration_s(&self) -> f64;
+    /// Set-point and rate at time `t_s` (clamped to the ends).
+    fn at(&self, t_s: f64) -> ([f64; 6], [f64; 6]);
+}
+
+/// Minimum-jerk (quintic) time scaling s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ and its derivative ds/dτ:
+/// zero speed and acceleration at both ends; the peak rate is 15/8 of the mean, the peak
+/// acceleration 10/√3 ≈ 5.77 times distance / duration².
+fn min_jerk(tau: f64) -> (f64, f64) {
+    let t = tau.clamp(0.0, 1.0);
+    let s = t * t * t * (10.0 + t * (-15.0 + 6.0 * t));
+    let ds = 30.0 * t * t * (1.0 - t) * (1.0 - t);
+    (s, ds)
+}
+
+/// Peak rate of the min-jerk profile over its mean.
+const MIN_JERK_PEAK_RATE: f64 = 15.0 / 8.0;
+/// Peak acceleration of the min-jerk profile, in units of distance / duration².
+const MIN_JERK_PEAK_ACCEL: f64 = 5.773_502_691_896_258;
+
+/// A synchronised joint move: every joint from `from` to `to` on one min-jerk profile, as
+/// long as the slowest joint needs at its speed (scaled) and acceleration limits.
+#[derive(Debug, Clone)]
+pub struct JointMove {
+    from: [f64; 6],
+    to: [f64; 6],
+    duration_s: f64,
+}
+
+impl JointMove {
+    /// The move from `from` to `to` (rad) for joints with speed limits `max_speed_rad_s`,
+    /// at `speed_fraction` of them, with the servo's acceleration limit.
+    pub fn new(
+        from: &[f64; 6],
+        to: &[f64; 6],
+        max_speed_rad_s: &[f64; 6],
+        speed_fraction: f64,
+        spec: &ServoSpec,
+    ) -> Self {
+        let mut duration_s: f64 = 0.0;
+        for i in 0..6 {
+            let d = (to[i] - from[i]).abs();
+            let by_speed = MIN_JERK_PEAK_RATE * d / (max_speed_rad_s[i] * speed_fraction);
+            let by_accel = (MIN_JERK_PEAK_ACCEL * d / spec.max_acceleration_rad_s2).sqrt();
+            duration_s = duration_s.max(by_speed).max(by_accel);
+        }
+        JointMove {
+            from: *from,
+            to: *to,
+            duration_s,
+        }
+    }
+}
+
+impl JointTrajectory for JointMove {
+    fn duration_s(&self) -> f64 {
+        self.duration_s
+    }
+
+    fn at(&self, t_s: f64) -> ([f64; 6], [f64; 6]) {
+        if self.duration_s <= 0.0 {
+            return (self.to, [0.0; 6]);
+        }
+        let (s, ds) = min_jerk(t_s / self.duration_s);
+        let mut q = [0.0; 6];
+        let mut qd = [0.0; 6];
+        for i in 0..6 {
+            let d = self.to[i] - self.from[i];
+            q[i] = self.from[i] + s * d;
+            qd[i] = ds * d / self.duration_s;
+        }
+        (q, qd)
+    }
+}
+
+/// Standing still at `q` (rad) for `duration_s`: the servos holding a pose.
+#[derive(Debug, Clone)]
+pub struct Hold {
+    /// The held joints (rad).
+    pub q: [f64; 6],
+    /// For how long (s).
+    pub duration_s: f64,
+}
+
+impl JointTrajectory for Hold {
+    fn duration_s(&self) -> f64 {
+        self.duration_s
+    }
+
+    fn at(&self, _t_s: f64) -> ([f64; 6], [f64; 6]) {
+        (self.q, [0.0; 6])
+    }
+}
+
+/// A linear move as the controller interpolates it: joint samples of the straight tool path
+/// (from [`crate::robot::linear_path`], evenly spaced along it), run through on one min-jerk
+/// profile so that the tool's peak speed is the commanded one.
+#[derive(Debug, Clone)]
+pub struct SampledPath {
+    samples: Vec<[f64; 6]>,
+    duration_s: f64,
+}
+
+impl SampledPath {
+    /// The path through `samples` (rad; the start first), `length_m` long, at a peak tool
+    /// speed of `speed_m_s` and the servo's linear acceleration limit.
+    pub fn new(samples: Vec<[f64; 6]>, length_m: f64, speed_m_s: f64, spec: &ServoSpec) -> Self {
+        let by_speed = MIN_JERK_PEAK_RATE * length_m / speed_m_s;
+        let by_accel = (MIN_JERK_PEAK_ACCEL * length_m / spec.max_linear_acceleration_m_s2).sqrt();
+        SampledPath {
+            samples,
+            duration_s: by_speed.max(by_accel),
+        }
+    }
+}
+
+impl JointTrajectory for SampledPath {
+    fn duration_s(&self) -> f64 {
+        self.duration_s
+    }
+
+    fn at(&self, t_s: f64) -> ([f64; 6], [f64; 6]) {
+        let n = self.samples.len();
+        if n < 2 || self.duration_s <= 0.0 {
+            return (*self.samples.last().unwrap_or(&[0.0; 6]), [0.0; 6]);
+        }
+        let (s, ds) = min_jerk(t_s / self.duration_s);
+        let x = s * (n - 1) as f64;
+        let k = (x.floor() as usize).min(n - 2);
+        let f = x - k as f64;
+        let (a, b) = (&self.samples[k], &self.samples[k + 1]);
+        let rate = ds * (n - 1) as f64 / self.duration_s;
+        let mut q = [0.0; 6];
+        let mut qd = [0.0; 6];
+        for i in 0..6 {
+            q[i] = a[i] + f * (b[i] - a[i]);
+            qd[i] = (b[i] - a[i]) * rate;
+        }
+        (q, qd)
+    }
+}
+
+/// How a move went.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MoveOutcome {
+    /// Time from the start of the move until it settled (s).
+    pub duration_s: f64,
+    /// Of which, after the trajectory ended (s).
+    pub settle_s: f64,
+    /// Largest joint tracking error during the move (rad).
+    pub max_following_error_rad: f64,
+}
+
+/// Something the arm may run into: a fixed obstacle of the cell.
+#[derive(Debug, Clone)]
+pub struct Obstacle {
+    /// Its name, for errors ("table", "fixture plate", "part").
+    pub name: String,
+    /// Its shape.
+    pub shape: SharedShape,
+    /// Where it is (BF, m).
+    pub bf_from_obstacle: Isometry3<f64>,
+}
+
+/// The arm's physics world.
+pub struct ArmDynamics {
+    spec: ServoSpec,
+    bodies: RigidBodySet,
+    colliders: ColliderSet,
+    multibodies: MultibodyJointSet,
+    impulse: ImpulseJointSet,
+    pipeline: PhysicsPipeline,
+    islands: IslandManager,
+    broad: BroadPhaseBvh,
+    narrow: NarrowPhase,
+    ccd: CCDSolver,
+    params: IntegrationParameters,
+    joints: Vec<MultibodyJointHandle>,
+    /// Per arm collider: the link it belongs to.
+    arm_colliders: Vec<(ColliderHandle, String)>,
+    obstacles: Vec<(ColliderHandle, String)>,
+    q: [f64; 6],
+    integral: [f64; 6],
+    clock_s: f64,
+}
+
+impl std::fmt::Debug for ArmDynamics {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ArmDynamics")
+            .field("q", &self.q)
+            .field("clock_s", &self.clock_s)
+            .finish()
+    }
+}
+
+/// Collision groups: the arm's colliders meet the cell's obstacles, not each other.
+const ARM_GROUP: Group = Group::GROUP_1;
+const OBSTACLE_GROUP: Group = Group::GROUP_2;
+
+/// How far short of the tool tip (m) the tool's collider ends: the felt tip that touches.
+pub const FELT_TIP_M: f64 = 0.003;
+
+fn shape_of(shape: &Shape) -> Option<SharedShape> {
+    match shape {
+        Shape::Box { size } => Some(SharedShape::cuboid(
+            (size[0] / 2.0) as f32,
+            (size[1] / 2.0) as f32,
+            (size[2] / 2.0) as f32,
+        )),
+        // Parry's cylinders and capsules stand on y; URDF's on z.
+        Shape::Cylinder { radius, length } => Some(SharedShape::cylinder(
+            (*length / 2.0) as f32,
+            *radius as f32,
+        )),
+        Shape::Sphere { radius } => Some(SharedShape::ball(*radius as f32)),
+        Shape::Capsule { radius, length } => Some(SharedShape::capsule_y(
+            (*length / 2.0) as f32,
+            *radius as f32,
+        )),
+        // Meshes are drawn, not collided (the IRB 140 URDF here uses primitives).
+        Shape::Mesh { .. } => None,
+    }
+}
+
+/// Parry's y-axis shapes turned to stand on the URDF's z axis.
+fn z_from_y() -> Isometry3<f64> {
+    Isometry3::rotation(Vector3::x() * std::f64::consts::FRAC_PI_2)
+}
+
+impl ArmDynamics {
+    /// The TRUE arm `chain` at servo angles `q0` (rad), its tool tip `tip_tool0_m` (m, in
+    /// tool0) for the felt tip's cut, among `obstacles`.
+    pub fn new(
+        chain: &SerialChain,
+        q0: &[f64; 6],
+        tip_tool0_m: &Vector3<f64>,
+        obstacles: &[Obstacle],
+        spec: &ServoSpec,
+    ) -> Result<Self> {
+        spec.validate()?;
+        if chain.dof() != 6 {
+            return Err(Error::InvalidModel(format!(
+                "the twin's arm needs 6 joints, the chain has {}",
+                chain.dof()
+            )));
+        }
+        let mut bodies = RigidBodySet::new();
+        let mut colliders = ColliderSet::new();
+        let mut multibodies = MultibodyJointSet::new();
+        let base = bodies.insert(RigidBodyBuilder::fixed().build());
+        let mut link_bodies = vec![base];
+        let mut joints = Vec::with_capacity(6);
+        let w = 2.0 * std::f64::consts::PI * spec.bandwidth_hz;
+        let stiffness = (w * w) as f32;
+        let damping = (2.0 * spec.damping_ratio * w) as f32;
+        for (i, j) in chain.joints.iter().enumerate() {
+            // Mass properties of every URDF link riding on this joint's body.
+            let mut mprops = MassProperties::default();
+            for l in chain.links.iter().filter(|l| l.after_joints == i + 1) {
+                if l.mass <= 0.0 {
+                    continue;
+                }
+                let com = l.fixed_from * Point3::from(l.centre_of_mass);
+                let rot = l.fixed_from.rotation.to_rotation_matrix();
+                let inertia = rot.matrix() * l.inertia * rot.matrix().transpose();
+                mprops += MassProperties::with_inertia_matrix(
+                    com.cast::<f32>(),
+                    l.mass as f32,
+                    inertia.cast::<f32>(),
+                );
+            }
+            if mprops.mass() <= 0.0 {
+                mprops = MassProperties::new(Point3::origin(), 0.01, Vector3::repeat(1e-5));
+            }
+            let body = bodies.insert(
+                RigidBodyBuilder::dynamic()
+                    .additional_mass_properties(mprops)
+                    // The feedforward cancels all but this fraction of the weight.
+                    .gravity_scale(spec.gravity_model_error as Real)
+                    .can_sleep(false)
+                    .build(),
+            );
+            let to_axis = UnitQuaternion::rotation_between(&Vector3::x(), &j.axis)
+                .unwrap_or_else(|| {
+                    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI)
+                })
+                .cast::<f32>();
+            let frame1 =
+                j.origin.cast::<f32>() * Isometry3::from_parts(Default::default(), to_axis);
+            let frame2 = Isometry3::from_parts(Default::default(), to_axis);
+            let joint = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
+                .local_frame1(frame1)
+                .local_frame2(frame2)
+                .motor_model(JointAxis::AngX, MotorModel::AccelerationBased)
+                .set_motor(JointAxis::AngX, q0[i] as f32, 0.0, stiffness, damping)
+                .motor_max_force(JointAxis::AngX, Real::MAX)
+                .build();
+            let handle = multibodies
+                .insert(link_bodies[i], body, joint, true)
+                .ok_or_else(|| {
+                    Error::InvalidModel(format!("joint `{}` would close a loop", j.name))
+                })?;
+            joints.push(handle);
+            link_bodies.push(body);
+        }
+        let mut arm_colliders = Vec::new();
+        let felt_cut = tip_tool0_m.norm() - FELT_TIP_M;
+        for l in &chain.links {
+            if l.after_joints == 0 {
+                continue;
+            }
+            for c in &l.collisions {
+                let Some(mut shape) = shape_of(&c.shape) else {
+                    continue;
+                };
+                let mut link_from_shape = c.link_from_shape;
+                if l.name == "tool" {
+                    // Trim the tool's collider short of the felt tip.
+                    if let Shape::Cylinder { radius, length } = c.shape {
+                        let top = c.link_from_shape.translation.vector.z + length / 2.0;
+                        if top > felt_cut {
+                            let bottom = top - length;
+                            let new_len = (felt_cut - bottom).max(1e-3);
+                            link_from_shape.translation.vector.z = bottom + new_len / 2.0;
+                            shape = SharedShape::cylinder((new_len / 2.0) as f32, radius as f32);
+                        }
+                    }
+                }
+                let pose = l.fixed_from * link_from_shape * z_from_y();
+                let collider = ColliderBuilder::new(shape)
+                    .position(pose.cast::<f32>())
+                    .density(0.0)
+                    .sensor(true)
+                    .collision_groups(InteractionGroups::new(
+                        ARM_GROUP,
+                        OBSTACLE_GROUP,
+                        InteractionTestMode::And,
+                    ))
+                    .build();
+                let h = colliders.insert_with_parent(
+                    collider,
+                    link_bodies[l.after_joints],
+                    &mut bodies,
+                );
+                arm_colliders.push((h, l.name.clone()));
+            }
+        }
+        let mut world = ArmDynamics {
+            spec: spec.clone(),
+            bodies,
+            colliders,
+            multibodies,
+            impulse: ImpulseJointSet::new(),
+            pipeline: PhysicsPipeline::new(),
+            islands: IslandManager::new(),
+            broad: BroadPhaseBvh::new(),
+            narrow: NarrowPhase::new(),
+            ccd: CCDSolver::new(),
+            params: IntegrationParameters {
+                dt: spec.step_s as f32,
+                // The chain is exact in reduced coordinates; one iteration of the six motor
+                // constraints suffices, as the integral action brings every move to the same
+                // in-position tolerance (tests/arm_dynamics.rs), at a third of four's cost.
+                num_solver_iterations: 1,
+                ..Default::default()
+            },
+            joints,
+            arm_colliders,
+            obstacles: Vec::new(),
+            q: *q0,
+            integral: [0.0; 6],
+            clock_s: 0.0,
+        };
+        world.set_obstacles(obstacles);
+        world.place(q0);
+        // Let the contacts be found at the start pose; the arm must start clear.
+        world.step_once(q0, &[0.0; 6]);
+        world.check_contacts_except(&[])?;
+        Ok(world)
+    }
+
+    /// Replaces the cell's obstacles (e.g. after the fixture moved).
+    pub fn set_obstacles(&mut self, obstacles: &[Obstacle]) {
+        for (h, _) in self.obstacles.drain(..) {
+            self.colliders
+                .remove(h, &mut self.islands, &mut self.bodies, false);
+        }
+        for o in obstacles {
+            let c = ColliderBuilder::new(o.shape.clone())
+                .position(o.bf_from_obstacle.cast::<f32>())
+                .sensor(true)
+                .collision_groups(InteractionGroups::new(
+                    OBSTACLE_GROUP,
+                    ARM_GROUP,
+                    InteractionTestMode::And,
+                ))
+                .build();
+            let h = self.colliders.insert(c);
+            self.obstacles.push((h, o.name.clone()));
+        }
+    }
+
+    /// Each moving link's body as rapier holds it: pose (BF), centre of mass (BF, m) and
+    /// mass (kg), joint 1's first.
+    pub fn link_bodies(&self) -> Vec<(Isometry3<f64>, Point3<f64>, f64)> {
+        self.joints
+            .iter()
+            .map(|h| {
+                let (mb, id) = self.multibodies.get(*h).unwrap();
+                let b = &self.bodies[mb.link(id).unwrap().rigid_body_handle()];
+                (
+                    b.position().cast::<f64>(),
+                    b.center_of_mass().cast::<f64>(),
+                    b.mass() as f64,
+                )
+            })
+            .collect()
+    }
+
+    /// The servo (encoder-side) joint angles now (rad).
+    pub fn joints(&self) -> [f64; 6] {
+        self.q
+    }
+
+    /// Simulated time of this world (s).
+    pub fn clock_s(&self) -> f64 {
+        self.clock_s
+    }
+
+    /// Puts the arm at `q` (rad) at rest (no dynamics): the start pose.
+    fn place(&mut self, q: &[f64; 6]) {
+        let (mb, _) = self
+            .multibodies
+            .get_mut(self.joints[0])
+            .expect("the arm's multibody");
+        // Generalised coordinates in link order: the root's (none when fixed), then one per
+        // revolute joint.
+        let mut disp: Vec<Real> = Vec::with_capacity(mb.ndofs());
+        let mut k = 0;
+        for link in mb.links() {
+            let n = link.joint().ndofs();
+            if link.is_root() {
+                disp.extend(std::iter::repeat_n(0.0, n));
+            } else {
+                disp.push(q[k] as Real);
+                k += 1;
+            }
+        }
+        mb.apply_displacements(&disp);
+        mb.forward_kinematics(&self.bodies, false);
+        mb.update_rigid_bodies(&mut self.bodies, false);
+        self.q = *q;
+    }
+
+    /// Reads every joint angle (rad) from its link's rotation, unwrapped against the last
+    /// reading.
+    fn read_joints(&self) -> [f64; 6] {
+        let mut q = [0.0; 6];
+        for (i, (h, qi)) in self.joints.iter().zip(q.iter_mut()).enumerate() {
+            let (mb, link_id) = self.multibodies.get(*h).expect("joint");
+            let link = mb.link(link_id).expect("link");
+            let data = &link.joint().data;
+            let rel = data.local_frame1.rotation.inverse()
+                * link.local_to_parent().rotation
+                * data.local_frame2.rotation;
+            // A rotation about x: q = 2 atan2(i, w).
+            let a = 2.0 * (rel.i as f64).atan2(rel.w as f64);
+            let two_pi = 2.0 * std::f64::consts::PI;
+            let k = ((self.q[i] - a) / two_pi).round();
+            *qi = a + k * two_pi;
+        }
+        q
+    }
+
+    fn step_once(&mut self, set_q: &[f64; 6], set_qd: &[f64; 6]) {
+        for i in 0..6 {
+            let (mb, link_id) = self.multibodies.get_mut(self.joints[i]).expect("joint");
+            let link = mb.link_mut(link_id).expect("link");
+            let (stiffness, damping) = {
+                let m = link.joint.data.motor(JointAxis::AngX).expect("motor");
+                (m.stiffness, m.damping)
+            };
+            link.joint.data.set_motor(
+                JointAxis::AngX,
+                (set_q[i] + self.integral[i]) as Real,
+                set_qd[i] as Real,
+                stiffness,
+                damping,
+            );
+        }
+        let gravity = vector![0.0, 0.0, -9.81];
+        self.pipeline.step(
+            &gravity,
+            &self.params,
+            &mut self.islands,
+            &mut self.broad,
+            &mut self.narrow,
+            &mut self.bodies,
+            &mut self.colliders,
+            &mut self.impulse,
+            &mut self.multibodies,
+            &mut self.ccd,
+            &(),
+            &(),
+        );
+        self.clock_s += self.spec.step_s;
+        let q = self.read_joints();
+        // PI position loop: the set-point offset b grows as ω_i ∫ e dt.
+        let ki = 2.0 * std::f64::consts::PI * self.spec.integral_hz;
+        for i in 0..6 {
+            self.integral[i] += ki * (set_q[i] - q[i]) * self.spec.step_s;
+        }
+        self.q = q;
+    }
+
+    /// The arm–obstacle pairs touching now.
+    fn touching(&self) -> Vec<(ColliderHandle, ColliderHandle)> {
+        let mut out = Vec::new();
+        for (a, _) in &self.arm_colliders {
+            for (b, _) in &self.obstacles {
+                if self.narrow.intersection_pair(*a, *b) == Some(true) {
+                    out.push((*a, *b));
+                }
+            }
+        }
+        out
+    }
+
+    /// The first arm collider touching an obstacle, as an error naming both; pairs in
+    /// `excused` (touching when the move began, being backed out of) are passed over.
+    fn check_contacts_except(&self, excused: &[(ColliderHandle, ColliderHandle)]) -> Result<()> {
+        for (a, link) in &self.arm_colliders {
+            for (b, name) in &self.obstacles {
+                if excused.contains(&(*a, *b)) {
+                    continue;
+                }
+                if self.narrow.intersection_pair(*a, *b) == Some(true) {
+                    let p = self.bodies[self.colliders[*a].parent().expect("parent")]
+                        .translation()
+                        .cast::<f64>();
+                    return Err(Error::Collision {
+                        link: link.clone(),
+                        obstacle: name.clone(),
+                        joints_deg: self.q.map(f64::to_degrees),
+                        near_bf_m: [p.x, p.y, p.z],
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Runs `trajectory` from the arm's present state until it has settled at its end;
+    /// `on_step` sees the clock (s, from the move's start) and the servo angles after every
+    /// physics step. A collision stops the arm where it is and fails the move; a move that
+    /// starts touching (after a collision) may back out: the pairs touching at its start
+    /// are passed over until they part.
+    pub fn run(
+        &mut self,
+        trajectory: &dyn JointTrajectory,
+        mut on_step: impl FnMut(f64, &[f64; 6]),
+    ) -> Result<MoveOutcome> {
+        let dt = self.spec.step_s;
+        let end = trajectory.duration_s();
+        let (goal, _) = trajectory.at(end);
+        let tol = self.spec.in_position_urad * 1e-6;
+        let tol_speed = self.spec.in_position_speed_urad_s * 1e-6;
+        let mut t = 0.0;
+        let mut max_err: f64 = 0.0;
+        let mut excused = self.touching();
+        loop {
+            t += dt;
+            let (sq, sqd) = trajectory.at(t);
+            let before = self.q;
+            self.step_once(&sq, &sqd);
+            // Rates by difference: rapier's joint velocities carry the solver's bias.
+            let qd: [f64; 6] = std::array::from_fn(|i| (self.q[i] - before[i]) / dt);
+            on_step(t, &self.q);
+            if !excused.is_empty() {
+                let now = self.touching();
+                excused.retain(|p| now.contains(p));
+            }
+            if let Err(e) = self.check_contacts_except(&excused) {
+                self.hold();
+                return Err(e);
+            }
+            let err = (0..6)
+                .map(|i| (sq[i] - self.q[i]).abs())
+                .fold(0.0, f64::max);
+            max_err = max_err.max(err);
+            if t >= end {
+                let settled =
+                    (0..6).all(|i| (goal[i] - self.q[i]).abs() <= tol && qd[i].abs() <= tol_speed);
+                if settled {
+                    return Ok(MoveOutcome {
+                        duration_s: t,
+                        settle_s: t - end,
+                        max_following_error_rad: max_err,
+                    });
+                }
+                if t - end > self.spec.settle_timeout_s {
+                    let worst = (0..6)
+                        .max_by(|&a, &b| {
+                            (goal[a] - self.q[a])
+                                .abs()
+                                .total_cmp(&(goal[b] - self.q[b]).abs())
+                        })
+                        .unwrap_or(0);
+                    return Err(Error::MoveFailed(format!(
+                        "joint {} did not settle within {} s: {:.1} µrad from its goal",
+                        worst + 1,
+                        self.spec.settle_timeout_s,
+                        (goal[worst] - self.q[worst]).abs() * 1e6
+                    )));
+                }
+            }
+        }
+    }
+
+    /// Stops the arm where it is (after a collision): the servos hold the present angles.
+    /// (The integral terms are kept: they hold the arm against gravity.)
+    fn hold(&mut self) {
+        let (mb, _) = self.multibodies.get_mut(self.joints[0]).expect("joint");
+        mb.generalized_velocity_mut().fill(0.0);
+    }
+}

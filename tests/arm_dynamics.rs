@@ -1,0 +1,244 @@
+//! The twin's arm dynamics (rapier3d multibody with joint servos): moves take time and settle
+//! at their goal, joint 6 goes past ±180°, the servos' integral action holds the weight, lines are
+//! drawn straight at process speed, and an arm driven into the part is stopped with a
+//! collision naming what touched what.
+//!
+//! The references are physical: the min-jerk profile's duration (15/8 of distance over peak
+//! rate, and √(10/√3 · distance / peak acceleration)); the chain's forward kinematics and the
+//! URDF's masses for rapier's links; the part's surface position from the scene.
+
+use std::path::Path;
+
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use teachless::error::Error;
+use teachless::robot::{RobotErrorModel, SerialChain, TrueRobot};
+use teachless::sim::{
+    ArmDynamics, Hold, JointMove, JointTrajectory, Scene, SensorMode, ServoSpec, TwinWorld,
+};
+
+fn scene() -> Scene {
+    Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/glue_cell.toml")).unwrap()
+}
+
+fn true_robot() -> TrueRobot {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let chain = SerialChain::from_urdf_file(&root.join("robots/abb_irb140/irb140.urdf")).unwrap();
+    let model =
+        RobotErrorModel::from_toml_file(&root.join("robots/abb_irb140/error_model.toml")).unwrap();
+    TrueRobot::new(&chain, model).unwrap()
+}
+
+const HOME: [f64; 6] = [0.0, 0.349, 0.175, 0.0, 1.047, 0.0];
+
+fn speeds(chain: &SerialChain) -> [f64; 6] {
+    std::array::from_fn(|i| chain.joints[i].max_speed)
+}
+
+#[test]
+fn a_joint_move_takes_its_profile_time_and_settles_at_the_goal() {
+    let robot = true_robot();
+    let spec = ServoSpec::default();
+    let tip = Vector3::new(0.0, 0.0, 0.15);
+    let mut arm = ArmDynamics::new(&robot.chain, &HOME, &tip, &[], &spec).unwrap();
+    let goal = [0.6, 0.5, -0.2, 0.8, 0.7, -1.0];
+    let mv = JointMove::new(&HOME, &goal, &speeds(&robot.chain), 1.0, &spec);
+    // The slowest joint sets the time: joint 6 moves 1 rad at 7.85 rad/s peak; joint 1
+    // 0.6 rad at 3.49 rad/s; the acceleration limit (12 rad/s²) needs √(5.77·1/12) = 0.69 s.
+    let by_speed: f64 = 15.0 / 8.0 * 0.6 / 3.490_658_503_988_66;
+    let by_accel = (10.0 / 3f64.sqrt() * 1.0 / 12.0f64).sqrt();
+    assert!(
+        (mv.duration_s() - by_speed.max(by_accel)).abs() < 1e-9,
+        "{}",
+        mv.duration_s()
+    );
+    let mut max_rate: f64 = 0.0;
+    let mut last = HOME;
+    let o = arm
+        .run(&mv, |_, q| {
+            max_rate = max_rate.max(((q[0] - last[0]) / spec.step_s).abs());
+            last = *q;
+        })
+        .unwrap();
+    assert!(o.duration_s >= mv.duration_s(), "{o:?}");
+    assert!(
+        o.settle_s > 0.0 && o.settle_s < 0.5,
+        "settling took {} s",
+        o.settle_s
+    );
+    for (i, (q, g)) in arm.joints().iter().zip(goal).enumerate() {
+        let e = (q - g).abs();
+        assert!(
+            e <= spec.in_position_urad * 1e-6,
+            "joint {}: {e} rad off",
+            i + 1
+        );
+    }
+    // The servos follow with a lag but never run away: joint 1's rate stays near the profile's
+    // peak (0.6 rad × 15/8 / duration).
+    let peak = 15.0 / 8.0 * 0.6 / mv.duration_s();
+    assert!(
+        max_rate < 1.3 * peak,
+        "joint 1 peaked at {max_rate} rad/s (profile {peak})"
+    );
+    assert!(o.max_following_error_rad > 1e-5, "{o:?}");
+}
+
+#[test]
+fn joint_six_turns_past_half_a_turn_without_wrapping() {
+    let robot = true_robot();
+    let spec = ServoSpec::default();
+    let tip = Vector3::new(0.0, 0.0, 0.15);
+    let mut arm = ArmDynamics::new(&robot.chain, &HOME, &tip, &[], &spec).unwrap();
+    let mut goal = HOME;
+    goal[5] = 390f64.to_radians();
+    let mv = JointMove::new(&HOME, &goal, &speeds(&robot.chain), 1.0, &spec);
+    arm.run(&mv, |_, _| {}).unwrap();
+    assert!(
+        (arm.joints()[5] - goal[5]).abs() < 1e-5,
+        "{}",
+        arm.joints()[5]
+    );
+    goal[5] = -390f64.to_radians();
+    let mv = JointMove::new(&arm.joints(), &goal, &speeds(&robot.chain), 1.0, &spec);
+    arm.run(&mv, |_, _| {}).unwrap();
+    assert!(
+        (arm.joints()[5] - goal[5]).abs() < 1e-5,
+        "{}",
+        arm.joints()[5]
+    );
+}
+
+#[test]
+fn the_multibody_matches_the_chain_and_integral_action_takes_out_the_sag() {
+    let robot = true_robot();
+    let tip = Vector3::new(0.0, 0.0, 0.15);
+    // No feedforward, no integral: the servos' springs alone hold the weight.
+    let spec = ServoSpec {
+        integral_hz: 0.0,
+        gravity_model_error: 1.0,
+        in_position_urad: 1e4,
+        ..ServoSpec::default()
+    };
+    for q in [HOME, [0.0, -0.6, -0.3, 0.0, 0.5, 0.0]] {
+        let mut arm = ArmDynamics::new(&robot.chain, &q, &tip, &[], &spec).unwrap();
+        // Rapier's links are where the chain's forward kinematics puts them, and as heavy as
+        // the URDF says (the moving links, tool and LED box).
+        let frames = robot.chain.joint_frames(&q);
+        for (i, (pose, _, _)) in arm.link_bodies().iter().enumerate() {
+            let d = (pose.translation.vector - frames[i + 1].translation.vector).norm();
+            assert!(d < 1e-4, "link {} is {d} m off the chain", i + 1);
+        }
+        let mass: f64 = arm.link_bodies().iter().map(|l| l.2).sum();
+        assert!(
+            (mass - (28.0 + 14.0 + 16.0 + 9.0 + 3.0 + 0.5 + 0.4 + 0.3)).abs() < 1e-3,
+            "{mass} kg"
+        );
+        // Held still, the servos' springs alone give way under the weight. (Rapier's soft
+        // motors do not balance it joint by joint the way a stiffness matrix would: at the
+        // second pose joint 1 turns by 0.5 mrad with no gravity torque about it, so only the
+        // size of the sag is checked; the integral action below takes all of it out.)
+        arm.run(&Hold { q, duration_s: 2.0 }, |_, _| {}).unwrap();
+        let sag = arm.joints()[1] - q[1];
+        assert!(sag.abs() > 1e-4, "joint 2 sagged {sag} rad");
+    }
+    // With the default servo (feedforward and integral action) the sag is gone.
+    let spec = ServoSpec::default();
+    let mut arm = ArmDynamics::new(&robot.chain, &HOME, &tip, &[], &spec).unwrap();
+    arm.run(
+        &Hold {
+            q: HOME,
+            duration_s: 1.0,
+        },
+        |_, _| {},
+    )
+    .unwrap();
+    for (i, (q, h)) in arm.joints().iter().zip(HOME).enumerate() {
+        assert!((q - h).abs() <= 5e-6, "joint {}", i + 1);
+    }
+}
+
+/// A tool pose over the flat region of the part (the tip pointing down, into PF's −y) at
+/// height `y_pf_m` in PF.
+fn over_flat(w: &TwinWorld, x_pf_m: f64, y_pf_m: f64) -> Isometry3<f64> {
+    let bf_from_pf = w.truth().bf_from_pf;
+    let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+    let p = bf_from_pf * Point3::new(x_pf_m, y_pf_m, 0.09);
+    Isometry3::from_parts(Translation3::from(p.coords), down)
+}
+
+#[test]
+fn a_line_at_process_speed_is_drawn_straight_and_moves_take_cell_time() {
+    let mut w = TwinWorld::new(scene(), 3, SensorMode::Analytic).unwrap();
+    w.move_linear(&over_flat(&w, 0.13, 0.03), "tool_tip", 0.1)
+        .unwrap();
+    let t0 = w.clock_s();
+    let tips = w
+        .move_linear(&over_flat(&w, 0.19, 0.03), "tool_tip", 0.02)
+        .unwrap();
+    // 60 mm at 20 mm/s peak on a min-jerk profile: 15/8 × 3 s, plus settling.
+    let dt = w.clock_s() - t0;
+    assert!((5.625..6.2).contains(&dt), "{dt} s");
+    // The true tip's path is a straight line to within 20 µm (the true arm's kinematic error
+    // is smooth; the servo lag at 20 mm/s is a few µm).
+    let (a, b) = (tips[0], *tips.last().unwrap());
+    let dir = (b - a).normalize();
+    let worst = tips
+        .iter()
+        .map(|p| ((p - a) - dir * (p - a).dot(&dir)).norm())
+        .fold(0.0, f64::max);
+    assert!(worst < 20e-6, "off the line by {} µm", worst * 1e6);
+    assert!(tips.len() as f64 >= 5.6 / w.scene().robot.servo.step_s);
+}
+
+#[test]
+fn driving_the_tool_into_the_part_is_a_collision_that_stops_the_arm() {
+    let mut w = TwinWorld::new(scene(), 4, SensorMode::Analytic).unwrap();
+    w.move_linear(&over_flat(&w, 0.15, 0.03), "tool_tip", 0.1)
+        .unwrap();
+    // The felt tip may touch the surface (y = 0.002 in PF) ...
+    w.move_linear(&over_flat(&w, 0.15, 0.0025), "tool_tip", 0.02)
+        .unwrap();
+    // ... but 10 mm further down the nozzle meets the sheet.
+    let goal = over_flat(&w, 0.15, -0.008);
+    let err = w.move_linear(&goal, "tool_tip", 0.02).unwrap_err();
+    match &err {
+        Error::Collision { link, obstacle, .. } => {
+            assert_eq!(link, "tool", "{err}");
+            assert!(obstacle == "part" || obstacle == "fixture plate", "{err}");
+        }
+        other => panic!("expected a collision, got {other}"),
+    }
+    // It stopped short of the goal, with the controller reporting where it is.
+    let at = w.reported_pose("tool_tip").unwrap();
+    let bf_from_pf = w.truth().bf_from_pf;
+    let y_pf = (bf_from_pf.inverse() * Point3::from(at.translation.vector)).y;
+    assert!(
+        y_pf > -0.004 && y_pf < 0.0025,
+        "stopped at y = {y_pf} m in PF"
+    );
+    // Backing out works.
+    w.move_linear(&over_flat(&w, 0.15, 0.03), "tool_tip", 0.05)
+        .unwrap();
+}
+
+#[test]
+fn servo_keys_are_checked_by_name() {
+    let bad = ServoSpec {
+        bandwidth_hz: -1.0,
+        ..ServoSpec::default()
+    };
+    assert!(bad
+        .validate()
+        .unwrap_err()
+        .to_string()
+        .contains("robot.servo.bandwidth_hz"));
+    let coarse = ServoSpec {
+        step_s: 0.01,
+        ..ServoSpec::default()
+    };
+    assert!(coarse
+        .validate()
+        .unwrap_err()
+        .to_string()
+        .contains("robot.servo.step_s"));
+}
