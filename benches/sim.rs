@@ -9,7 +9,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::{Isometry3, Translation3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use teachless::sim::{CellRenderer, Scene, SensorMode, TwinWorld};
+use teachless::sim::{CellRenderer, OffscreenRenderer, Scene, SensorMode, TwinWorld};
 
 /// Simulated moves of the twin's arm, each to its settled end, alternating between two goals:
 /// a 3 mm linear step of the tool tip at 20 mm/s (what an approach step of the teach does),
@@ -58,6 +58,23 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             for cam in 0..2 {
                 black_box(twin.render_clean(cam, black_box(&truth), true).unwrap());
+            }
+        })
+    });
+    // The floor under the pair: clearing and reading back the two supersampled targets with
+    // nothing drawn (llvmpipe's fixed cost at this size).
+    let empty: Vec<OffscreenRenderer> = twin
+        .cameras
+        .iter()
+        .map(|c| {
+            let v = c.view().expect("rendered camera");
+            OffscreenRenderer::new(v.width, v.height).unwrap()
+        })
+        .collect();
+    c.bench_function("stereo_pair_clear_readback_only", |b| {
+        b.iter(|| {
+            for r in &empty {
+                black_box(r.render(&[], [0.1, 0.1, 0.1]).unwrap());
             }
         })
     });

@@ -10,6 +10,7 @@
 #![warn(missing_docs)]
 
 pub mod atomic_file;
+pub mod cad;
 pub mod camera;
 pub mod cli;
 pub mod engine;

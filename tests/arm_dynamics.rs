@@ -223,6 +223,31 @@ fn driving_the_tool_into_the_part_is_a_collision_that_stops_the_arm() {
 
 #[test]
 fn servo_keys_are_checked_by_name() {
+    // In a scene file: a misspelt key, a value out of range.
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/glue_cell.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    for (name, from, to, want) in [
+        (
+            "misspelt",
+            "bandwidth_hz = 12.0",
+            "bandwith_hz = 12.0",
+            "bandwith_hz",
+        ),
+        (
+            "range",
+            "integral_hz = 2.0",
+            "integral_hz = 20.0",
+            "robot.servo.integral_hz",
+        ),
+    ] {
+        assert!(text.contains(from));
+        // The scene's relative paths resolve against its folder: keep the copy beside it.
+        let p = path.with_file_name(format!(".test-servo-{name}-{}.toml", std::process::id()));
+        std::fs::write(&p, text.replace(from, to)).unwrap();
+        let err = Scene::load(&p).unwrap_err().to_string();
+        let _ = std::fs::remove_file(&p);
+        assert!(err.contains(want), "{err}");
+    }
     let bad = ServoSpec {
         bandwidth_hz: -1.0,
         ..ServoSpec::default()

@@ -336,6 +336,7 @@ fn unreachable_target_is_skipped_with_a_reason() {
         position_pf_m: [1.5, 0.3, 0.0],
         tool_z_pf: [0.0, -1.0, 0.0],
         spin_deg: None,
+        motion: Default::default(),
     };
     let mut e = Engine::new(&mut twin, s.teach.clone()).unwrap();
     e.preplan(&mut twin).unwrap();

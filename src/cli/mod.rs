@@ -5,6 +5,7 @@ pub mod detect;
 pub mod rehearse;
 pub mod render;
 pub mod robot;
+pub mod targets;
 
 use clap::{Parser, Subcommand};
 
@@ -34,6 +35,8 @@ pub enum Command {
     /// The robot: forward and inverse kinematics (degrees, metres, BF).
     #[command(subcommand)]
     Robot(robot::RobotCommand),
+    /// Teach targets from the part's CAD mesh and its glue path (lines and arcs, JSON).
+    Targets(targets::TargetsArgs),
 }
 
 /// Runs a parsed command line.
@@ -44,5 +47,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Rehearse(a) => rehearse::run(a),
         Command::Render(a) => render::run(a),
         Command::Robot(c) => robot::run(c),
+        Command::Targets(a) => targets::run(a),
     }
 }

@@ -16,4 +16,4 @@ pub use detection::{estimate_fixture, level_fit, match_cues, rigid_fit, FixtureE
 pub use program::{ProgramCamera, SkippedTarget, TaughtProgram, TaughtTarget, PROGRAM_VERSION};
 pub use samples::{refit_camera, sample_weight, RefitReport, Sample, SampleStage, MIN_FIT_SAMPLES};
 pub use state::{Engine, PreplanReport, Progress, RepeatOutcome};
-pub use target::Target;
+pub use target::{Motion, Target};

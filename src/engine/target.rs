@@ -21,6 +21,29 @@ pub struct Target {
     /// the LED facing the cameras (a glue nozzle is symmetric).
     #[serde(default)]
     pub spin_deg: Option<f64>,
+    /// How the repeat reaches this target from the one before it (default: a straight line).
+    #[serde(default, skip_serializing_if = "Motion::is_line")]
+    pub motion: Motion,
+}
+
+/// How the repeat moves to a target from the previous one.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Motion {
+    /// A straight line (MoveL).
+    #[default]
+    Line,
+    /// The via point of a circular move (MoveC) that ends at the next target.
+    ArcVia,
+    /// The end point of a circular move through the previous target.
+    ArcEnd,
+}
+
+impl Motion {
+    /// Whether this is [`Motion::Line`].
+    pub fn is_line(&self) -> bool {
+        *self == Motion::Line
+    }
 }
 
 fn default_axis() -> [f64; 3] {
