@@ -15,6 +15,7 @@ pub mod camera;
 pub mod cli;
 pub mod engine;
 pub mod error;
+pub mod export;
 pub mod fixture_frame;
 pub mod robot;
 pub mod sim;

@@ -104,9 +104,11 @@ fn make_path() -> String {
          # tool keeps `standoff_m` above it along the normal. Made by tests/cad_bracket.rs.\n\
          unit = \"m\"\n\
          part = \"bracket.obj\"\n\
-         bead_spacing_m = 0.010\n\
+         bead_spacing_m = 0.014\n\
          standoff_m = 0.003\n\
-         tilt_deg = 0.0\n\n\
+         # The tool leans 30 deg across the bead (towards +z of PF, the cameras' side): the\n\
+         # LED stays in view and the wrist keeps clear of its singularity on the bend.\n\
+         tilt_deg = 30.0\n\n\
          [[segments]]\nkind = \"line\"\nfrom_pf_m = {}\nto_pf_m = {}\n\n\
          [[segments]]\nkind = \"arc\"\ncentre_pf_m = {}\nfrom_pf_m = {}\nto_pf_m = {}\n\n\
          [[segments]]\nkind = \"line\"\nfrom_pf_m = {}\nto_pf_m = {}\n",

@@ -27,8 +27,10 @@ fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
+/// The shipped path, untilted (tool square to the surface) unless a test says otherwise.
 fn bracket() -> (PartMesh, GluePath) {
-    let path = GluePath::load(&root().join("cad/bracket.path.toml")).unwrap();
+    let mut path = GluePath::load(&root().join("cad/bracket.path.toml")).unwrap();
+    path.tilt_deg = 0.0;
     let mesh = PartMesh::load(&path.part_path(), path.unit).unwrap();
     (mesh, path)
 }
@@ -134,7 +136,10 @@ fn bracket_targets_lie_on_the_surface_with_the_tool_along_the_normal() {
         }
         other => panic!("expected an arc on the bend, got {other:?}"),
     }
-    assert!(e.targets[..=8].iter().all(|t| t.motion == Motion::Line));
+    let (arc_start, _) = e.pieces[1].range();
+    assert!(e.targets[..=arc_start]
+        .iter()
+        .all(|t| t.motion == Motion::Line));
 }
 
 #[test]

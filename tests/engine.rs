@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use image::RgbImage;
 use nalgebra::{Isometry3, Vector2};
-use teachless::engine::{Cell, CellSetup, Engine, Target, TaughtProgram};
+use teachless::engine::{Cell, CellSetup, Engine, Motion, PathMove, Target, TaughtProgram};
 use teachless::robot::{Joints, OpwArm};
 use teachless::sim::{Scene, SensorMode, TwinWorld};
 use teachless::study::{rehearse, RehearsalOptions};
@@ -45,7 +45,8 @@ fn analytic_rehearsal_end_to_end() {
     let out = out_dir("analytic");
     let o = analytic_options(Some(out.clone()));
     let r = rehearse(&o, Box::new(|_| {})).unwrap();
-    assert_eq!(r.summary.targets_taught, 14, "skipped: {:?}", r.skipped);
+    assert_eq!(r.summary.targets_total, 15);
+    assert_eq!(r.summary.targets_taught, 15, "skipped: {:?}", r.skipped);
     assert!(
         r.reteach.triggered,
         "moving the fixture must trigger a re-teach"
@@ -65,11 +66,19 @@ fn analytic_rehearsal_end_to_end() {
         s.baseline_p95_error_mm
     );
     assert!(r.reteach.p95_error_mm < 1.5, "{}", r.reteach.p95_error_mm);
-    // Repeat plays the taught joints: its true tips are the taught ones within repeatability.
+    // Repeat plays the taught joints: where a move ends, its true tip is the taught one
+    // within repeatability. A MoveC's via point is passed with the orientation slerped from
+    // start to end, not the taught one, so the arm's error there differs a little (measured:
+    // up to 0.11 mm more).
+    let targets = scene().teach_targets().unwrap();
     for t in &r.targets {
         let rep = t.repeat_error_mm.expect("repeat ran");
+        let via = targets
+            .iter()
+            .any(|s| s.id == t.id && s.motion == Motion::ArcVia);
+        let tolerance = if via { 0.25 } else { 0.1 };
         assert!(
-            (rep - t.error_mm).abs() < 0.1,
+            (rep - t.error_mm).abs() < tolerance,
             "{}: {} vs {}",
             t.id,
             rep,
@@ -96,12 +105,15 @@ fn analytic_rehearsal_end_to_end() {
     }
     assert!(v["reteach"]["triggered"].is_boolean());
     assert!(v["reteach"]["p95_error_mm"].is_number());
+    assert!(v["arcs"]["arcs"]["rms_mm"].is_number() && v["arcs"]["lines"]["max_mm"].is_number());
     // The program loads back and is the one taught; its camera files are there.
     let p = TaughtProgram::load(&out.join("program/program.json")).unwrap();
-    assert_eq!(p.targets.len(), 14);
+    assert_eq!(p.targets.len(), 15);
     assert!(
         out.join("program/left.cahvor").exists()
+            && out.join("program/program.mod").exists()
             && out.join("program_reteach/program.json").exists()
+            && out.join("program_reteach/program.mod").exists()
     );
     let _ = std::fs::remove_dir_all(&out);
 }
@@ -121,7 +133,8 @@ fn rendered_rehearsal_end_to_end() {
         }
         Err(e) => panic!("{e}"),
     };
-    assert_eq!(r.summary.targets_taught, 14, "skipped: {:?}", r.skipped);
+    assert_eq!(r.summary.targets_total, 15);
+    assert_eq!(r.summary.targets_taught, 15, "skipped: {:?}", r.skipped);
     assert!(r.reteach.triggered && !r.reteach.triggered_without_move);
     // The goal: p95 ≤ 1.0 mm. Measured (seed 2012): 0.56 mm, against 0.83 mm for the
     // baseline (the 3× is not reached: 1.5×; other seeds: README).
@@ -195,7 +208,7 @@ impl Cell for Spoiled<'_> {
     fn move_linear(&mut self, g: &Isometry3<f64>, fr: &str, v: f64) -> teachless::Result<()> {
         Cell::move_linear(self.twin, g, fr, v)
     }
-    fn run_path(&mut self, p: &[Isometry3<f64>], fr: &str, v: f64) -> teachless::Result<()> {
+    fn run_path(&mut self, p: &[PathMove], fr: &str, v: f64) -> teachless::Result<()> {
         Cell::run_path(self.twin, p, fr, v)
     }
     fn capture_burst(&mut self, cam: usize) -> teachless::Result<Vec<RgbImage>> {
@@ -248,7 +261,9 @@ fn occluded_led_is_retried_and_noted() {
     let start = cell.led_calls;
     // Both cameras, twice each (the retry too), at the second approach step.
     cell.hide_led_calls = start + 2..start + 8;
-    let t = e.teach_target(&mut cell, &s.targets[0]).unwrap();
+    let t = e
+        .teach_target(&mut cell, &s.teach_targets().unwrap()[0])
+        .unwrap();
     assert!(t.led_misses >= 1, "{t:?}");
     assert!(
         e.notes().iter().any(|n| n.contains("not seen")),
@@ -268,7 +283,9 @@ fn lost_led_skips_the_target_with_a_reason() {
     e.detect(&mut cell).unwrap();
     let start = cell.led_calls;
     cell.hide_led_calls = start..start + 1000;
-    let p = e.teach(&mut cell, &s.targets[..1]).unwrap();
+    let p = e
+        .teach(&mut cell, &s.teach_targets().unwrap()[..1])
+        .unwrap();
     assert!(p.targets.is_empty());
     assert_eq!(p.skipped.len(), 1);
     assert!(
@@ -341,7 +358,9 @@ fn unreachable_target_is_skipped_with_a_reason() {
     let mut e = Engine::new(&mut twin, s.teach.clone()).unwrap();
     e.preplan(&mut twin).unwrap();
     e.detect(&mut twin).unwrap();
-    let p = e.teach(&mut twin, &[far, s.targets[0].clone()]).unwrap();
+    let p = e
+        .teach(&mut twin, &[far, s.teach_targets().unwrap()[0].clone()])
+        .unwrap();
     assert_eq!(p.targets.len(), 1);
     assert_eq!(p.skipped[0].id, "far");
     assert!(
@@ -430,13 +449,16 @@ fn loaded_program_repeats_without_teaching() {
         let mut e = Engine::new(&mut twin, s.teach.clone()).unwrap();
         e.preplan(&mut twin).unwrap();
         e.detect(&mut twin).unwrap();
-        e.teach(&mut twin, &s.targets[..3]).unwrap()
+        e.teach(&mut twin, &s.teach_targets().unwrap()[..3])
+            .unwrap()
     };
     let path = taught.save(&out).unwrap();
     let loaded = TaughtProgram::load(&path).unwrap();
     assert_eq!(loaded.targets.len(), 3);
     let mut fresh = Engine::new(&mut twin, s.teach.clone()).unwrap();
-    let outcome = fresh.repeat(&mut twin, &loaded, &s.targets[..3]).unwrap();
+    let outcome = fresh
+        .repeat(&mut twin, &loaded, &s.teach_targets().unwrap()[..3])
+        .unwrap();
     assert!(!outcome.reteach, "cue shift {} px", outcome.cue_shift_px);
     for (t, tip) in loaded.targets.iter().zip(twin.path_tips()) {
         let at = twin.truth_at(&t.joints_rad).unwrap().tip_bf;

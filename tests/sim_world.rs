@@ -5,6 +5,7 @@
 use std::path::Path;
 
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use teachless::engine::PathMove;
 use teachless::sim::{Scene, SensorMode, TwinWorld};
 
 fn scene() -> Scene {
@@ -80,7 +81,8 @@ fn a_buffered_path_over_the_flat_region_leaves_ink_on_it() {
         down,
     );
     w.move_linear(&above, "tool_tip", 0.1).unwrap();
-    let ink = w.run_path(&poses, "tool_tip", 0.05, 0.003).unwrap();
+    let moves: Vec<PathMove> = poses.iter().map(|&to| PathMove::Linear { to }).collect();
+    let ink = w.run_path(&moves, "tool_tip", 0.05, 0.003).unwrap();
     assert!(ink.len() > 20, "{} ink dots", ink.len());
     assert!(
         ink.iter().all(|d| (d.point_pf.y - 0.002).abs() < 1e-5
@@ -122,4 +124,55 @@ fn rendered_world_observes_like_the_truth() {
         assert_eq!(w.observe_cues(cam).unwrap().len(), 3);
     }
     assert!(w.clock_s() > 0.0);
+}
+
+/// A circular move (MoveC) draws the arc through its three points: the true tip's trace keeps
+/// to the circle within 0.05 mm (the servo's lag at 50 mm/s and the true arm's smooth
+/// kinematic error), and ends at the goal.
+#[test]
+fn a_circular_move_draws_its_arc() {
+    let mut w = TwinWorld::new(scene(), 9, SensorMode::Analytic).unwrap();
+    let bf_from_pf = w.truth().bf_from_pf;
+    let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+    // A quarter circle of 40 mm radius, 30 mm above the plate.
+    let c = bf_from_pf * Point3::new(0.16, 0.03, 0.09);
+    let at = |a: f64| {
+        let p = c.coords + Vector3::new(0.04 * a.cos(), 0.04 * a.sin(), 0.0);
+        Isometry3::from_parts(Translation3::from(p), down)
+    };
+    w.move_linear(&at(0.0), "tool_tip", 0.1).unwrap();
+    let via = at(std::f64::consts::FRAC_PI_4);
+    let goal = at(std::f64::consts::FRAC_PI_2);
+    let tips = w.move_circular(&via, &goal, "tool_tip", 0.05).unwrap();
+    // The true tip's circle: where the true arm puts the commanded circle (the true arm's
+    // error shifts it by about a millimetre, nearly rigidly); fit it from the trace's ends
+    // and middle and measure every sample against it.
+    let (a, m, b) = (tips[0], tips[tips.len() / 2], *tips.last().unwrap());
+    let (centre, radius, axis) = teachless::cad::fit_circle(&a, &m, &b).unwrap();
+    let worst = tips
+        .iter()
+        .map(|p| {
+            let r = p - centre;
+            let inplane = r - axis.into_inner() * r.dot(&axis);
+            ((inplane.norm() - radius).powi(2) + r.dot(&axis).powi(2)).sqrt()
+        })
+        .fold(0.0, f64::max);
+    assert!((radius - 0.04).abs() < 5e-4, "radius {radius}");
+    assert!(worst < 5e-5, "off the arc by {} µm", worst * 1e6);
+    let reported = w.reported_pose("tool_tip").unwrap();
+    assert!((reported.translation.vector - goal.translation.vector).norm() < 1e-9);
+    // Three points on a line make no circle: a named error before anything moves.
+    let here = w.joints();
+    let line_via = Isometry3::from_parts(
+        Translation3::from(
+            (at(std::f64::consts::FRAC_PI_2).translation.vector + at(0.0).translation.vector) / 2.0,
+        ),
+        down,
+    );
+    let err = w
+        .move_circular(&line_via, &at(0.0), "tool_tip", 0.05)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("one line"), "{err}");
+    assert_eq!(w.joints(), here);
 }

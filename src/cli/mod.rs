@@ -2,6 +2,7 @@
 
 pub mod camera;
 pub mod detect;
+pub mod export;
 pub mod rehearse;
 pub mod render;
 pub mod robot;
@@ -27,6 +28,8 @@ pub enum Command {
     /// Vision: blinking LEDs in a burst, circular fiducials in a frame (px, CS_i).
     #[command(subcommand)]
     Detect(detect::DetectCommand),
+    /// A taught program as an ABB RAPID module, or its poses as JSON or CSV.
+    Export(export::ExportArgs),
     /// The main job on the twin: preplan, detection, teach, repeat, a moved fixture and the
     /// re-teach, measured against ground truth (writes out/rehearse/).
     Rehearse(rehearse::RehearseArgs),
@@ -44,6 +47,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Camera(c) => camera::run(c),
         Command::Detect(c) => detect::run(c),
+        Command::Export(a) => export::run(a),
         Command::Rehearse(a) => rehearse::run(a),
         Command::Render(a) => render::run(a),
         Command::Robot(c) => robot::run(c),

@@ -10,6 +10,32 @@ use crate::error::Result;
 use crate::robot::{Joints, OpwArm};
 use crate::vision::{detect_fiducials, detect_leds, FiducialOptions, LedOptions};
 
+/// One move of a buffered path (BF poses of the path's frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PathMove {
+    /// A straight move (MoveL) to `to`.
+    Linear {
+        /// The end pose.
+        to: Isometry3<f64>,
+    },
+    /// A circular move (MoveC) through `via`'s position to `to`.
+    Circular {
+        /// A point on the arc (its orientation is not used).
+        via: Isometry3<f64>,
+        /// The end pose.
+        to: Isometry3<f64>,
+    },
+}
+
+impl PathMove {
+    /// The pose the move ends at.
+    pub fn end(&self) -> &Isometry3<f64> {
+        match self {
+            PathMove::Linear { to } | PathMove::Circular { to, .. } => to,
+        }
+    }
+}
+
 /// Detections in two frames of one burst closer than this (px) are the same cue.
 const CUE_MATCH_PX: f64 = 2.0;
 
@@ -137,9 +163,9 @@ pub trait Cell {
     /// A linear move of `frame` to `goal` (BF) at `speed_m_s`; returns on arrival.
     fn move_linear(&mut self, goal: &Isometry3<f64>, frame: &str, speed_m_s: f64) -> Result<()>;
 
-    /// Loads a whole path of `frame` poses (BF) and runs it as one buffered program, linear
-    /// moves at `speed_m_s` (the robot blends through them; no stop between).
-    fn run_path(&mut self, poses: &[Isometry3<f64>], frame: &str, speed_m_s: f64) -> Result<()>;
+    /// Loads a whole path of `frame` moves (BF) and runs it as one buffered program, linear
+    /// and circular moves at `speed_m_s`.
+    fn run_path(&mut self, moves: &[PathMove], frame: &str, speed_m_s: f64) -> Result<()>;
 
     /// Captures a burst of frames from camera `cam`.
     fn capture_burst(&mut self, cam: usize) -> Result<Vec<RgbImage>>;

@@ -98,6 +98,10 @@ pub struct TeachConfig {
     /// detection brings its own noise, which in the twin costs more than the drift saves.
     /// Default false.
     pub redetect_each_target: bool,
+    /// Repeat runs arcs of the path (targets marked `arc_via` / `arc_end`) as circular moves
+    /// (MoveC); false runs the same number of straight moves instead, to the arcs' end
+    /// points (their via points unused). Default true.
+    pub circular_moves: bool,
 }
 
 impl Default for TeachConfig {
@@ -128,6 +132,7 @@ impl Default for TeachConfig {
             dwell_observations: 4,
             level_fixture: true,
             redetect_each_target: false,
+            circular_moves: true,
         }
     }
 }

@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use super::detection::FixtureEstimate;
 use super::samples::Sample;
+use super::target::Motion;
 use crate::atomic_file::write_atomic;
 use crate::camera::{Cahvor, CameraModelFile};
 use crate::error::{read_text, Error, Result};
@@ -34,6 +35,9 @@ pub struct TaughtTarget {
     pub final_distance_m: f64,
     /// LED observations missed on the approach (occlusion, glare).
     pub led_misses: usize,
+    /// How the repeat reaches it from the target before (as the target said).
+    #[serde(default)]
+    pub motion: Motion,
 }
 
 /// A target that could not be taught, and why.

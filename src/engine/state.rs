@@ -7,17 +7,17 @@ use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector2, Vector3
 use serde::Serialize;
 
 use super::cell::mean_of_tracks;
-use super::cell::{Cell, CellSetup};
+use super::cell::{Cell, CellSetup, PathMove};
 use super::config::{LocalModel, TeachConfig};
 use super::detection::{estimate_fixture, match_cues, FixtureEstimate};
 use super::program::{ProgramCamera, SkippedTarget, TaughtProgram, TaughtTarget, PROGRAM_VERSION};
 use super::samples::{refit_camera, Sample, SampleStage, MIN_FIT_SAMPLES};
-use super::target::Target;
+use super::target::{Motion, Target};
 use crate::camera::{
     fit_cahvor, initial_cahvor_from_nominal, triangulate, Cahvor, FitOptions, Observation,
 };
 use crate::error::{Error, Result};
-use crate::robot::{configuration, linear_path, Joints, LinearPathOptions, OpwArm};
+use crate::robot::{circular_path, configuration, linear_path, Joints, LinearPathOptions, OpwArm};
 
 /// The preplan keeps the tool this far outside the part's box (m): the rough fixture
 /// estimate is good to a few centimetres and degrees.
@@ -156,7 +156,8 @@ impl Engine {
         (bf_from_tip * self.tip_from_led).translation.vector
     }
 
-    fn say(&mut self, line: &str) {
+    /// Passes a progress line to the engine's progress callback (for a study driving it).
+    pub fn say(&mut self, line: &str) {
         (self.progress)(line);
     }
 
@@ -811,6 +812,7 @@ impl Engine {
             steps,
             final_distance_m: d,
             led_misses: misses,
+            motion: target.motion,
         })
     }
 
@@ -971,6 +973,16 @@ impl Engine {
     /// Runs a program: a joint move above its first pose, then every taught pose as one
     /// buffered linear path at process speed, then back out along the tool axis.
     pub fn run_program(&mut self, cell: &mut dyn Cell, program: &TaughtProgram) -> Result<()> {
+        self.run_program_as(cell, program, self.config.circular_moves)
+    }
+
+    /// As [`Engine::run_program`], with arcs as circular moves or not (`circular_moves`).
+    pub fn run_program_as(
+        &mut self,
+        cell: &mut dyn Cell,
+        program: &TaughtProgram,
+        circular_moves: bool,
+    ) -> Result<()> {
         let Some(first) = program.targets.first() else {
             return Err(Error::InvalidArgument {
                 name: "program".into(),
@@ -983,35 +995,75 @@ impl Engine {
             .arm()
             .inverse_nearest(&above, &program.tip_frame, &first.joints_rad)?;
         cell.move_joints(&q_above, self.config.joint_speed_fraction)?;
-        let mut path: Vec<Isometry3<f64>> =
-            program.targets.iter().map(|t| t.bf_from_tool).collect();
-        let last = *path.last().expect("non-empty");
-        path.push(last * standoff);
-        // Check every straight segment before the robot moves, naming the one that fails.
+        let (mut path, names) = path_moves(program, circular_moves);
+        let last = *path.last().expect("non-empty").end();
+        path.push(PathMove::Linear {
+            to: last * standoff,
+        });
+        // Check every segment before the robot moves, naming the one that fails.
         let mut q = q_above;
-        for (k, pose) in path.iter().enumerate() {
-            let name = program
-                .targets
-                .get(k)
-                .map_or("the retreat", |t| t.id.as_str());
-            let samples = linear_path(
-                cell.arm(),
-                &q,
-                pose,
-                &program.tip_frame,
-                &LinearPathOptions::default(),
-            )
+        let options = LinearPathOptions::default();
+        for (k, m) in path.iter().enumerate() {
+            let name = names.get(k).map_or("the retreat", |n| n.as_str());
+            let samples = match m {
+                PathMove::Linear { to } => {
+                    linear_path(cell.arm(), &q, to, &program.tip_frame, &options)
+                }
+                PathMove::Circular { via, to } => {
+                    circular_path(cell.arm(), &q, via, to, &program.tip_frame, &options)
+                }
+            }
             .map_err(|e| Error::TargetFailed {
                 target: name.to_string(),
-                reason: format!("the straight move to it cannot be run: {e}"),
+                reason: format!("the move to it cannot be run: {e}"),
             })?;
             q = *samples.last().expect("at least one sample");
         }
+        let arcs = path
+            .iter()
+            .filter(|m| matches!(m, PathMove::Circular { .. }))
+            .count();
         self.say(&format!(
-            "repeat: running {} taught poses at {:.0} mm/s",
+            "repeat: running {} taught poses ({} moves, {arcs} of them circular) at {:.0} mm/s",
             program.targets.len(),
+            path.len() - 1,
             self.config.process_speed_m_s * 1e3
         ));
         cell.run_path(&path, &program.tip_frame, self.config.process_speed_m_s)
     }
+}
+
+/// The program's moves through its taught poses, each named by the target it ends at: a
+/// straight move to each, except that a target marked `arc_via` followed by one marked
+/// `arc_end` make one circular move — or, without `circular`, one straight move to the end
+/// (the via unused). A via whose end was not taught is reached in a straight line.
+pub fn path_moves(program: &TaughtProgram, circular: bool) -> (Vec<PathMove>, Vec<String>) {
+    let t = &program.targets;
+    let mut moves = Vec::with_capacity(t.len());
+    let mut names = Vec::with_capacity(t.len());
+    let mut k = 0;
+    while k < t.len() {
+        let pairs =
+            k + 1 < t.len() && t[k].motion == Motion::ArcVia && t[k + 1].motion == Motion::ArcEnd;
+        if pairs {
+            let to = t[k + 1].bf_from_tool;
+            moves.push(if circular {
+                PathMove::Circular {
+                    via: t[k].bf_from_tool,
+                    to,
+                }
+            } else {
+                PathMove::Linear { to }
+            });
+            names.push(t[k + 1].id.clone());
+            k += 2;
+        } else {
+            moves.push(PathMove::Linear {
+                to: t[k].bf_from_tool,
+            });
+            names.push(t[k].id.clone());
+            k += 1;
+        }
+    }
+    (moves, names)
 }

@@ -50,14 +50,37 @@ pub fn linear_path(
         .max(angle / options.max_step_rad)
         .ceil() as usize)
         .max(1);
+    follow_poses(
+        arm,
+        start,
+        frame,
+        n,
+        |s| from.lerp_slerp(goal, s),
+        "linear",
+        options,
+    )
+}
+
+/// Solves `n` poses `pose_at(i / n)`, i = 1..=n, each by the inverse kinematics nearest the
+/// previous solution (from `start`), failing on an unreachable pose or a joint jump larger
+/// than the options allow; `what` names the move in errors.
+pub(crate) fn follow_poses(
+    arm: &OpwArm,
+    start: &Joints,
+    frame: &str,
+    n: usize,
+    pose_at: impl Fn(f64) -> Isometry3<f64>,
+    what: &str,
+    options: &LinearPathOptions,
+) -> Result<Vec<Joints>> {
     let mut q = *start;
     let mut out = Vec::with_capacity(n);
     for i in 1..=n {
         let s = i as f64 / n as f64;
-        let pose = from.lerp_slerp(goal, s);
+        let pose = pose_at(s);
         let next = arm.inverse_nearest(&pose, frame, &q).map_err(|e| {
             Error::Unreachable(format!(
-                "linear move of `{frame}`, step {i}/{n} ({:.1} % of the way): {e}",
+                "{what} move of `{frame}`, step {i}/{n} ({:.1} % of the way): {e}",
                 100.0 * s
             ))
         })?;
@@ -70,7 +93,7 @@ pub fn linear_path(
         {
             if d > options.max_joint_step_rad {
                 return Err(Error::Unreachable(format!(
-                    "linear move of `{frame}`, step {i}/{n}: joint {} would jump by {:.2}° (a singularity or a configuration change on the way)",
+                    "{what} move of `{frame}`, step {i}/{n}: joint {} would jump by {:.2}° (a singularity or a configuration change on the way)",
                     j + 1,
                     d.to_degrees()
                 )));

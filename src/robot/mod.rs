@@ -5,6 +5,7 @@
 //! BF, the URDF's root link. The shipped IRB 140 is `robots/abb_irb140/irb140.urdf`.
 
 mod chain;
+mod circular_path;
 mod configuration;
 mod error_model;
 mod limits;
@@ -15,6 +16,7 @@ mod singularity;
 pub use chain::{
     resolve_package_path, ChainJoint, ChainLink, JointKind, LinkShape, SerialChain, Shape,
 };
+pub use circular_path::{circular_path, Arc3};
 pub use configuration::{configuration, ConfData};
 pub use error_model::{RobotErrorModel, TrueRobot, GRAVITY_M_S2};
 pub use limits::LIMIT_TOLERANCE;

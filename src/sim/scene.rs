@@ -314,6 +314,18 @@ impl Scene {
         self.path.parent().unwrap_or(Path::new(".")).join(p)
     }
 
+    /// The targets to teach: the scene's `[[targets]]`, or, when it lists none, the ones
+    /// extracted from the part's glue path (`[part] glue_path`) on its mesh (see
+    /// [`crate::cad::extract_targets`]).
+    pub fn teach_targets(&self) -> Result<Vec<Target>> {
+        if !self.targets.is_empty() {
+            return Ok(self.targets.clone());
+        }
+        let glue = crate::cad::GluePath::load(&self.resolve(&self.part.glue_path))?;
+        let mesh = crate::cad::PartMesh::load(&self.resolve(&self.part.mesh), glue.unit)?;
+        Ok(crate::cad::extract_targets(&mesh, &glue)?.targets)
+    }
+
     /// The robot's error model (read from the file the scene names).
     pub fn robot_errors(&self) -> Result<RobotErrorModel> {
         RobotErrorModel::from_toml_file(&self.resolve(&self.robot.errors))

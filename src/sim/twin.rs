@@ -28,9 +28,11 @@ use super::occlusion::line_of_sight_blocked;
 use super::physics::{cell_obstacles, settle_fixture, InkDot, PartSurface};
 use super::scene::Scene;
 use super::sensor::BurstDraw;
-use crate::engine::{cues_in_burst, led_in_burst, CameraSetup, CellSetup};
+use crate::engine::{cues_in_burst, led_in_burst, CameraSetup, CellSetup, PathMove};
 use crate::error::{Error, Result};
-use crate::robot::{linear_path, Joints, LinearPathOptions, OpwArm, SerialChain};
+use crate::robot::{
+    circular_path, linear_path, Arc3, Joints, LinearPathOptions, OpwArm, SerialChain,
+};
 
 /// The analytic sensor's line of sight to the LED ends this far (m) short of the LED's surface,
 /// so that the LED's own mount does not count as hiding it.
@@ -58,6 +60,7 @@ pub struct TwinWorld {
     clock_s: f64,
     setup: CellSetup,
     path_tips: Vec<Vector3<f64>>,
+    path_trace: Vec<Vector3<f64>>,
     ink: Vec<InkDot>,
     epoch: Option<Epoch>,
     dynamics: ArmDynamics,
@@ -112,6 +115,7 @@ impl TwinWorld {
         Ok(TwinWorld {
             setup,
             path_tips: Vec::new(),
+            path_trace: Vec::new(),
             ink: Vec::new(),
             epoch: None,
             dynamics,
@@ -271,26 +275,85 @@ impl TwinWorld {
         self.last_move.as_ref()
     }
 
-    /// Runs a buffered path: linear moves of `frame` through every pose in turn, and returns
-    /// the ink the TRUE tip leaves on the part (within `contact_m` of its surface). The true
-    /// tip at each pose (with its repeatability draw) is kept: [`TwinWorld::path_tips`].
+    /// A circular move (MoveC) of `frame` through `via`'s position to `goal` (BF) at
+    /// `speed_m_s`, checked as a linear move is; returns the true tip positions along it (BF,
+    /// one per physics step).
+    pub fn move_circular(
+        &mut self,
+        via: &Isometry3<f64>,
+        goal: &Isometry3<f64>,
+        frame: &str,
+        speed_m_s: f64,
+    ) -> Result<Vec<Vector3<f64>>> {
+        if !(speed_m_s > 0.0 && speed_m_s.is_finite()) {
+            return Err(Error::InvalidArgument {
+                name: "speed_m_s".into(),
+                message: format!("{speed_m_s} must be positive"),
+            });
+        }
+        let from = self.reported_pose(frame)?;
+        let path = circular_path(
+            &self.arm,
+            &self.q,
+            via,
+            goal,
+            frame,
+            &LinearPathOptions::default(),
+        )?;
+        let arc = Arc3::through(
+            &from.translation.vector,
+            &via.translation.vector,
+            &goal.translation.vector,
+        )
+        .expect("checked by circular_path");
+        let length_m = arc
+            .length_m()
+            .max(0.1 * from.rotation.angle_to(&goal.rotation));
+        let end = *path.last().expect("at least two samples");
+        let mut samples = Vec::with_capacity(path.len() + 1);
+        samples.push(self.q);
+        samples.extend(path);
+        let trajectory =
+            SampledPath::new(samples, length_m, speed_m_s, &self.cell.scene.robot.servo);
+        let mut tips = Vec::new();
+        self.simulate(&trajectory, end, Some(&mut tips))?;
+        Ok(tips)
+    }
+
+    /// Runs a buffered path of `frame` moves (linear and circular, each to a fine point), and
+    /// returns the ink the TRUE tip leaves on the part (within `contact_m` of its surface).
+    /// The true tip at the end of each move (with its repeatability draw) is kept:
+    /// [`TwinWorld::path_tips`].
     pub fn run_path(
         &mut self,
-        poses: &[Isometry3<f64>],
+        moves: &[PathMove],
         frame: &str,
         speed_m_s: f64,
         contact_m: f64,
     ) -> Result<Vec<InkDot>> {
         let mut tips = Vec::new();
         self.path_tips.clear();
-        for p in poses {
-            tips.extend(self.move_linear(p, frame, speed_m_s)?);
+        for m in moves {
+            match m {
+                PathMove::Linear { to } => tips.extend(self.move_linear(to, frame, speed_m_s)?),
+                PathMove::Circular { via, to } => {
+                    tips.extend(self.move_circular(via, to, frame, speed_m_s)?)
+                }
+            }
             self.path_tips.push(self.truth.tip_bf);
         }
-        Ok(self.part.ink(&tips, &self.bf_from_pf, contact_m))
+        let ink = self.part.ink(&tips, &self.bf_from_pf, contact_m);
+        self.path_trace = tips;
+        Ok(ink)
     }
 
-    /// GROUND TRUTH: the true tip (BF) at each pose of the last path run, in order.
+    /// GROUND TRUTH: the true tip (BF) after every physics step of the last path run: the
+    /// path the tool really drew.
+    pub fn path_trace(&self) -> &[Vector3<f64>] {
+        &self.path_trace
+    }
+
+    /// GROUND TRUTH: the true tip (BF) at the end of each move of the last path run, in order.
     pub fn path_tips(&self) -> &[Vector3<f64>] {
         &self.path_tips
     }

@@ -6,7 +6,7 @@ use image::RgbImage;
 use nalgebra::{Isometry3, Vector2};
 
 use super::twin::TwinWorld;
-use crate::engine::{Cell, CellSetup};
+use crate::engine::{Cell, CellSetup, PathMove};
 use crate::error::Result;
 use crate::robot::{Joints, OpwArm};
 
@@ -38,8 +38,8 @@ impl Cell for TwinWorld {
         TwinWorld::move_linear(self, goal, frame, speed_m_s).map(|_| ())
     }
 
-    fn run_path(&mut self, poses: &[Isometry3<f64>], frame: &str, speed_m_s: f64) -> Result<()> {
-        let ink = TwinWorld::run_path(self, poses, frame, speed_m_s, INK_CONTACT_M)?;
+    fn run_path(&mut self, moves: &[PathMove], frame: &str, speed_m_s: f64) -> Result<()> {
+        let ink = TwinWorld::run_path(self, moves, frame, speed_m_s, INK_CONTACT_M)?;
         self.set_ink(ink);
         Ok(())
     }

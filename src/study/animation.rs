@@ -11,7 +11,7 @@ use image::{Delay, Frame, Rgb, RgbImage, RgbaImage};
 use nalgebra::{Isometry3, Vector2};
 
 use crate::atomic_file::write_atomic;
-use crate::engine::{Cell, CellSetup};
+use crate::engine::{Cell, CellSetup, PathMove};
 use crate::error::{Error, Result};
 use crate::robot::{Joints, OpwArm};
 use crate::sim::{Bystander, TwinWorld};
@@ -124,8 +124,8 @@ impl Cell for Recorder {
         Cell::move_linear(&mut self.twin, goal, frame, speed_m_s)?;
         self.snap()
     }
-    fn run_path(&mut self, poses: &[Isometry3<f64>], frame: &str, speed_m_s: f64) -> Result<()> {
-        Cell::run_path(&mut self.twin, poses, frame, speed_m_s)?;
+    fn run_path(&mut self, moves: &[PathMove], frame: &str, speed_m_s: f64) -> Result<()> {
+        Cell::run_path(&mut self.twin, moves, frame, speed_m_s)?;
         self.snap()
     }
     fn capture_burst(&mut self, cam: usize) -> Result<Vec<RgbImage>> {

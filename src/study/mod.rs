@@ -2,11 +2,13 @@
 //! engine, read the twin's ground truth to measure what the engine achieved.
 
 mod animation;
+mod path_deviation;
 mod rehearsal;
 mod stats;
 
 pub use animation::{Recorder, MAX_FRAMES};
+pub use path_deviation::{deviation_on_curved, ideal_tip_path, Deviation, IdealPath};
 pub use rehearsal::{
-    rehearse, RehearsalOptions, RehearsalReport, ReteachReport, Summary, TargetReport,
+    rehearse, ArcReport, RehearsalOptions, RehearsalReport, ReteachReport, Summary, TargetReport,
 };
 pub use stats::percentile;

@@ -13,10 +13,12 @@ use nalgebra::{Isometry3, Point3};
 use serde::Serialize;
 
 use super::animation::Recorder;
+use super::path_deviation::{deviation_on_curved, ideal_tip_path, Deviation};
 use super::stats::percentile;
 use crate::atomic_file::write_atomic;
-use crate::engine::{Engine, PreplanReport, Progress, TaughtProgram};
+use crate::engine::{path_moves, Engine, PreplanReport, Progress, Target, TaughtProgram};
 use crate::error::{Error, Result};
+use crate::export::{write_program_exports, RapidOptions};
 use crate::sim::{Bystander, Scene, SensorMode, TwinWorld};
 use crate::vision::{draw_label, write_png};
 
@@ -128,6 +130,18 @@ pub struct ReteachReport {
     pub max_error_mm: f64,
 }
 
+/// The drawn path on the part's curved region, run with circular moves and with the same
+/// number of straight moves (to the arcs' end points) instead.
+#[derive(Debug, Clone, Serialize)]
+pub struct ArcReport {
+    /// Circular moves in the path.
+    pub circular_moves: usize,
+    /// The true tip's trace against the bead, with circular moves.
+    pub arcs: Deviation,
+    /// The same with straight moves.
+    pub lines: Deviation,
+}
+
 /// Everything the rehearsal measured (written as `report.json`).
 #[derive(Debug, Clone, Serialize)]
 pub struct RehearsalReport {
@@ -147,6 +161,8 @@ pub struct RehearsalReport {
     pub summary: Summary,
     /// The re-teach.
     pub reteach: ReteachReport,
+    /// Circular against straight moves on the curved region (None: the path has no arcs).
+    pub arcs: Option<ArcReport>,
     /// What the engine worked around.
     pub notes: Vec<String>,
 }
@@ -155,23 +171,21 @@ pub struct RehearsalReport {
 /// vs the true target, and the baseline's pose (`baseline_bf_from_pf`, if given) likewise.
 fn measure(
     twin: &TwinWorld,
+    targets: &[Target],
     program: &TaughtProgram,
     baseline_bf_from_pf: Option<&Isometry3<f64>>,
 ) -> Result<Vec<TargetReport>> {
-    let scene = twin.scene();
     let truth_pf = twin.truth().bf_from_pf;
     let tip = &program.tip_frame;
     let mut out = Vec::new();
     for t in &program.targets {
-        let spec =
-            scene
-                .targets
-                .iter()
-                .find(|s| s.id == t.id)
-                .ok_or_else(|| Error::InvalidArgument {
-                    name: "program".into(),
-                    message: format!("target {:?} is not in the scene", t.id),
-                })?;
+        let spec = targets
+            .iter()
+            .find(|s| s.id == t.id)
+            .ok_or_else(|| Error::InvalidArgument {
+                name: "program".into(),
+                message: format!("target {:?} is not in the scene", t.id),
+            })?;
         let target_bf = truth_pf * Point3::from(spec.position_pf());
         let at = twin.truth_at(&t.joints_rad)?;
         let error_mm = (at.tip_bf - target_bf.coords).norm() * 1e3;
@@ -203,13 +217,34 @@ fn measure(
 }
 
 /// Adds the repeat run's true tip errors (the twin's path tips, one per taught pose).
-fn add_repeat_errors(twin: &TwinWorld, reports: &mut [TargetReport]) {
+/// The repeat's tip error per target: where a move ended at the target, the true tip there;
+/// a via point of a circular move (or one a straight move skipped), the closest the true
+/// tip's trace came to it.
+fn add_repeat_errors(
+    twin: &TwinWorld,
+    targets: &[Target],
+    program: &TaughtProgram,
+    circular: bool,
+    reports: &mut [TargetReport],
+) {
     let truth_pf = twin.truth().bf_from_pf;
-    for (r, tip) in reports.iter_mut().zip(twin.path_tips()) {
-        if let Some(spec) = twin.scene().targets.iter().find(|s| s.id == r.id) {
-            let target_bf = truth_pf * Point3::from(spec.position_pf());
-            r.repeat_error_mm = Some((tip - target_bf.coords).norm() * 1e3);
-        }
+    let (_, ends) = path_moves(program, circular);
+    for r in reports.iter_mut() {
+        let Some(spec) = targets.iter().find(|s| s.id == r.id) else {
+            continue;
+        };
+        let target_bf = (truth_pf * Point3::from(spec.position_pf())).coords;
+        r.repeat_error_mm = match ends.iter().position(|e| *e == r.id) {
+            Some(k) => twin
+                .path_tips()
+                .get(k)
+                .map(|tip| (tip - target_bf).norm() * 1e3),
+            None => twin
+                .path_trace()
+                .iter()
+                .map(|p| (p - target_bf).norm() * 1e3)
+                .reduce(f64::min),
+        };
     }
 }
 
@@ -302,14 +337,15 @@ fn summary_of(reports: &[TargetReport], total: usize) -> Summary {
 pub fn rehearse(options: &RehearsalOptions, progress: Progress) -> Result<RehearsalReport> {
     let started = Instant::now();
     let scene = Scene::load(&options.scene)?;
-    if scene.targets.is_empty() {
+    let targets = scene.teach_targets()?;
+    if targets.is_empty() {
         return Err(Error::InvalidArgument {
             name: "scene targets".into(),
-            message: format!("{} lists no [[targets]] to teach", options.scene.display()),
+            message: format!("{} gives no targets to teach", options.scene.display()),
         });
     }
+    let ideal = ideal_tip_path(&scene)?;
     let seed = options.seed.unwrap_or(scene.seed);
-    let targets = scene.targets.clone();
     let config = scene.teach.clone();
     let bystander = match (options.animate, &options.out) {
         (false, _) => None,
@@ -333,6 +369,7 @@ pub fn rehearse(options: &RehearsalOptions, progress: Progress) -> Result<Rehear
         })
     };
     let mut cell = Recorder::new(twin, bystander, caption);
+    let rapid = RapidOptions::from_config(&config);
     let mut engine = Engine::new(&mut cell, config)?.with_progress(progress);
 
     let preplan = engine.preplan(&mut cell)?;
@@ -341,10 +378,11 @@ pub fn rehearse(options: &RehearsalOptions, progress: Progress) -> Result<Rehear
     let program = engine.teach(&mut cell, &targets)?;
     let teach_wall_s = started.elapsed().as_secs_f64();
     let teach_cell_s = cell.twin.clock_s();
-    let mut reports = measure(&cell.twin, &program, Some(&baseline_pf))?;
+    let mut reports = measure(&cell.twin, &targets, &program, Some(&baseline_pf))?;
 
     if let Some(dir) = &options.out {
         program.save(&dir.join("program"))?;
+        write_program_exports(&program, cell.twin.arm(), &rapid, &dir.join("program"))?;
         if options.sensor == SensorMode::Rendered {
             let setup = cell.twin.setup().clone();
             for cam in 0..program.cameras.len() {
@@ -360,17 +398,55 @@ pub fn rehearse(options: &RehearsalOptions, progress: Progress) -> Result<Rehear
 
     // Repeat with nothing moved: no re-teach expected.
     let first = engine.repeat(&mut cell, &program, &targets)?;
-    add_repeat_errors(&cell.twin, &mut reports);
+    let circular = engine.config().circular_moves;
+    add_repeat_errors(&cell.twin, &targets, &first.program, circular, &mut reports);
+    // The drawn path on the curved region: with arcs as circular moves, then the same number
+    // of straight moves.
+    let arcs = {
+        let truth_pf = cell.twin.truth().bf_from_pf;
+        let (moves, _) = path_moves(&first.program, true);
+        let circular_count = moves
+            .iter()
+            .filter(|m| matches!(m, crate::engine::PathMove::Circular { .. }))
+            .count();
+        if circular_count == 0 {
+            None
+        } else {
+            let with = deviation_on_curved(cell.twin.path_trace(), &truth_pf, &ideal);
+            engine.run_program_as(&mut cell, &first.program, !circular)?;
+            let without = deviation_on_curved(cell.twin.path_trace(), &truth_pf, &ideal);
+            let (arcs, lines) = if circular {
+                (with, without)
+            } else {
+                (without, with)
+            };
+            engine.say(&format!(
+                "repeat: on the curved region the drawn path is {:.3} mm RMS ({:.3} mm max) from the bead with {circular_count} circular moves, {:.3} mm RMS ({:.3} mm max) with as many straight ones",
+                arcs.rms_mm, arcs.max_mm, lines.rms_mm, lines.max_mm
+            ));
+            Some(ArcReport {
+                circular_moves: circular_count,
+                arcs,
+                lines,
+            })
+        }
+    };
 
     // The operator moves the fixture; repeat must notice and re-teach.
     let (dx, dy, dyaw) = options.fixture_move;
     cell.twin.move_fixture(dx, dy, dyaw)?;
     let second = engine.repeat(&mut cell, &first.program, &targets)?;
-    let mut moved = measure(&cell.twin, &second.program, None)?;
-    add_repeat_errors(&cell.twin, &mut moved);
+    let mut moved = measure(&cell.twin, &targets, &second.program, None)?;
+    add_repeat_errors(&cell.twin, &targets, &second.program, circular, &mut moved);
     if let Some(dir) = &options.out {
         if second.reteach {
             second.program.save(&dir.join("program_reteach"))?;
+            write_program_exports(
+                &second.program,
+                cell.twin.arm(),
+                &rapid,
+                &dir.join("program_reteach"),
+            )?;
         }
         if options.animate {
             cell.write_gif(&dir.join("animation.gif"), 120)?;
@@ -403,6 +479,7 @@ pub fn rehearse(options: &RehearsalOptions, progress: Progress) -> Result<Rehear
         skipped: program.skipped.clone(),
         summary,
         reteach,
+        arcs,
         notes: engine.notes().to_vec(),
     };
     if let Some(dir) = &options.out {
