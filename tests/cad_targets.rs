@@ -294,6 +294,29 @@ fn a_path_point_off_the_part_is_named() {
     let err = GluePath::load(&bad).unwrap_err().to_string();
     let _ = std::fs::remove_file(&bad);
     assert!(err.contains("standoff_m"), "{err}");
+    // A path file that does not say the mesh's unit is refused, naming the key.
+    std::fs::write(&bad, text.replace("unit = \"m\"\n", "")).unwrap();
+    let err = GluePath::load(&bad).unwrap_err().to_string();
+    let _ = std::fs::remove_file(&bad);
+    assert!(err.contains("unit"), "{err}");
+}
+
+#[test]
+fn reverse_travels_the_bead_backwards() {
+    let (mesh, mut path) = bracket();
+    let forward = extract_targets(&mesh, &path).unwrap();
+    path.reverse = true;
+    let back = extract_targets(&mesh, &path).unwrap();
+    let n = forward.targets.len();
+    assert_eq!(back.targets.len(), n);
+    for k in 0..n {
+        let (a, b) = (&forward.points[k], &back.points[n - 1 - k]);
+        assert!((a.tip_pf - b.tip_pf).norm() < 1e-12);
+        assert!((a.travel_pf.into_inner() + b.travel_pf.into_inner()).norm() < 1e-9);
+    }
+    // Still a line, an arc and a line, the arc's MoveC pairs in the new order.
+    assert_eq!(back.pieces.len(), 3);
+    assert!(matches!(back.pieces[1], BeadPiece::Arc { .. }));
 }
 
 #[test]

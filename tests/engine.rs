@@ -38,7 +38,7 @@ fn out_dir(name: &str) -> PathBuf {
 
 /// The rehearsal on the analytic sensor: every target taught, repeat re-teaches when (and only
 /// when) the fixture moved, the method beats the calibrated-once baseline, and the outputs
-/// carry the keys other tools read. Measured on the default seed: p95 0.71 mm against 1.35 mm
+/// carry the keys other tools read. Measured on the default seed: p95 0.42 mm against 0.71 mm
 /// for the baseline, 0.45 mm after the re-teach.
 #[test]
 fn analytic_rehearsal_end_to_end() {
@@ -136,8 +136,8 @@ fn rendered_rehearsal_end_to_end() {
     assert_eq!(r.summary.targets_total, 15);
     assert_eq!(r.summary.targets_taught, 15, "skipped: {:?}", r.skipped);
     assert!(r.reteach.triggered && !r.reteach.triggered_without_move);
-    // The goal: p95 ≤ 1.0 mm. Measured (seed 2012): 0.56 mm, against 0.83 mm for the
-    // baseline (the 3× is not reached: 1.5×; other seeds: README).
+    // The goal: p95 ≤ 1.0 mm. Measured (seed 2012): 0.61 mm, against 1.33 mm for the
+    // baseline (the 3× is not reached: 2.2×; other seeds: README).
     assert!(r.summary.p95_error_mm <= 1.0, "{}", r.summary.p95_error_mm);
     assert!(r.summary.p95_error_mm < r.summary.baseline_p95_error_mm);
 }

@@ -9,6 +9,7 @@
 //! bead_spacing_m = 0.010     # target spacing along the bead (m)
 //! standoff_m = 0.003         # tool tip above the surface, along its normal (m)
 //! tilt_deg = 30.0            # tool axis turned about the travel direction (deg)
+//! reverse = false            # travel from the last segment's end to the first's start
 //! arc_tolerance_m = 0.00005  # how far (m) a point may sit off a fitted line or arc
 //! [[segments]]
 //! kind = "line"              # from_pf_m, to_pf_m
@@ -76,6 +77,9 @@ pub struct GluePath {
     /// How far a path point may be from the surface before it counts as off the part (m).
     #[serde(default = "default_on_surface")]
     pub on_surface_tolerance_m: f64,
+    /// Travel the bead from its last point to its first (default false: in the order given).
+    #[serde(default)]
+    pub reverse: bool,
     /// The bead's pieces, in travel order.
     pub segments: Vec<PathSegmentSpec>,
     /// Where the file was read from.
@@ -199,8 +203,16 @@ impl GluePath {
     /// The bead sampled along its segments (PF, m): each segment cut into equal steps no
     /// longer than the bead spacing (an arc into an even number, so that it runs as whole
     /// MoveC pairs), consecutive segments sharing their joint. Each sample carries the
-    /// 1-based segment it came from.
+    /// 1-based segment it came from. With `reverse`, the same samples backwards.
     pub fn samples(&self) -> Vec<(Vector3<f64>, usize)> {
+        let mut s = self.samples_forward();
+        if self.reverse {
+            s.reverse();
+        }
+        s
+    }
+
+    fn samples_forward(&self) -> Vec<(Vector3<f64>, usize)> {
         let mut out: Vec<(Vector3<f64>, usize)> = Vec::new();
         let push = |p: Vector3<f64>, seg: usize, out: &mut Vec<(Vector3<f64>, usize)>| {
             if out.last().is_none_or(|(q, _)| (q - p).norm() > 1e-6) {

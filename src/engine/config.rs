@@ -102,6 +102,9 @@ pub struct TeachConfig {
     /// (MoveC); false runs the same number of straight moves instead, to the arcs' end
     /// points (their via points unused). Default true.
     pub circular_moves: bool,
+    /// The zone (blend radius) of the exported RAPID program's moves through the bead's
+    /// points (m); where the bead starts and stops the moves are `fine`. Default 0.001.
+    pub process_zone_m: f64,
 }
 
 impl Default for TeachConfig {
@@ -133,6 +136,7 @@ impl Default for TeachConfig {
             level_fixture: true,
             redetect_each_target: false,
             circular_moves: true,
+            process_zone_m: 0.001,
         }
     }
 }
@@ -190,6 +194,12 @@ impl TeachConfig {
             return Err(bad(
                 "preplan_tilt_deg",
                 format!("{} is outside -80..80", self.preplan_tilt_deg),
+            ));
+        }
+        if !(self.process_zone_m.is_finite() && (0.0..=0.2).contains(&self.process_zone_m)) {
+            return Err(bad(
+                "process_zone_m",
+                format!("{} is outside 0..0.2", self.process_zone_m),
             ));
         }
         if self.max_steps == 0 {

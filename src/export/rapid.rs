@@ -53,13 +53,14 @@ impl Default for RapidOptions {
 }
 
 impl RapidOptions {
-    /// The speeds, standoff and arcs of the engine's parameters.
+    /// The speeds, zone, standoff and arcs of the engine's parameters.
     pub fn from_config(config: &crate::engine::TeachConfig) -> Self {
         RapidOptions {
             process_speed_m_s: config.process_speed_m_s,
             approach_speed_m_s: config.approach_speed_m_s.max(0.05),
             standoff_m: config.approach_standoff_m,
             circular_moves: config.circular_moves,
+            process_zone_m: config.process_zone_m,
             ..RapidOptions::default()
         }
     }
