@@ -48,15 +48,18 @@ fn analytic_rehearsal_end_to_end() {
     assert_eq!(r.summary.targets_total, 15);
     assert_eq!(r.summary.targets_taught, 15, "skipped: {:?}", r.skipped);
     assert!(
-        r.reteach.triggered,
+        r.reteach.as_ref().unwrap().triggered,
         "moving the fixture must trigger a re-teach"
     );
     assert!(
-        !r.reteach.triggered_without_move,
+        !r.reteach.as_ref().unwrap().triggered_without_move,
         "{}",
-        r.reteach.cue_shift_without_move_px
+        r.reteach.as_ref().unwrap().cue_shift_without_move_px
     );
-    assert!(r.reteach.cue_shift_px > 5.0 && r.reteach.cue_shift_without_move_px < 1.0);
+    assert!(
+        r.reteach.as_ref().unwrap().cue_shift_px > 5.0
+            && r.reteach.as_ref().unwrap().cue_shift_without_move_px < 1.0
+    );
     let s = &r.summary;
     assert!(s.p95_error_mm <= 1.0, "p95 {} mm", s.p95_error_mm);
     assert!(
@@ -65,7 +68,11 @@ fn analytic_rehearsal_end_to_end() {
         s.p95_error_mm,
         s.baseline_p95_error_mm
     );
-    assert!(r.reteach.p95_error_mm < 1.5, "{}", r.reteach.p95_error_mm);
+    assert!(
+        r.reteach.as_ref().unwrap().p95_error_mm < 1.5,
+        "{}",
+        r.reteach.as_ref().unwrap().p95_error_mm
+    );
     // Repeat plays the taught joints: where a move ends, its true tip is the taught one
     // within repeatability. A MoveC's via point is passed with the orientation slerped from
     // start to end, not the taught one, so the arm's error there differs a little (measured:
@@ -135,7 +142,10 @@ fn rendered_rehearsal_end_to_end() {
     };
     assert_eq!(r.summary.targets_total, 15);
     assert_eq!(r.summary.targets_taught, 15, "skipped: {:?}", r.skipped);
-    assert!(r.reteach.triggered && !r.reteach.triggered_without_move);
+    assert!(
+        r.reteach.as_ref().unwrap().triggered
+            && !r.reteach.as_ref().unwrap().triggered_without_move
+    );
     // The goal: p95 ≤ 1.0 mm. Measured (seed 2012): 0.61 mm, against 1.33 mm for the
     // baseline (the 3× is not reached: 2.2×; other seeds: README).
     assert!(r.summary.p95_error_mm <= 1.0, "{}", r.summary.p95_error_mm);

@@ -6,6 +6,7 @@ pub mod export;
 pub mod rehearse;
 pub mod render;
 pub mod robot;
+pub mod study;
 pub mod targets;
 
 use clap::{Parser, Subcommand};
@@ -38,6 +39,9 @@ pub enum Command {
     /// The robot: forward and inverse kinematics (degrees, metres, BF).
     #[command(subcommand)]
     Robot(robot::RobotCommand),
+    /// A precision study on the twin: many trials over fixture placements and noise
+    /// (`study merge` combines shards).
+    Study(study::StudyArgs),
     /// Teach targets from the part's CAD mesh and its glue path (lines and arcs, JSON).
     Targets(targets::TargetsArgs),
 }
@@ -51,6 +55,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Rehearse(a) => rehearse::run(a),
         Command::Render(a) => render::run(a),
         Command::Robot(c) => robot::run(c),
+        Command::Study(a) => study::run(a),
         Command::Targets(a) => targets::run(a),
     }
 }

@@ -68,8 +68,8 @@ pub fn print_report(r: &RehearsalReport) {
         s.baseline_p50_error_mm, s.baseline_p95_error_mm, s.baseline_max_error_mm, s.gain_p95
     );
     println!("repeat: p95 {:.3} mm", s.repeat_p95_error_mm);
-    let m = &r.reteach;
-    println!(
+    if let Some(m) = &r.reteach {
+        println!(
         "nothing moved: cue shift {:.2} px, re-teach {}; fixture moved by ({:.0}, {:.0}) mm and {:.1}°: cue shift {:.1} px, re-teach {}, p95 {:.3} mm, max {:.3} mm",
         m.cue_shift_without_move_px,
         if m.triggered_without_move { "TRIGGERED" } else { "not triggered" },
@@ -81,6 +81,7 @@ pub fn print_report(r: &RehearsalReport) {
         m.p95_error_mm,
         m.max_error_mm
     );
+    }
     println!(
         "time: teach {:.1} s wall ({:.0} s of cell time), whole rehearsal {:.1} s wall",
         s.teach_wall_s, s.teach_cell_s, s.total_wall_s

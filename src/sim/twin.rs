@@ -508,6 +508,13 @@ impl TwinWorld {
         &self.truth
     }
 
+    /// GROUND TRUTH: the height (m) of a point (BF) above the part's surface at the TRUE
+    /// fixture pose (its distance to the surface).
+    pub fn height_above_part(&self, p_bf: &Vector3<f64>) -> f64 {
+        let p_pf = (self.bf_from_pf.inverse() * Point3::from(*p_bf)).coords;
+        self.part.closest(&p_pf).0
+    }
+
     /// GROUND TRUTH: the TRUE camera models.
     pub fn true_camera_models(&self) -> Vec<crate::camera::Cahvor> {
         self.cell.cameras.iter().map(|c| c.true_model).collect()

@@ -2,11 +2,16 @@
 //! engine, read the twin's ground truth to measure what the engine achieved.
 
 mod animation;
+mod monte_carlo;
 mod path_deviation;
 mod rehearsal;
 mod stats;
 
 pub use animation::{Recorder, MAX_FRAMES};
+pub use monte_carlo::{
+    merge_studies, read_trials, run_study, run_trial, summarise, summary_csv, trial_seed,
+    write_summary, StudyOptions, StudySummary, TargetSummary, TrialRecord, TrialTarget,
+};
 pub use path_deviation::{deviation_on_curved, ideal_tip_path, Deviation, IdealPath};
 pub use rehearsal::{
     rehearse, ArcReport, RehearsalOptions, RehearsalReport, ReteachReport, Summary, TargetReport,

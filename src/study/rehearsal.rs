@@ -39,6 +39,8 @@ pub struct RehearsalOptions {
     /// Also write `animation.gif` (needs `out` and a graphics adapter): the arm teaching, seen
     /// by a bystander camera. Default false.
     pub animate: bool,
+    /// Move the fixture after the first repeat and repeat again (the re-teach). Default true.
+    pub reteach: bool,
 }
 
 impl RehearsalOptions {
@@ -51,6 +53,7 @@ impl RehearsalOptions {
             out: None,
             fixture_move: (0.012, 0.009, 3.0),
             animate: false,
+            reteach: true,
         }
     }
 }
@@ -70,6 +73,13 @@ pub struct TargetReport {
     pub baseline_error_mm: f64,
     /// Distance of the TRUE tip from the target when repeat ran the path (mm), if it ran.
     pub repeat_error_mm: Option<f64>,
+    /// The taught tip as the controller reports it (BF, mm): the program's point.
+    pub taught_bf_mm: [f64; 3],
+    /// The TRUE tip at the taught joints in the TRUE PF (mm): where the tool really went on
+    /// the part.
+    pub true_tip_pf_mm: [f64; 3],
+    /// Its height above the part's surface (mm; the standoff is wanted).
+    pub height_mm: f64,
     /// Final distance between the reported tip and the engine's estimate (mm).
     pub final_distance_mm: f64,
     /// LED observations missed on the approach.
@@ -159,8 +169,8 @@ pub struct RehearsalReport {
     pub skipped: Vec<crate::engine::SkippedTarget>,
     /// Summary figures.
     pub summary: Summary,
-    /// The re-teach.
-    pub reteach: ReteachReport,
+    /// The re-teach (None when the rehearsal was asked not to move the fixture).
+    pub reteach: Option<ReteachReport>,
     /// Circular against straight moves on the curved region (None: the path has no arcs).
     pub arcs: Option<ArcReport>,
     /// What the engine worked around.
@@ -202,6 +212,7 @@ fn measure(
             }
             None => f64::NAN,
         };
+        let tip_pf = truth_pf.inverse() * Point3::from(at.tip_bf);
         out.push(TargetReport {
             id: t.id.clone(),
             steps: t.steps,
@@ -209,6 +220,9 @@ fn measure(
             error_deg,
             baseline_error_mm,
             repeat_error_mm: None,
+            taught_bf_mm: (t.bf_from_tool.translation.vector * 1e3).into(),
+            true_tip_pf_mm: (tip_pf.coords * 1e3).into(),
+            height_mm: twin.height_above_part(&at.tip_bf) * 1e3,
             final_distance_mm: t.final_distance_m * 1e3,
             led_misses: t.led_misses,
         });
@@ -433,36 +447,40 @@ pub fn rehearse(options: &RehearsalOptions, progress: Progress) -> Result<Rehear
     };
 
     // The operator moves the fixture; repeat must notice and re-teach.
-    let (dx, dy, dyaw) = options.fixture_move;
-    cell.twin.move_fixture(dx, dy, dyaw)?;
-    let second = engine.repeat(&mut cell, &first.program, &targets)?;
-    let mut moved = measure(&cell.twin, &targets, &second.program, None)?;
-    add_repeat_errors(&cell.twin, &targets, &second.program, circular, &mut moved);
-    if let Some(dir) = &options.out {
-        if second.reteach {
-            second.program.save(&dir.join("program_reteach"))?;
-            write_program_exports(
-                &second.program,
-                cell.twin.arm(),
-                &rapid,
-                &dir.join("program_reteach"),
-            )?;
+    let reteach = if options.reteach {
+        let (dx, dy, dyaw) = options.fixture_move;
+        cell.twin.move_fixture(dx, dy, dyaw)?;
+        let second = engine.repeat(&mut cell, &first.program, &targets)?;
+        let mut moved = measure(&cell.twin, &targets, &second.program, None)?;
+        add_repeat_errors(&cell.twin, &targets, &second.program, circular, &mut moved);
+        if let Some(dir) = &options.out {
+            if second.reteach {
+                second.program.save(&dir.join("program_reteach"))?;
+                write_program_exports(
+                    &second.program,
+                    cell.twin.arm(),
+                    &rapid,
+                    &dir.join("program_reteach"),
+                )?;
+            }
         }
-        if options.animate {
-            cell.write_gif(&dir.join("animation.gif"), 120)?;
-        }
-    }
-    let moved_e: Vec<f64> = moved.iter().map(|r| r.error_mm).collect();
-    let reteach = ReteachReport {
-        triggered: second.reteach,
-        cue_shift_px: second.cue_shift_px,
-        triggered_without_move: first.reteach,
-        cue_shift_without_move_px: first.cue_shift_px,
-        fixture_move: [dx * 1e3, dy * 1e3, dyaw],
-        p95_error_mm: percentile(&moved_e, 95.0),
-        max_error_mm: moved_e.iter().copied().fold(f64::NAN, f64::max),
-        targets: moved,
+        let moved_e: Vec<f64> = moved.iter().map(|r| r.error_mm).collect();
+        Some(ReteachReport {
+            triggered: second.reteach,
+            cue_shift_px: second.cue_shift_px,
+            triggered_without_move: first.reteach,
+            cue_shift_without_move_px: first.cue_shift_px,
+            fixture_move: [dx * 1e3, dy * 1e3, dyaw],
+            p95_error_mm: percentile(&moved_e, 95.0),
+            max_error_mm: moved_e.iter().copied().fold(f64::NAN, f64::max),
+            targets: moved,
+        })
+    } else {
+        None
     };
+    if let (Some(dir), true) = (&options.out, options.animate) {
+        cell.write_gif(&dir.join("animation.gif"), 120)?;
+    }
     let mut summary = summary_of(&reports, targets.len());
     summary.teach_wall_s = teach_wall_s;
     summary.teach_cell_s = teach_cell_s;

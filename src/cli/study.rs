@@ -1,0 +1,137 @@
+//! `teachless study`: a precision study on the twin (Monte Carlo over fixture placements and
+//! noise), and `teachless study merge` for the shards of one.
+//!
+//! Writes into `--out`: `trials.jsonl` (one line per trial, appended as each finishes, so an
+//! interrupted study keeps its finished trials; `--resume` skips them), `summary.json` and
+//! `summary.csv`. A study can run as a batch array on a cluster: job K of N runs
+//! `teachless study --trials T --seed S --shard K/N --out shards/K`, and afterwards
+//! `teachless study merge shards/* --out all` combines them (every trial's seed depends only on
+//! the study's seed and its index, so the shards are independent).
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+
+use crate::sim::SensorMode;
+use crate::study::{merge_studies, run_study, StudyOptions, StudySummary};
+
+/// The twin's sensor for a study.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum StudySensor {
+    /// Rendered frames and the detectors.
+    Rendered,
+    /// Projected truth plus matched noise.
+    Analytic,
+}
+
+/// Arguments of `teachless study`.
+#[derive(Debug, clap::Args)]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct StudyArgs {
+    /// `merge`: combine shard folders.
+    #[command(subcommand)]
+    pub merge: Option<StudySubcommand>,
+    /// Scene file.
+    #[arg(long, default_value = "scenes/glue_cell.toml")]
+    pub scene: PathBuf,
+    /// Trials in the whole study.
+    #[arg(long, default_value_t = 20)]
+    pub trials: usize,
+    /// Worker threads (0: one per core).
+    #[arg(long, default_value_t = 0)]
+    pub jobs: usize,
+    /// The study's seed (each trial's seed follows from it and the trial's index).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// The twin's sensor.
+    #[arg(long, value_enum, default_value_t = StudySensor::Analytic)]
+    pub sensor: StudySensor,
+    /// Run only shard K of N (`K/N`, 1-based): trials with index % N = K − 1.
+    #[arg(long, default_value = "1/1")]
+    pub shard: String,
+    /// Add to the trials already in the output folder, skipping them.
+    #[arg(long)]
+    pub resume: bool,
+    /// Output folder.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// `teachless study merge`.
+#[derive(Debug, clap::Subcommand)]
+pub enum StudySubcommand {
+    /// Combine the trials of shard folders into one study.
+    Merge {
+        /// The shard folders (each with a trials.jsonl).
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Where to write the merged trials and summary.
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+fn print_summary(s: &StudySummary) {
+    println!(
+        "{} trials: tip error p50 {:.3} mm, p95 {:.3} mm, max {:.3} mm; baseline p95 {:.3} mm; largest spread of one target {:.3} mm; {:.1} s",
+        s.trials, s.p50_error_mm, s.p95_error_mm, s.max_error_mm, s.baseline_p95_error_mm, s.max_spread_mm, s.wall_s
+    );
+}
+
+fn parse_shard(s: &str) -> anyhow::Result<(usize, usize)> {
+    let (k, n) = s
+        .split_once('/')
+        .with_context(|| format!("--shard `{s}`: write it K/N, e.g. 2/8"))?;
+    let k: usize = k
+        .trim()
+        .parse()
+        .with_context(|| format!("--shard `{s}`: K is not a number"))?;
+    let n: usize = n
+        .trim()
+        .parse()
+        .with_context(|| format!("--shard `{s}`: N is not a number"))?;
+    anyhow::ensure!(
+        n >= 1 && (1..=n).contains(&k),
+        "--shard `{s}`: needs 1 ≤ K ≤ N"
+    );
+    Ok((k, n))
+}
+
+/// Runs `teachless study`.
+pub fn run(args: StudyArgs) -> anyhow::Result<()> {
+    if let Some(StudySubcommand::Merge { dirs, out }) = args.merge {
+        let s = merge_studies(&dirs, &out)?;
+        print_summary(&s);
+        println!("wrote {}", out.display());
+        return Ok(());
+    }
+    let out = args.out.context("--out is required")?;
+    let options = StudyOptions {
+        scene: args.scene,
+        trials: args.trials,
+        jobs: args.jobs,
+        seed: args.seed,
+        sensor: match args.sensor {
+            StudySensor::Rendered => SensorMode::Rendered,
+            StudySensor::Analytic => SensorMode::Analytic,
+        },
+        shard: parse_shard(&args.shard)?,
+        resume: args.resume,
+        out: out.clone(),
+    };
+    let bar = indicatif::ProgressBar::new(0);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} trials, {elapsed} elapsed, ETA {eta}",
+        )
+        .expect("a valid template"),
+    );
+    let s = run_study(&options, &|done, total| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    })?;
+    bar.finish_and_clear();
+    print_summary(&s);
+    println!("wrote {}", out.display());
+    Ok(())
+}

@@ -1,0 +1,151 @@
+//! Precision studies: the same seed gives the same trials whatever the number of threads, a
+//! study resumed after an interruption equals one run straight through, shards merge into the
+//! whole, and a trial can be re-run alone with `rehearse --seed`.
+
+use std::path::{Path, PathBuf};
+
+use teachless::sim::SensorMode;
+use teachless::study::{
+    merge_studies, read_trials, rehearse, run_study, trial_seed, RehearsalOptions, StudyOptions,
+    TrialRecord,
+};
+
+fn scene() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/glue_cell.toml")
+}
+
+fn out(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("teachless-study-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn options(out: PathBuf, trials: usize, jobs: usize) -> StudyOptions {
+    StudyOptions {
+        scene: scene(),
+        trials,
+        jobs,
+        seed: 77,
+        sensor: SensorMode::Analytic,
+        shard: (1, 1),
+        resume: false,
+        out,
+    }
+}
+
+/// The records without their wall times (which differ from run to run).
+fn results(dir: &Path) -> Vec<TrialRecord> {
+    let mut r = read_trials(&dir.join("trials.jsonl")).unwrap();
+    r.sort_by_key(|t| t.trial);
+    for t in &mut r {
+        t.wall_s = 0.0;
+    }
+    r
+}
+
+#[test]
+fn same_seed_same_trials_whatever_the_jobs() {
+    let (a, b) = (out("jobs1"), out("jobs2"));
+    let sa = run_study(&options(a.clone(), 6, 1), &|_, _| {}).unwrap();
+    let sb = run_study(&options(b.clone(), 6, 2), &|_, _| {}).unwrap();
+    assert_eq!(results(&a), results(&b));
+    assert_eq!(sa.trials, 6);
+    assert_eq!(
+        (sa.p95_error_mm, sa.max_spread_mm, sa.baseline_p95_error_mm),
+        (sb.p95_error_mm, sb.max_spread_mm, sb.baseline_p95_error_mm)
+    );
+    // The summary's keys.
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(a.join("summary.json")).unwrap()).unwrap();
+    for k in [
+        "trials",
+        "p50_error_mm",
+        "p95_error_mm",
+        "max_error_mm",
+        "baseline_p95_error_mm",
+        "max_spread_mm",
+        "wall_s",
+    ] {
+        assert!(v[k].is_number(), "{k}");
+    }
+    let csv = std::fs::read_to_string(a.join("summary.csv")).unwrap();
+    assert!(csv.starts_with("target,trials,") && csv.lines().last().unwrap().starts_with("all,6,"));
+    // A trial re-run alone, as a rehearsal with its seed, gives the same errors.
+    let t = &results(&a)[3];
+    let mut o = RehearsalOptions::new(scene());
+    o.sensor = SensorMode::Analytic;
+    o.seed = Some(trial_seed(77, 3));
+    o.reteach = false;
+    let r = rehearse(&o, Box::new(|_: &str| {})).unwrap();
+    let alone: Vec<f64> = r.targets.iter().map(|x| x.error_mm).collect();
+    let in_study: Vec<f64> = t.targets.iter().map(|x| x.error_mm).collect();
+    assert_eq!(alone, in_study);
+    for d in [a, b] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+#[test]
+fn an_interrupted_study_resumes_to_the_same_result() {
+    let (whole, part) = (out("whole"), out("part"));
+    run_study(&options(whole.clone(), 5, 2), &|_, _| {}).unwrap();
+    run_study(&options(part.clone(), 3, 2), &|_, _| {}).unwrap();
+    // An interruption mid-write: the last line cut short.
+    let path = part.join("trials.jsonl");
+    let mut text = std::fs::read_to_string(&path).unwrap();
+    text.push_str("{\"trial\": 4, \"seed\": 12");
+    std::fs::write(&path, text).unwrap();
+    assert_eq!(read_trials(&path).unwrap().len(), 3);
+    // Without --resume the folder is not overwritten.
+    let err = run_study(&options(part.clone(), 5, 2), &|_, _| {})
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("--resume"), "{err}");
+    let mut o = options(part.clone(), 5, 2);
+    o.resume = true;
+    let ran = std::sync::atomic::AtomicUsize::new(0);
+    let s = run_study(&o, &|_, total| {
+        ran.store(total, std::sync::atomic::Ordering::SeqCst)
+    })
+    .unwrap();
+    // Only the two missing trials ran; the summary covers all five.
+    assert_eq!(ran.into_inner(), 2);
+    assert_eq!(s.trials, 5);
+    assert_eq!(results(&whole), results(&part));
+    // Resuming with another seed is refused.
+    let mut o = options(part.clone(), 6, 1);
+    o.resume = true;
+    o.seed = 78;
+    assert!(run_study(&o, &|_, _| {})
+        .unwrap_err()
+        .to_string()
+        .contains("seed"));
+    for d in [whole, part] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+#[test]
+fn shards_merge_into_the_whole_study() {
+    let (whole, s1, s2, merged) = (out("w"), out("s1"), out("s2"), out("merged"));
+    run_study(&options(whole.clone(), 4, 2), &|_, _| {}).unwrap();
+    for (k, d) in [(1, &s1), (2, &s2)] {
+        let mut o = options(d.clone(), 4, 1);
+        o.shard = (k, 2);
+        let s = run_study(&o, &|_, _| {}).unwrap();
+        assert_eq!(s.trials, 2);
+    }
+    let m = merge_studies(&[s1.clone(), s2.clone()], &merged).unwrap();
+    assert_eq!(m.trials, 4);
+    assert_eq!(results(&whole), results(&merged));
+    // A bad shard is named.
+    let mut o = options(out("bad"), 4, 1);
+    o.shard = (3, 2);
+    assert!(run_study(&o, &|_, _| {})
+        .unwrap_err()
+        .to_string()
+        .contains("shard"));
+    for d in [whole, s1, s2, merged] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
