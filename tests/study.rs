@@ -29,6 +29,8 @@ fn options(out: PathBuf, trials: usize, jobs: usize) -> StudyOptions {
         sensor: SensorMode::Analytic,
         shard: (1, 1),
         resume: false,
+        vary: Vec::new(),
+        vary_steps: 3,
         out,
     }
 }
@@ -135,7 +137,7 @@ fn shards_merge_into_the_whole_study() {
         let s = run_study(&o, &|_, _| {}).unwrap();
         assert_eq!(s.trials, 2);
     }
-    let m = merge_studies(&[s1.clone(), s2.clone()], &merged).unwrap();
+    let m = merge_studies(&[s1.clone(), s2.clone()], &merged, &scene()).unwrap();
     assert_eq!(m.trials, 4);
     assert_eq!(results(&whole), results(&merged));
     // A bad shard is named.
@@ -148,4 +150,44 @@ fn shards_merge_into_the_whole_study() {
     for d in [whole, s1, s2, merged] {
         let _ = std::fs::remove_dir_all(d);
     }
+}
+
+#[test]
+fn a_sweep_runs_every_value_on_the_same_placements() {
+    let d = out("sweep");
+    let mut o = options(d.clone(), 2, 2);
+    o.vary = vec![teachless::study::Sweep::parse("vibration.amplitude_px=0..0.4").unwrap()];
+    o.vary_steps = 3;
+    let s = run_study(&o, &|_, _| {}).unwrap();
+    // The summary is the plain trials'; the sweep has its own table and picture.
+    assert_eq!(s.trials, 2);
+    let records = results(&d);
+    assert_eq!(records.len(), 2 + 3 * 2);
+    for r in &records[2..] {
+        let v = r.vary.as_ref().unwrap();
+        assert_eq!(v.key, "vibration.amplitude_px");
+        assert_eq!(r.seed, trial_seed(77, r.trial % 2));
+    }
+    let csv = std::fs::read_to_string(d.join("sweeps.csv")).unwrap();
+    let values: Vec<&str> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(1).unwrap())
+        .collect();
+    assert_eq!(values, ["0", "0.2", "0.4"]);
+    assert!(d.join("vary_vibration_amplitude_px.png").exists());
+    assert!(d.join("error_histogram.png").exists() && d.join("fig5_top_view.png").exists());
+    // A key the scene does not have, or one that is not a number, is named.
+    let mut bad = options(out("badkey"), 2, 1);
+    bad.vary = vec![teachless::study::Sweep::parse("robot.urdf=1..2").unwrap()];
+    let err = run_study(&bad, &|_, _| {}).unwrap_err().to_string();
+    assert!(
+        err.contains("robot.urdf") && err.contains("not a number"),
+        "{err}"
+    );
+    bad.vary = vec![teachless::study::Sweep::parse("cameras.7.fps=1..2").unwrap()];
+    let err = run_study(&bad, &|_, _| {}).unwrap_err().to_string();
+    assert!(err.contains("cameras.7.fps"), "{err}");
+    assert!(teachless::study::Sweep::parse("teach.alpha=0.3").is_err());
+    let _ = std::fs::remove_dir_all(d);
 }

@@ -3,7 +3,7 @@
 //!
 //! Writes into `--out`: `trials.jsonl` (one line per trial, appended as each finishes, so an
 //! interrupted study keeps its finished trials; `--resume` skips them), `summary.json` and
-//! `summary.csv`. A study can run as a batch array on a cluster: job K of N runs
+//! `summary.csv`, and the pictures `error_histogram.png` and `fig5_top_view.png`. A study can run as a batch array on a cluster: job K of N runs
 //! `teachless study --trials T --seed S --shard K/N --out shards/K`, and afterwards
 //! `teachless study merge shards/* --out all` combines them (every trial's seed depends only on
 //! the study's seed and its index, so the shards are independent).
@@ -13,7 +13,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 
 use crate::sim::SensorMode;
-use crate::study::{merge_studies, run_study, StudyOptions, StudySummary};
+use crate::study::{merge_studies, run_study, StudyOptions, StudySummary, Sweep};
 
 /// The twin's sensor for a study.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -52,6 +52,14 @@ pub struct StudyArgs {
     /// Add to the trials already in the output folder, skipping them.
     #[arg(long)]
     pub resume: bool,
+    /// Sweep a scene value, `KEY=LO..HI` (its dotted path, e.g. `teach.alpha=0.3..0.8`,
+    /// `vibration.amplitude_px=0..0.3`, `teach.preplan_grid.0=3..6`); repeatable: each is
+    /// swept alone over `--vary-steps` values, `--trials` trials each.
+    #[arg(long)]
+    pub vary: Vec<String>,
+    /// Values per sweep.
+    #[arg(long, default_value_t = 5)]
+    pub vary_steps: usize,
     /// Output folder.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -100,7 +108,7 @@ fn parse_shard(s: &str) -> anyhow::Result<(usize, usize)> {
 /// Runs `teachless study`.
 pub fn run(args: StudyArgs) -> anyhow::Result<()> {
     if let Some(StudySubcommand::Merge { dirs, out }) = args.merge {
-        let s = merge_studies(&dirs, &out)?;
+        let s = merge_studies(&dirs, &out, &args.scene)?;
         print_summary(&s);
         println!("wrote {}", out.display());
         return Ok(());
@@ -117,6 +125,12 @@ pub fn run(args: StudyArgs) -> anyhow::Result<()> {
         },
         shard: parse_shard(&args.shard)?,
         resume: args.resume,
+        vary: args
+            .vary
+            .iter()
+            .map(|v| Sweep::parse(v))
+            .collect::<crate::Result<_>>()?,
+        vary_steps: args.vary_steps,
         out: out.clone(),
     };
     let bar = indicatif::ProgressBar::new(0);

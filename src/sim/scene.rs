@@ -309,6 +309,86 @@ impl Scene {
         Ok(s)
     }
 
+    /// Reads a scene file with some of its numbers replaced: each `(key, value)` names a value
+    /// by its dotted path (`teach.alpha`, `vibration.amplitude_px`, `teach.preplan_grid.0`,
+    /// `cameras.1.true.position_m.2`); integers stay integers (rounded). An unknown key, or one
+    /// that is not a number, is an error naming it; the result is validated as any scene.
+    pub fn load_with(path: &Path, overrides: &[(String, f64)]) -> Result<Self> {
+        if overrides.is_empty() {
+            return Self::load(path);
+        }
+        let text = read_text(path)?;
+        let mut doc: toml::Value = parse_toml(&text, path)?;
+        // Keys the file leaves to their defaults are added (as floats first; as integers if
+        // the scene wants an integer there).
+        let mut added: Vec<Vec<String>> = Vec::new();
+        for (key, value) in overrides {
+            let bad = |message: String| Error::InvalidArgument {
+                name: format!("scene key `{key}`"),
+                message,
+            };
+            let parts: Vec<&str> = key.split('.').collect();
+            let mut at = &mut doc;
+            for (depth, part) in parts.iter().enumerate() {
+                let last = depth + 1 == parts.len();
+                at = match at {
+                    toml::Value::Table(t) => {
+                        if !t.contains_key(*part) {
+                            let fresh = if last {
+                                added.push(parts.iter().map(|p| p.to_string()).collect());
+                                toml::Value::Float(*value)
+                            } else {
+                                toml::Value::Table(Default::default())
+                            };
+                            t.insert(part.to_string(), fresh);
+                        }
+                        t.get_mut(*part).expect("present")
+                    }
+                    toml::Value::Array(a) => {
+                        let i: usize = part
+                            .parse()
+                            .map_err(|_| bad(format!("`{part}` is not an index")))?;
+                        let n = a.len();
+                        a.get_mut(i)
+                            .ok_or_else(|| bad(format!("index {i} is past the {n} entries")))?
+                    }
+                    _ => return Err(bad(format!("`{part}` is inside a value"))),
+                };
+            }
+            *at = match at {
+                toml::Value::Integer(_) => toml::Value::Integer(value.round() as i64),
+                toml::Value::Float(_) => toml::Value::Float(*value),
+                other => return Err(bad(format!("is not a number (it is {})", other.type_str()))),
+            };
+        }
+        let parse = |doc: toml::Value| -> Result<Scene> {
+            doc.try_into().map_err(|e: toml::de::Error| Error::Parse {
+                path: path.to_path_buf(),
+                line: 0,
+                message: e.message().to_string(),
+            })
+        };
+        let mut s = match parse(doc.clone()) {
+            Ok(s) => s,
+            Err(first) if !added.is_empty() => {
+                for parts in &added {
+                    let mut at = &mut doc;
+                    for p in parts {
+                        at = at.get_mut(p.as_str()).expect("added above");
+                    }
+                    if let toml::Value::Float(f) = *at {
+                        *at = toml::Value::Integer(f.round() as i64);
+                    }
+                }
+                parse(doc).map_err(|_| first)?
+            }
+            Err(e) => return Err(e),
+        };
+        s.path = path.to_path_buf();
+        s.validate()?;
+        Ok(s)
+    }
+
     /// A path given in the scene, resolved against the scene file's folder.
     pub fn resolve(&self, p: &Path) -> PathBuf {
         self.path.parent().unwrap_or(Path::new(".")).join(p)

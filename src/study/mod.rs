@@ -4,15 +4,18 @@
 mod animation;
 mod monte_carlo;
 mod path_deviation;
+mod plots;
 mod rehearsal;
 mod stats;
 
 pub use animation::{Recorder, MAX_FRAMES};
 pub use monte_carlo::{
-    merge_studies, read_trials, run_study, run_trial, summarise, summary_csv, trial_seed,
-    write_summary, StudyOptions, StudySummary, TargetSummary, TrialRecord, TrialTarget,
+    merge_studies, read_trials, run_study, run_trial, summarise, summary_csv, sweep_points,
+    trial_seed, write_summary, StudyOptions, StudySummary, Sweep, SweepPoint, TargetSummary,
+    TrialRecord, TrialTarget, VaryValue,
 };
 pub use path_deviation::{deviation_on_curved, ideal_tip_path, Deviation, IdealPath};
+pub use plots::{error_histograms, fig5_top_view, sweep_plot};
 pub use rehearsal::{
     rehearse, ArcReport, RehearsalOptions, RehearsalReport, ReteachReport, Summary, TargetReport,
 };

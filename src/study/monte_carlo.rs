@@ -54,13 +54,72 @@ pub struct TrialTarget {
     pub height_mm: f64,
 }
 
+/// A scene value swept by a study: `key` from `lo` to `hi` (see `Scene::load_with`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Sweep {
+    /// The value's dotted path in the scene, e.g. `teach.alpha`.
+    pub key: String,
+    /// First value.
+    pub lo: f64,
+    /// Last value.
+    pub hi: f64,
+}
+
+impl Sweep {
+    /// Parses `KEY=LO..HI`.
+    pub fn parse(text: &str) -> Result<Self> {
+        let bad = || Error::InvalidArgument {
+            name: "vary".into(),
+            message: format!("`{text}`: write it KEY=LO..HI, e.g. teach.alpha=0.3..0.8"),
+        };
+        let (key, range) = text.split_once('=').ok_or_else(bad)?;
+        let (lo, hi) = range.split_once("..").ok_or_else(bad)?;
+        let (lo, hi): (f64, f64) = (
+            lo.trim().parse().map_err(|_| bad())?,
+            hi.trim().parse().map_err(|_| bad())?,
+        );
+        if key.trim().is_empty() || !lo.is_finite() || !hi.is_finite() {
+            return Err(bad());
+        }
+        Ok(Sweep {
+            key: key.trim().to_string(),
+            lo,
+            hi,
+        })
+    }
+
+    /// The `k`-th of `steps` evenly spaced values.
+    pub fn value(&self, k: usize, steps: usize) -> f64 {
+        if steps <= 1 {
+            return self.lo;
+        }
+        let v = self.lo + (self.hi - self.lo) * k as f64 / (steps - 1) as f64;
+        // Rounded to 1e-9 so that 0.3..0.9 in 3 steps gives 0.6, not 0.6000000000000001.
+        (v * 1e9).round() / 1e9
+    }
+}
+
+/// The scene value a trial ran with.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VaryValue {
+    /// The value's dotted path.
+    pub key: String,
+    /// The value.
+    pub value: f64,
+}
+
 /// One trial's record (a line of `trials.jsonl`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrialRecord {
-    /// The trial's index in the study.
+    /// The trial's index in the study: `0..trials` on the scene as it is, then `trials`
+    /// more for each value of each sweep.
     pub trial: usize,
-    /// Its seed (`trial_seed(study seed, trial)`).
+    /// Its seed (`trial_seed(study seed, trial % trials)`: every sweep value sees the same
+    /// placements and noise as the plain trials).
     pub seed: u64,
+    /// The swept value, if any.
+    #[serde(default)]
+    pub vary: Option<VaryValue>,
     /// Per target.
     pub targets: Vec<TrialTarget>,
     /// Targets that could not be taught, and why.
@@ -138,23 +197,28 @@ pub struct StudyOptions {
     pub shard: (usize, usize),
     /// Skip trials already in the output's `trials.jsonl`.
     pub resume: bool,
+    /// Scene values to sweep, one at a time, each over `vary_steps` values.
+    pub vary: Vec<Sweep>,
+    /// Values per sweep.
+    pub vary_steps: usize,
     /// The output folder.
     pub out: PathBuf,
 }
 
-/// Runs one trial.
+/// Runs one trial (`vary`: a scene value to replace).
 pub fn run_trial(
     scene: &Path,
     sensor: SensorMode,
-    study_seed: u64,
     index: usize,
+    seed: u64,
+    vary: Option<VaryValue>,
 ) -> Result<TrialRecord> {
     let started = Instant::now();
-    let seed = trial_seed(study_seed, index);
     let mut options = RehearsalOptions::new(scene);
     options.seed = Some(seed);
     options.sensor = sensor;
     options.reteach = false;
+    options.overrides = vary.iter().map(|v| (v.key.clone(), v.value)).collect();
     let r = rehearse(&options, Box::new(|_: &str| {}))?;
     let targets = r
         .targets
@@ -174,6 +238,7 @@ pub fn run_trial(
     Ok(TrialRecord {
         trial: index,
         seed,
+        vary,
         targets,
         skipped: r
             .skipped
@@ -307,11 +372,62 @@ pub fn summary_csv(s: &StudySummary) -> String {
 
 /// Writes `summary.json` and `summary.csv` for `records` into `dir` (atomically).
 pub fn write_summary(dir: &Path, records: &[TrialRecord], wall_s: f64) -> Result<StudySummary> {
-    let s = summarise(records, wall_s);
+    let plain: Vec<TrialRecord> = records
+        .iter()
+        .filter(|r| r.vary.is_none())
+        .cloned()
+        .collect();
+    let s = summarise(&plain, wall_s);
+    let points = sweep_points(records);
+    if !points.is_empty() {
+        let mut csv =
+            String::from("key,value,trials,p50_error_mm,p95_error_mm,baseline_p95_error_mm\n");
+        for p in &points {
+            csv += &format!(
+                "{},{},{},{:.4},{:.4},{:.4}\n",
+                p.key, p.value, p.trials, p.p50_error_mm, p.p95_error_mm, p.baseline_p95_error_mm
+            );
+        }
+        write_atomic(&dir.join("sweeps.csv"), csv.as_bytes())?;
+    }
     let json = serde_json::to_string_pretty(&s).expect("summary serialises");
     write_atomic(&dir.join("summary.json"), json.as_bytes())?;
     write_atomic(&dir.join("summary.csv"), summary_csv(&s).as_bytes())?;
     Ok(s)
+}
+
+/// Writes the study's pictures into `dir`: `error_histogram.png` and `fig5_top_view.png`
+/// (see [`super::plots`]), the expected path and targets from `scene`.
+pub fn write_plots(dir: &Path, records: &[TrialRecord], scene: &Path) -> Result<()> {
+    let scene = crate::sim::Scene::load(scene)?;
+    let ideal = super::path_deviation::ideal_tip_path(&scene)?;
+    let targets: Vec<(String, [f64; 3])> = scene
+        .teach_targets()?
+        .iter()
+        .map(|t| (t.id.clone(), t.position_pf_m.map(|x| x * 1e3)))
+        .collect();
+    let plain: Vec<TrialRecord> = records
+        .iter()
+        .filter(|r| r.vary.is_none())
+        .cloned()
+        .collect();
+    super::plots::error_histograms(&plain, &dir.join("error_histogram.png"))?;
+    super::plots::fig5_top_view(
+        &plain,
+        &ideal,
+        &targets,
+        20.0,
+        &dir.join("fig5_top_view.png"),
+    )?;
+    let points = sweep_points(records);
+    let mut keys: Vec<&str> = points.iter().map(|p| p.key.as_str()).collect();
+    keys.dedup();
+    for key in keys {
+        let pts: Vec<&SweepPoint> = points.iter().filter(|p| p.key == key).collect();
+        let file = format!("vary_{}.png", key.replace('.', "_"));
+        super::plots::sweep_plot(key, &pts, &dir.join(file))?;
+    }
+    Ok(())
 }
 
 /// Runs a study (or this run's shard of it): the trials not yet in `trials.jsonl` (with
@@ -351,14 +467,24 @@ pub fn run_study(
             ),
         });
     }
+    let seed_of = |g: usize| trial_seed(options.seed, g % options.trials);
+    let vary_of = |g: usize| -> Option<VaryValue> {
+        let j = g.checked_sub(options.trials)? / options.trials;
+        let sweep = options.vary.get(j / options.vary_steps.max(1))?;
+        Some(VaryValue {
+            key: sweep.key.clone(),
+            value: sweep.value(j % options.vary_steps.max(1), options.vary_steps),
+        })
+    };
+    let total = options.trials * (1 + options.vary.len() * options.vary_steps);
     if let Some(r) = existing
         .iter()
-        .find(|r| r.seed != trial_seed(options.seed, r.trial))
+        .find(|r| r.seed != seed_of(r.trial) || r.vary != vary_of(r.trial))
     {
         return Err(Error::InvalidArgument {
             name: "seed".into(),
             message: format!(
-                "trial {} in {} was run with another study seed",
+                "trial {} in {} was run with another study seed or sweep",
                 r.trial,
                 path.display()
             ),
@@ -372,9 +498,18 @@ pub fn run_study(
     }
     write_atomic(&path, text.as_bytes())?;
     let done: std::collections::HashSet<usize> = existing.iter().map(|r| r.trial).collect();
-    let todo: Vec<usize> = (0..options.trials)
+    let todo: Vec<usize> = (0..total)
         .filter(|i| i % n == k - 1 && !done.contains(i))
         .collect();
+    // Every swept value must make a valid scene before any trial runs.
+    for sweep in &options.vary {
+        for j in 0..options.vary_steps {
+            crate::sim::Scene::load_with(
+                &options.scene,
+                &[(sweep.key.clone(), sweep.value(j, options.vary_steps))],
+            )?;
+        }
+    }
     let file = std::sync::Mutex::new(
         std::fs::OpenOptions::new()
             .append(true)
@@ -393,7 +528,7 @@ pub fn run_study(
     let results: Vec<Result<TrialRecord>> = pool.install(|| {
         todo.par_iter()
             .map(|&i| {
-                let r = run_trial(&options.scene, options.sensor, options.seed, i)?;
+                let r = run_trial(&options.scene, options.sensor, i, seed_of(i), vary_of(i))?;
                 let mut line = serde_json::to_string(&r).expect("record serialises");
                 line.push('\n');
                 {
@@ -412,12 +547,66 @@ pub fn run_study(
     let mut all = read_trials(&path)?;
     all.sort_by_key(|r| r.trial);
     let wall = started.elapsed().as_secs_f64();
-    write_summary(&options.out, &all, wall)
+    let summary = write_summary(&options.out, &all, wall)?;
+    write_plots(&options.out, &all, &options.scene)?;
+    Ok(summary)
+}
+
+/// One value of a sweep, summarised (mm).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SweepPoint {
+    /// The swept key.
+    pub key: String,
+    /// Its value.
+    pub value: f64,
+    /// Trials at this value.
+    pub trials: usize,
+    /// Median error (mm).
+    pub p50_error_mm: f64,
+    /// 95th percentile (mm).
+    pub p95_error_mm: f64,
+    /// The baseline's 95th percentile (mm).
+    pub baseline_p95_error_mm: f64,
+}
+
+/// The sweeps' points, by key then value.
+pub fn sweep_points(records: &[TrialRecord]) -> Vec<SweepPoint> {
+    let mut groups: BTreeMap<(String, i64), (f64, Vec<&TrialRecord>)> = BTreeMap::new();
+    for r in records {
+        if let Some(v) = &r.vary {
+            groups
+                .entry((v.key.clone(), (v.value * 1e9).round() as i64))
+                .or_insert((v.value, Vec::new()))
+                .1
+                .push(r);
+        }
+    }
+    groups
+        .into_iter()
+        .map(|((key, _), (value, rs))| {
+            let e: Vec<f64> = rs
+                .iter()
+                .flat_map(|r| r.targets.iter().map(|t| t.error_mm))
+                .collect();
+            let b: Vec<f64> = rs
+                .iter()
+                .flat_map(|r| r.targets.iter().map(|t| t.baseline_error_mm))
+                .collect();
+            SweepPoint {
+                key,
+                value,
+                trials: rs.len(),
+                p50_error_mm: percentile(&e, 50.0),
+                p95_error_mm: percentile(&e, 95.0),
+                baseline_p95_error_mm: percentile(&b, 95.0),
+            }
+        })
+        .collect()
 }
 
 /// Merges the `trials.jsonl` of shard folders into `out`: every trial once (a trial in two
-/// folders must be the same record), then the summary.
-pub fn merge_studies(dirs: &[PathBuf], out: &Path) -> Result<StudySummary> {
+/// folders must be the same record), then the summary and the pictures (`scene`: the study's).
+pub fn merge_studies(dirs: &[PathBuf], out: &Path, scene: &Path) -> Result<StudySummary> {
     let mut by_trial: BTreeMap<usize, TrialRecord> = BTreeMap::new();
     for d in dirs {
         for r in read_trials(&d.join("trials.jsonl"))? {
@@ -454,5 +643,7 @@ pub fn merge_studies(dirs: &[PathBuf], out: &Path) -> Result<StudySummary> {
     }
     write_atomic(&out.join("trials.jsonl"), text.as_bytes())?;
     let wall: f64 = records.iter().map(|r| r.wall_s).sum();
-    write_summary(out, &records, wall)
+    let summary = write_summary(out, &records, wall)?;
+    write_plots(out, &records, scene)?;
+    Ok(summary)
 }

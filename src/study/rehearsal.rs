@@ -41,6 +41,8 @@ pub struct RehearsalOptions {
     pub animate: bool,
     /// Move the fixture after the first repeat and repeat again (the re-teach). Default true.
     pub reteach: bool,
+    /// Scene values replaced for this run (see [`Scene::load_with`]). Default none.
+    pub overrides: Vec<(String, f64)>,
 }
 
 impl RehearsalOptions {
@@ -54,6 +56,7 @@ impl RehearsalOptions {
             fixture_move: (0.012, 0.009, 3.0),
             animate: false,
             reteach: true,
+            overrides: Vec::new(),
         }
     }
 }
@@ -350,7 +353,7 @@ fn summary_of(reports: &[TargetReport], total: usize) -> Summary {
 /// Runs the rehearsal; `progress` receives a line per step of note.
 pub fn rehearse(options: &RehearsalOptions, progress: Progress) -> Result<RehearsalReport> {
     let started = Instant::now();
-    let scene = Scene::load(&options.scene)?;
+    let scene = Scene::load_with(&options.scene, &options.overrides)?;
     let targets = scene.teach_targets()?;
     if targets.is_empty() {
         return Err(Error::InvalidArgument {

@@ -1,0 +1,393 @@
+//! Pictures of a study (PNG): a histogram of the tool-tip error per target, and the paper's
+//! Fig. 5 — the expected path and where every trial's tool really went, seen from above on a
+//! millimetre grid.
+//!
+//! Axes, bars and lines are drawn with plotters' bitmap backend; the labels with the overlay
+//! font of `crate::vision` (plotters' own text needs a system font, which a CI machine may
+//! not have).
+
+use std::path::Path;
+
+use image::{Rgb, RgbImage};
+use plotters::prelude::*;
+
+use super::monte_carlo::TrialRecord;
+use super::path_deviation::IdealPath;
+use crate::error::{Error, Result};
+use crate::vision::{draw_label, write_png};
+
+fn plot_err(e: impl std::fmt::Display) -> Error {
+    Error::InvalidArgument {
+        name: "plot".into(),
+        message: e.to_string(),
+    }
+}
+
+const BLACK_LABEL: Rgb<u8> = Rgb([20, 20, 20]);
+
+/// The error histograms, one panel per target (5 across), on a shared millimetre axis.
+pub fn error_histograms(records: &[TrialRecord], path: &Path) -> Result<()> {
+    let mut ids: Vec<String> = Vec::new();
+    for r in records {
+        for t in &r.targets {
+            if !ids.contains(&t.id) {
+                ids.push(t.id.clone());
+            }
+        }
+    }
+    if ids.is_empty() {
+        return Err(plot_err("no taught targets to plot"));
+    }
+    let max_e = records
+        .iter()
+        .flat_map(|r| r.targets.iter().map(|t| t.error_mm))
+        .fold(0.0, f64::max)
+        .max(0.1);
+    let x_max = (max_e * 10.0).ceil() / 10.0;
+    let bins = 20usize;
+    let cols = 5usize;
+    let rows = ids.len().div_ceil(cols);
+    let (pw, ph) = (240u32, 170u32);
+    let (w, h) = (pw * cols as u32, ph * rows as u32 + 30);
+    let mut buf = vec![255u8; (w * h * 3) as usize];
+    let mut counts_max = vec![0usize; ids.len()];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        let body = root.margin(30, 0, 0, 0);
+        let panels = body.split_evenly((rows, cols));
+        for (k, id) in ids.iter().enumerate() {
+            let e: Vec<f64> = records
+                .iter()
+                .flat_map(|r| r.targets.iter().filter(|t| &t.id == id).map(|t| t.error_mm))
+                .collect();
+            let mut counts = vec![0usize; bins];
+            for x in &e {
+                let b = ((x / x_max) * bins as f64).floor() as usize;
+                counts[b.min(bins - 1)] += 1;
+            }
+            let top = *counts.iter().max().unwrap_or(&1);
+            counts_max[k] = top;
+            // (No plotters mesh: its tick computation is not needed, the axes are two lines.)
+            let y_top = top.max(1) as f64 * 1.1;
+            let mut chart = ChartBuilder::on(&panels[k])
+                .margin(18)
+                .build_cartesian_2d(0.0..x_max, 0.0..y_top)
+                .map_err(plot_err)?;
+            chart
+                .draw_series(counts.iter().enumerate().map(|(b, &c)| {
+                    let x0 = x_max * b as f64 / bins as f64;
+                    let x1 = x_max * (b + 1) as f64 / bins as f64;
+                    Rectangle::new([(x0, 0.0), (x1, c as f64)], RGBColor(60, 110, 200).filled())
+                }))
+                .map_err(plot_err)?;
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![(0.0, y_top), (0.0, 0.0), (x_max, 0.0)],
+                    BLACK,
+                )))
+                .map_err(plot_err)?;
+            // A tick every 0.5 mm.
+            let mut tick = 0.0;
+            while tick <= x_max + 1e-9 {
+                chart
+                    .draw_series(std::iter::once(PathElement::new(
+                        vec![(tick, 0.0), (tick, y_top * 0.04)],
+                        BLACK,
+                    )))
+                    .map_err(plot_err)?;
+                tick += 0.5;
+            }
+        }
+        root.present().map_err(plot_err)?;
+    }
+    let mut img = RgbImage::from_raw(w, h, buf).expect("buffer size");
+    draw_label(
+        &mut img,
+        6,
+        8,
+        &format!(
+            "tool-tip error per target over {} trials: 0 to {:.1} mm across each panel, a tick every 0.5 mm",
+            records.len(),
+            x_max
+        ),
+        BLACK_LABEL,
+    );
+    for (k, id) in ids.iter().enumerate() {
+        let (cx, cy) = ((k % cols) as u32 * pw, 30 + (k / cols) as u32 * ph);
+        draw_label(
+            &mut img,
+            cx as i32 + 20,
+            cy as i32 + 2,
+            &format!("{id}  (tallest bar {} trials)", counts_max[k]),
+            BLACK_LABEL,
+        );
+        draw_label(
+            &mut img,
+            cx as i32 + 14,
+            (cy + ph) as i32 - 14,
+            "0",
+            BLACK_LABEL,
+        );
+        draw_label(
+            &mut img,
+            (cx + pw) as i32 - 56,
+            (cy + ph) as i32 - 14,
+            &format!("{x_max:.1} mm"),
+            BLACK_LABEL,
+        );
+    }
+    write_png(path, &img)
+}
+
+/// The paper's Fig. 5 from above (PF x across, PF z up the page, mm): the expected tip path
+/// (the bead raised by the standoff), a 1 mm grid (10 mm lines darker), and each trial's true
+/// tips at the taught targets joined in path order, their offsets from the expected targets
+/// drawn `magnify` times larger so sub-millimetre errors show.
+pub fn fig5_top_view(
+    records: &[TrialRecord],
+    ideal: &IdealPath,
+    targets_pf_mm: &[(String, [f64; 3])],
+    magnify: f64,
+    path: &Path,
+) -> Result<()> {
+    let xs: Vec<f64> = ideal.points_pf.iter().map(|p| p.x * 1e3).collect();
+    let zs: Vec<f64> = ideal.points_pf.iter().map(|p| p.z * 1e3).collect();
+    let (x0, x1) = (
+        xs.iter().copied().fold(f64::MAX, f64::min) - 10.0,
+        xs.iter().copied().fold(f64::MIN, f64::max) + 10.0,
+    );
+    // Up the page: the expected path and every magnified tip, with a margin; at least 30 %
+    // of the width.
+    let magnified_z: Vec<f64> = records
+        .iter()
+        .flat_map(|r| r.targets.iter())
+        .filter_map(|t| {
+            let (_, want) = targets_pf_mm.iter().find(|(id, _)| *id == t.id)?;
+            Some(want[2] + magnify * (t.true_tip_pf_mm[2] - want[2]))
+        })
+        .chain(zs.iter().copied())
+        .collect();
+    let lo = magnified_z.iter().copied().fold(f64::MAX, f64::min) - 3.0;
+    let hi = magnified_z.iter().copied().fold(f64::MIN, f64::max) + 3.0;
+    let span = (hi - lo).max((x1 - x0) * 0.3);
+    let zc = (lo + hi) / 2.0;
+    let (z0, z1) = (zc - span / 2.0, zc + span / 2.0);
+    let (w, h) = (
+        1200u32,
+        (1200.0 * (z1 - z0) / (x1 - x0)).round() as u32 + 40,
+    );
+    let mut buf = vec![255u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        let area = root.margin(40, 10, 10, 10);
+        let mut chart = ChartBuilder::on(&area)
+            .build_cartesian_2d(x0..x1, z0..z1)
+            .map_err(plot_err)?;
+        // The millimetre grid, every 10th line darker.
+        let grid = |v: f64| v.floor() as i64;
+        for gx in grid(x0)..=grid(x1) {
+            let c = if gx % 10 == 0 {
+                RGBColor(170, 170, 190)
+            } else {
+                RGBColor(228, 228, 236)
+            };
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![(gx as f64, z0), (gx as f64, z1)],
+                    c,
+                )))
+                .map_err(plot_err)?;
+        }
+        for gz in grid(z0)..=grid(z1) {
+            let c = if gz % 10 == 0 {
+                RGBColor(170, 170, 190)
+            } else {
+                RGBColor(228, 228, 236)
+            };
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![(x0, gz as f64), (x1, gz as f64)],
+                    c,
+                )))
+                .map_err(plot_err)?;
+        }
+        chart
+            .draw_series(LineSeries::new(
+                xs.iter().zip(&zs).map(|(x, z)| (*x, *z)),
+                RGBColor(0, 0, 0).stroke_width(2),
+            ))
+            .map_err(plot_err)?;
+        for r in records {
+            let pts: Vec<(f64, f64)> = r
+                .targets
+                .iter()
+                .filter_map(|t| {
+                    let (_, want) = targets_pf_mm.iter().find(|(id, _)| *id == t.id)?;
+                    Some((
+                        want[0] + magnify * (t.true_tip_pf_mm[0] - want[0]),
+                        want[2] + magnify * (t.true_tip_pf_mm[2] - want[2]),
+                    ))
+                })
+                .collect();
+            chart
+                .draw_series(LineSeries::new(pts.clone(), RGBColor(220, 60, 40).mix(0.5)))
+                .map_err(plot_err)?;
+            chart
+                .draw_series(
+                    pts.iter()
+                        .map(|p| Circle::new(*p, 2, RGBColor(220, 60, 40).filled())),
+                )
+                .map_err(plot_err)?;
+        }
+        for (_, want) in targets_pf_mm {
+            chart
+                .draw_series(std::iter::once(Cross::new(
+                    (want[0], want[2]),
+                    5,
+                    RGBColor(0, 0, 0).stroke_width(2),
+                )))
+                .map_err(plot_err)?;
+        }
+        root.present().map_err(plot_err)?;
+    }
+    let mut img = RgbImage::from_raw(w, h, buf).expect("buffer size");
+    draw_label(
+        &mut img,
+        10,
+        8,
+        &format!(
+            "top view (PF x across, z up, mm; grid 1 mm, darker every 10 mm): expected path (black), targets (crosses), {} trials' true tips (red), offsets x{}",
+            records.len(),
+            magnify
+        ),
+        BLACK_LABEL,
+    );
+    draw_label(
+        &mut img,
+        10,
+        22,
+        &format!("x {x0:.0} to {x1:.0} mm, z {z0:.0} to {z1:.0} mm"),
+        BLACK_LABEL,
+    );
+    write_png(path, &img)
+}
+
+/// One sweep: the 95th-percentile tool-tip error (blue) and the baseline's (grey) against the
+/// swept value.
+pub fn sweep_plot(
+    key: &str,
+    points: &[&super::monte_carlo::SweepPoint],
+    path: &Path,
+) -> Result<()> {
+    if points.is_empty() {
+        return Err(plot_err(format!("no points for the sweep of `{key}`")));
+    }
+    let xs: Vec<f64> = points.iter().map(|p| p.value).collect();
+    let (x0, x1) = (
+        xs.iter().copied().fold(f64::MAX, f64::min),
+        xs.iter().copied().fold(f64::MIN, f64::max),
+    );
+    let (x0, x1) = if x1 > x0 {
+        (x0, x1)
+    } else {
+        (x0 - 1.0, x1 + 1.0)
+    };
+    let y1 = points
+        .iter()
+        .map(|p| p.p95_error_mm.max(p.baseline_p95_error_mm))
+        .fold(0.0, f64::max)
+        .max(0.1)
+        * 1.15;
+    let (w, h) = (800u32, 480u32);
+    let mut buf = vec![255u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        let area = root.margin(50, 40, 60, 30);
+        let mut chart = ChartBuilder::on(&area)
+            .build_cartesian_2d(x0..x1, 0.0..y1)
+            .map_err(plot_err)?;
+        // Horizontal lines every 0.25 mm.
+        let mut y = 0.0;
+        while y <= y1 {
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![(x0, y), (x1, y)],
+                    RGBColor(225, 225, 232),
+                )))
+                .map_err(plot_err)?;
+            y += 0.25;
+        }
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                vec![(x0, y1), (x0, 0.0), (x1, 0.0)],
+                BLACK,
+            )))
+            .map_err(plot_err)?;
+        for (series, colour) in [
+            (
+                points
+                    .iter()
+                    .map(|p| (p.value, p.baseline_p95_error_mm))
+                    .collect::<Vec<_>>(),
+                RGBColor(140, 140, 140),
+            ),
+            (
+                points
+                    .iter()
+                    .map(|p| (p.value, p.p95_error_mm))
+                    .collect::<Vec<_>>(),
+                RGBColor(40, 90, 200),
+            ),
+        ] {
+            chart
+                .draw_series(LineSeries::new(series.clone(), colour.stroke_width(2)))
+                .map_err(plot_err)?;
+            chart
+                .draw_series(series.iter().map(|p| Circle::new(*p, 4, colour.filled())))
+                .map_err(plot_err)?;
+        }
+        root.present().map_err(plot_err)?;
+    }
+    let mut img = RgbImage::from_raw(w, h, buf).expect("buffer size");
+    draw_label(
+        &mut img,
+        10,
+        10,
+        &format!(
+            "p95 tool-tip error (blue) and the calibrated-once baseline's (grey) against {key}"
+        ),
+        BLACK_LABEL,
+    );
+    draw_label(
+        &mut img,
+        10,
+        26,
+        &format!("grid every 0.25 mm, 0 to {y1:.2} mm up the page"),
+        BLACK_LABEL,
+    );
+    draw_label(
+        &mut img,
+        40,
+        h as i32 - 24,
+        &format!("{x0:.4}"),
+        BLACK_LABEL,
+    );
+    draw_label(
+        &mut img,
+        w as i32 - 110,
+        h as i32 - 24,
+        &format!("{x1:.4}"),
+        BLACK_LABEL,
+    );
+    draw_label(
+        &mut img,
+        w as i32 / 2 - 60,
+        h as i32 - 24,
+        &format!("{key} across"),
+        BLACK_LABEL,
+    );
+    write_png(path, &img)
+}
