@@ -20,7 +20,17 @@ fn bench(c: &mut Criterion) {
         b.iter(|| rehearse(&o, Box::new(|_| {})).unwrap())
     });
     g.bench_function("study_trial_analytic", |b| {
-        b.iter(|| run_trial(&o.scene, SensorMode::Analytic, 0, trial_seed(1, 0), None).unwrap())
+        b.iter(|| {
+            run_trial(
+                &o.scene,
+                SensorMode::Analytic,
+                0,
+                trial_seed(1, 0),
+                None,
+                None,
+            )
+            .unwrap()
+        })
     });
     g.finish();
 }

@@ -31,6 +31,7 @@ fn options(out: PathBuf, trials: usize, jobs: usize) -> StudyOptions {
         resume: false,
         vary: Vec::new(),
         vary_steps: 3,
+        ablation: false,
         out,
     }
 }
@@ -189,5 +190,26 @@ fn a_sweep_runs_every_value_on_the_same_placements() {
     let err = run_study(&bad, &|_, _| {}).unwrap_err().to_string();
     assert!(err.contains("cameras.7.fps"), "{err}");
     assert!(teachless::study::Sweep::parse("teach.alpha=0.3").is_err());
+    let _ = std::fs::remove_dir_all(d);
+}
+
+#[test]
+fn the_ablation_runs_each_trial_without_refinement_too() {
+    let d = out("ablation");
+    let mut o = options(d.clone(), 2, 2);
+    o.ablation = true;
+    let s = run_study(&o, &|_, _| {}).unwrap();
+    let records = results(&d);
+    assert_eq!(records.len(), 4);
+    assert_eq!(s.trials, 2);
+    let no_refit = s.no_refit_p95_error_mm.expect("ablation ran");
+    // Same placements and noise; only the refinement differs.
+    assert_eq!(records[2].variant.as_deref(), Some("no_refit"));
+    assert_eq!(records[2].seed, records[0].seed);
+    assert_ne!(
+        records[2].targets[5].error_mm,
+        records[0].targets[5].error_mm
+    );
+    assert!(no_refit.is_finite() && no_refit > 0.0);
     let _ = std::fs::remove_dir_all(d);
 }

@@ -60,6 +60,9 @@ pub struct StudyArgs {
     /// Values per sweep.
     #[arg(long, default_value_t = 5)]
     pub vary_steps: usize,
+    /// Also run every trial without refinement during the approach (the ablation).
+    #[arg(long)]
+    pub ablation: bool,
     /// Output folder.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -84,6 +87,9 @@ fn print_summary(s: &StudySummary) {
         "{} trials: tip error p50 {:.3} mm, p95 {:.3} mm, max {:.3} mm; baseline p95 {:.3} mm; largest spread of one target {:.3} mm; {:.1} s",
         s.trials, s.p50_error_mm, s.p95_error_mm, s.max_error_mm, s.baseline_p95_error_mm, s.max_spread_mm, s.wall_s
     );
+    if let Some(p) = s.no_refit_p95_error_mm {
+        println!("ablation: without refinement during the approach, p95 {p:.3} mm");
+    }
 }
 
 fn parse_shard(s: &str) -> anyhow::Result<(usize, usize)> {
@@ -131,6 +137,7 @@ pub fn run(args: StudyArgs) -> anyhow::Result<()> {
             .map(|v| Sweep::parse(v))
             .collect::<crate::Result<_>>()?,
         vary_steps: args.vary_steps,
+        ablation: args.ablation,
         out: out.clone(),
     };
     let bar = indicatif::ProgressBar::new(0);

@@ -23,6 +23,10 @@ pub enum LocalModel {
     /// The paper's literal form: refit every CAHVOR model with weights
     /// `W_k = 1 + near_weight·exp(−(d/r)²)`.
     WeightedRefit,
+    /// No refinement during the approach: the preplan's models and the detected fixture as
+    /// they are (the approach still steps and samples). An ablation, to measure what the
+    /// refinement brings.
+    None,
 }
 
 /// Parameters of preplan, detection, teach and repeat. Every key may be left out of the file;

@@ -666,6 +666,9 @@ impl Engine {
     /// fitted); with `WeightedRefit` every camera's CAHVOR model, weighted — a camera whose
     /// fit fails keeps its previous model and the failure is noted.
     fn refit_all(&mut self, focus_bf: &Vector3<f64>) {
+        if self.config.local_model == LocalModel::None {
+            return;
+        }
         let weighted = self.config.local_model == LocalModel::WeightedRefit;
         if !weighted {
             self.update_local_shift(focus_bf);

@@ -120,6 +120,9 @@ pub struct TrialRecord {
     /// The swept value, if any.
     #[serde(default)]
     pub vary: Option<VaryValue>,
+    /// An ablation this trial ran (`no_refit`: no refinement during the approach), if any.
+    #[serde(default)]
+    pub variant: Option<String>,
     /// Per target.
     pub targets: Vec<TrialTarget>,
     /// Targets that could not be taught, and why.
@@ -157,6 +160,8 @@ pub struct StudySummary {
     /// Wall time of the run that wrote this summary (s); for a merge, the trials' own wall
     /// times added up.
     pub wall_s: f64,
+    /// The ablation: the 95th percentile with no refinement during the approach (mm), if run.
+    pub no_refit_p95_error_mm: Option<f64>,
     /// Per target: id, trials, p50, p95, max error, baseline p95, spread (mm).
     pub per_target: Vec<TargetSummary>,
 }
@@ -201,6 +206,9 @@ pub struct StudyOptions {
     pub vary: Vec<Sweep>,
     /// Values per sweep.
     pub vary_steps: usize,
+    /// Also run every trial without refinement during the approach (the ablation; the
+    /// calibrated-once baseline is in every trial already).
+    pub ablation: bool,
     /// The output folder.
     pub out: PathBuf,
 }
@@ -212,9 +220,13 @@ pub fn run_trial(
     index: usize,
     seed: u64,
     vary: Option<VaryValue>,
+    variant: Option<String>,
 ) -> Result<TrialRecord> {
     let started = Instant::now();
     let mut options = RehearsalOptions::new(scene);
+    if variant.as_deref() == Some("no_refit") {
+        options.local_model = Some(crate::engine::LocalModel::None);
+    }
     options.seed = Some(seed);
     options.sensor = sensor;
     options.reteach = false;
@@ -239,6 +251,7 @@ pub fn run_trial(
         trial: index,
         seed,
         vary,
+        variant,
         targets,
         skipped: r
             .skipped
@@ -337,6 +350,7 @@ pub fn summarise(records: &[TrialRecord], wall_s: f64) -> StudySummary {
         baseline_p95_error_mm: percentile(&base, 95.0),
         max_spread_mm: per_target.iter().map(|t| t.spread_mm).fold(0.0, f64::max),
         wall_s,
+        no_refit_p95_error_mm: None,
         per_target,
     }
 }
@@ -374,10 +388,18 @@ pub fn summary_csv(s: &StudySummary) -> String {
 pub fn write_summary(dir: &Path, records: &[TrialRecord], wall_s: f64) -> Result<StudySummary> {
     let plain: Vec<TrialRecord> = records
         .iter()
-        .filter(|r| r.vary.is_none())
+        .filter(|r| r.vary.is_none() && r.variant.is_none())
         .cloned()
         .collect();
-    let s = summarise(&plain, wall_s);
+    let mut s = summarise(&plain, wall_s);
+    let no_refit: Vec<f64> = records
+        .iter()
+        .filter(|r| r.variant.as_deref() == Some("no_refit"))
+        .flat_map(|r| r.targets.iter().map(|t| t.error_mm))
+        .collect();
+    if !no_refit.is_empty() {
+        s.no_refit_p95_error_mm = Some(percentile(&no_refit, 95.0));
+    }
     let points = sweep_points(records);
     if !points.is_empty() {
         let mut csv =
@@ -408,7 +430,7 @@ pub fn write_plots(dir: &Path, records: &[TrialRecord], scene: &Path) -> Result<
         .collect();
     let plain: Vec<TrialRecord> = records
         .iter()
-        .filter(|r| r.vary.is_none())
+        .filter(|r| r.vary.is_none() && r.variant.is_none())
         .cloned()
         .collect();
     super::plots::error_histograms(&plain, &dir.join("error_histogram.png"))?;
@@ -476,11 +498,12 @@ pub fn run_study(
             value: sweep.value(j % options.vary_steps.max(1), options.vary_steps),
         })
     };
-    let total = options.trials * (1 + options.vary.len() * options.vary_steps);
-    if let Some(r) = existing
-        .iter()
-        .find(|r| r.seed != seed_of(r.trial) || r.vary != vary_of(r.trial))
-    {
+    let swept = options.trials * (1 + options.vary.len() * options.vary_steps);
+    let total = swept + if options.ablation { options.trials } else { 0 };
+    let variant_of = |g: usize| (g >= swept).then(|| "no_refit".to_string());
+    if let Some(r) = existing.iter().find(|r| {
+        r.seed != seed_of(r.trial) || r.vary != vary_of(r.trial) || r.variant != variant_of(r.trial)
+    }) {
         return Err(Error::InvalidArgument {
             name: "seed".into(),
             message: format!(
@@ -528,7 +551,14 @@ pub fn run_study(
     let results: Vec<Result<TrialRecord>> = pool.install(|| {
         todo.par_iter()
             .map(|&i| {
-                let r = run_trial(&options.scene, options.sensor, i, seed_of(i), vary_of(i))?;
+                let r = run_trial(
+                    &options.scene,
+                    options.sensor,
+                    i,
+                    seed_of(i),
+                    vary_of(i),
+                    variant_of(i),
+                )?;
                 let mut line = serde_json::to_string(&r).expect("record serialises");
                 line.push('\n');
                 {

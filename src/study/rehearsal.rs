@@ -43,6 +43,8 @@ pub struct RehearsalOptions {
     pub reteach: bool,
     /// Scene values replaced for this run (see [`Scene::load_with`]). Default none.
     pub overrides: Vec<(String, f64)>,
+    /// The engine's local model instead of the scene's (`[teach] local_model`). Default none.
+    pub local_model: Option<crate::engine::LocalModel>,
 }
 
 impl RehearsalOptions {
@@ -57,6 +59,7 @@ impl RehearsalOptions {
             animate: false,
             reteach: true,
             overrides: Vec::new(),
+            local_model: None,
         }
     }
 }
@@ -363,7 +366,10 @@ pub fn rehearse(options: &RehearsalOptions, progress: Progress) -> Result<Rehear
     }
     let ideal = ideal_tip_path(&scene)?;
     let seed = options.seed.unwrap_or(scene.seed);
-    let config = scene.teach.clone();
+    let mut config = scene.teach.clone();
+    if let Some(m) = options.local_model {
+        config.local_model = m;
+    }
     let bystander = match (options.animate, &options.out) {
         (false, _) => None,
         (true, None) => {
