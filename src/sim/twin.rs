@@ -192,12 +192,7 @@ impl TwinWorld {
         frame: &str,
         speed_m_s: f64,
     ) -> Result<Vec<Vector3<f64>>> {
-        if !(speed_m_s > 0.0 && speed_m_s.is_finite()) {
-            return Err(Error::InvalidArgument {
-                name: "speed_m_s".into(),
-                message: format!("{speed_m_s} must be positive"),
-            });
-        }
+        check_speed(speed_m_s)?;
         let from = self.reported_pose(frame)?;
         let path = linear_path(
             &self.arm,
@@ -206,10 +201,23 @@ impl TwinWorld {
             frame,
             &LinearPathOptions::default(),
         )?;
+        let length_m = (goal.translation.vector - from.translation.vector).norm();
+        self.run_cartesian(path, length_m, &from, goal, speed_m_s)
+    }
+
+    /// Runs the joint samples `path` of a Cartesian move from `from` to `goal` (`length_m`
+    /// long; a reorientation counts as a tool point 0.1 m from the axis) at `speed_m_s`
+    /// through the arm's dynamics; returns the true tip after every physics step (BF).
+    fn run_cartesian(
+        &mut self,
+        path: Vec<Joints>,
+        length_m: f64,
+        from: &Isometry3<f64>,
+        goal: &Isometry3<f64>,
+        speed_m_s: f64,
+    ) -> Result<Vec<Vector3<f64>>> {
         let end = *path.last().expect("at least one sample");
-        let length_m = (goal.translation.vector - from.translation.vector)
-            .norm()
-            .max(0.1 * from.rotation.angle_to(&goal.rotation));
+        let length_m = length_m.max(0.1 * from.rotation.angle_to(&goal.rotation));
         let mut samples = Vec::with_capacity(path.len() + 1);
         samples.push(self.q);
         samples.extend(path);
@@ -285,12 +293,7 @@ impl TwinWorld {
         frame: &str,
         speed_m_s: f64,
     ) -> Result<Vec<Vector3<f64>>> {
-        if !(speed_m_s > 0.0 && speed_m_s.is_finite()) {
-            return Err(Error::InvalidArgument {
-                name: "speed_m_s".into(),
-                message: format!("{speed_m_s} must be positive"),
-            });
-        }
+        check_speed(speed_m_s)?;
         let from = self.reported_pose(frame)?;
         let path = circular_path(
             &self.arm,
@@ -306,18 +309,7 @@ impl TwinWorld {
             &goal.translation.vector,
         )
         .expect("checked by circular_path");
-        let length_m = arc
-            .length_m()
-            .max(0.1 * from.rotation.angle_to(&goal.rotation));
-        let end = *path.last().expect("at least two samples");
-        let mut samples = Vec::with_capacity(path.len() + 1);
-        samples.push(self.q);
-        samples.extend(path);
-        let trajectory =
-            SampledPath::new(samples, length_m, speed_m_s, &self.cell.scene.robot.servo);
-        let mut tips = Vec::new();
-        self.simulate(&trajectory, end, Some(&mut tips))?;
-        Ok(tips)
+        self.run_cartesian(path, arc.length_m(), &from, goal, speed_m_s)
     }
 
     /// Runs a buffered path of `frame` moves (linear and circular, each to a fine point), and
@@ -534,6 +526,18 @@ impl TwinWorld {
     fn drift(&self) -> (f64, f64) {
         let d = self.cell.scene.vibration.drift_px * (self.clock_s / 300.0).min(1.0);
         (d, 0.5 * d)
+    }
+}
+
+/// A tool speed (m/s) must be positive and finite.
+fn check_speed(speed_m_s: f64) -> Result<()> {
+    if speed_m_s > 0.0 && speed_m_s.is_finite() {
+        Ok(())
+    } else {
+        Err(Error::InvalidArgument {
+            name: "speed_m_s".into(),
+            message: format!("{speed_m_s} must be positive"),
+        })
     }
 }
 

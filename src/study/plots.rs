@@ -185,34 +185,25 @@ pub fn fig5_top_view(
         let mut chart = ChartBuilder::on(&area)
             .build_cartesian_2d(x0..x1, z0..z1)
             .map_err(plot_err)?;
-        // The millimetre grid, every 10th line darker.
-        let grid = |v: f64| v.floor() as i64;
-        for gx in grid(x0)..=grid(x1) {
-            let c = if gx % 10 == 0 {
+        // The millimetre grid, every 10th line darker: lines of constant x, then of z.
+        let shade = |v: i64| {
+            if v % 10 == 0 {
                 RGBColor(170, 170, 190)
             } else {
                 RGBColor(228, 228, 236)
-            };
-            chart
-                .draw_series(std::iter::once(PathElement::new(
-                    vec![(gx as f64, z0), (gx as f64, z1)],
-                    c,
-                )))
-                .map_err(plot_err)?;
-        }
-        for gz in grid(z0)..=grid(z1) {
-            let c = if gz % 10 == 0 {
-                RGBColor(170, 170, 190)
-            } else {
-                RGBColor(228, 228, 236)
-            };
-            chart
-                .draw_series(std::iter::once(PathElement::new(
-                    vec![(x0, gz as f64), (x1, gz as f64)],
-                    c,
-                )))
-                .map_err(plot_err)?;
-        }
+            }
+        };
+        let vertical = (x0.floor() as i64..=x1.floor() as i64)
+            .map(|g| (vec![(g as f64, z0), (g as f64, z1)], shade(g)));
+        let horizontal = (z0.floor() as i64..=z1.floor() as i64)
+            .map(|g| (vec![(x0, g as f64), (x1, g as f64)], shade(g)));
+        chart
+            .draw_series(
+                vertical
+                    .chain(horizontal)
+                    .map(|(p, c)| PathElement::new(p, c)),
+            )
+            .map_err(plot_err)?;
         chart
             .draw_series(LineSeries::new(
                 xs.iter().zip(&zs).map(|(x, z)| (*x, *z)),
