@@ -177,7 +177,25 @@ fn a_sweep_runs_every_value_on_the_same_placements() {
         .collect();
     assert_eq!(values, ["0", "0.2", "0.4"]);
     assert!(d.join("vary_vibration_amplitude_px.png").exists());
-    assert!(d.join("error_histogram.png").exists() && d.join("fig5_top_view.png").exists());
+    for png in [
+        "error_histogram.png",
+        "fig5_top_view.png",
+        "error_vs_step.png",
+    ] {
+        assert!(image::open(d.join(png)).is_ok(), "{png}");
+    }
+    // The approach steps of every target were recorded: the error falls step by step to the
+    // taught error.
+    for t in &records[0].targets {
+        assert_eq!(t.step_errors_mm.len(), t.steps, "{}", t.id);
+        // The first step covers α = 0.5 of the 40 mm standoff: ~20 mm are left.
+        assert!((15.0..25.0).contains(&t.step_errors_mm[0]), "{}", t.id);
+        assert!(
+            (t.step_errors_mm.last().unwrap() - t.error_mm).abs() < 0.2,
+            "{}",
+            t.id
+        );
+    }
     // A key the scene does not have, or one that is not a number, is named.
     let mut bad = options(out("badkey"), 2, 1);
     bad.vary = vec![teachless::study::Sweep::parse("robot.urdf=1..2").unwrap()];

@@ -8,7 +8,7 @@ use std::rc::Rc;
 
 use image::codecs::gif::{GifEncoder, Repeat};
 use image::{Delay, Frame, Rgb, RgbImage, RgbaImage};
-use nalgebra::{Isometry3, Vector2};
+use nalgebra::{Isometry3, Vector2, Vector3};
 
 use crate::atomic_file::write_atomic;
 use crate::engine::{Cell, CellSetup, PathMove};
@@ -27,6 +27,8 @@ pub struct Recorder {
     bystander: Option<Bystander>,
     caption: Rc<RefCell<String>>,
     frames: Vec<RgbImage>,
+    /// GROUND TRUTH after every linear move: the caption then, and the true tip (BF).
+    linear_moves: Vec<(String, Vector3<f64>)>,
 }
 
 impl std::fmt::Debug for Recorder {
@@ -50,7 +52,15 @@ impl Recorder {
             bystander,
             caption,
             frames: Vec::new(),
+            linear_moves: Vec::new(),
         }
+    }
+
+    /// GROUND TRUTH: after every linear move so far, the progress caption at the time and
+    /// the true tip (BF): a study groups them by caption (one group per target's teach:
+    /// its approach steps, then the retreat).
+    pub fn linear_moves(&self) -> &[(String, Vector3<f64>)] {
+        &self.linear_moves
     }
 
     fn snap(&mut self) -> Result<()> {
@@ -122,6 +132,8 @@ impl Cell for Recorder {
     }
     fn move_linear(&mut self, goal: &Isometry3<f64>, frame: &str, speed_m_s: f64) -> Result<()> {
         Cell::move_linear(&mut self.twin, goal, frame, speed_m_s)?;
+        self.linear_moves
+            .push((self.caption.borrow().clone(), self.twin.truth().tip_bf));
         self.snap()
     }
     fn run_path(&mut self, moves: &[PathMove], frame: &str, speed_m_s: f64) -> Result<()> {

@@ -52,6 +52,9 @@ pub struct TrialTarget {
     pub repeat_error_mm: Option<f64>,
     /// The true tip's height above the part (mm).
     pub height_mm: f64,
+    /// The true error after each approach step (mm).
+    #[serde(default)]
+    pub step_errors_mm: Vec<f64>,
 }
 
 /// A scene value swept by a study: `key` from `lo` to `hi` (see `Scene::load_with`).
@@ -245,6 +248,7 @@ pub fn run_trial(
             baseline_error_mm: t.baseline_error_mm,
             repeat_error_mm: t.repeat_error_mm,
             height_mm: t.height_mm,
+            step_errors_mm: t.step_errors_mm.clone(),
         })
         .collect();
     Ok(TrialRecord {
@@ -434,6 +438,7 @@ pub fn write_plots(dir: &Path, records: &[TrialRecord], scene: &Path) -> Result<
         .cloned()
         .collect();
     super::plots::error_histograms(&plain, &dir.join("error_histogram.png"))?;
+    super::plots::error_vs_step(&plain, &dir.join("error_vs_step.png"))?;
     super::plots::fig5_top_view(
         &plain,
         &ideal,

@@ -382,3 +382,94 @@ pub fn sweep_plot(
     );
     write_png(path, &img)
 }
+
+/// The true tool-tip error after each approach step (Algorithm 1's iterations), every target
+/// of every trial a faint line and the median per step a bold one, on a logarithmic
+/// millimetre axis (grid at 0.1, 1 and 10 mm).
+pub fn error_vs_step(records: &[TrialRecord], path: &Path) -> Result<()> {
+    let curves: Vec<&Vec<f64>> = records
+        .iter()
+        .flat_map(|r| r.targets.iter().map(|t| &t.step_errors_mm))
+        .filter(|c| !c.is_empty())
+        .collect();
+    if curves.is_empty() {
+        return Err(plot_err("no approach steps recorded"));
+    }
+    let steps = curves.iter().map(|c| c.len()).max().unwrap_or(1);
+    let lg = |v: f64| v.max(1e-3).log10();
+    let (y0, y1) = (lg(0.03), lg(100.0));
+    let (w, h) = (900u32, 520u32);
+    let mut buf = vec![255u8; (w * h * 3) as usize];
+    let mut medians = Vec::new();
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        let area = root.margin(50, 40, 70, 30);
+        let mut chart = ChartBuilder::on(&area)
+            .build_cartesian_2d(0.5..steps as f64 + 0.5, y0..y1)
+            .map_err(plot_err)?;
+        chart
+            .draw_series([0.1f64, 1.0, 10.0].iter().map(|&v| {
+                PathElement::new(
+                    vec![(0.5, lg(v)), (steps as f64 + 0.5, lg(v))],
+                    RGBColor(200, 200, 210),
+                )
+            }))
+            .map_err(plot_err)?;
+        for c in &curves {
+            chart
+                .draw_series(LineSeries::new(
+                    c.iter().enumerate().map(|(k, e)| ((k + 1) as f64, lg(*e))),
+                    RGBColor(220, 60, 40).mix(0.15),
+                ))
+                .map_err(plot_err)?;
+        }
+        for k in 0..steps {
+            let at: Vec<f64> = curves.iter().filter_map(|c| c.get(k).copied()).collect();
+            if at.len() * 2 >= curves.len() {
+                medians.push(((k + 1) as f64, super::stats::percentile(&at, 50.0)));
+            }
+        }
+        chart
+            .draw_series(LineSeries::new(
+                medians.iter().map(|(k, e)| (*k, lg(*e))),
+                RGBColor(20, 20, 20).stroke_width(3),
+            ))
+            .map_err(plot_err)?;
+        root.present().map_err(plot_err)?;
+    }
+    let mut img = RgbImage::from_raw(w, h, buf).expect("buffer size");
+    let last = medians.last().map_or(f64::NAN, |m| m.1);
+    draw_label(
+        &mut img,
+        10,
+        10,
+        &format!(
+            "true tool-tip error after each approach step: {} approaches (red), median (black), {last:.2} mm at the last step",
+            curves.len()
+        ),
+        BLACK_LABEL,
+    );
+    draw_label(
+        &mut img,
+        10,
+        26,
+        "log scale, grid at 0.1, 1 and 10 mm",
+        BLACK_LABEL,
+    );
+    // The plot area: `margin(top 50, bottom 40, left 70, right 30)` above.
+    let plot_h = (h - 50 - 40) as f64;
+    for v in [0.1f64, 1.0, 10.0] {
+        let y = 50.0 + plot_h * (y1 - lg(v)) / (y1 - y0);
+        draw_label(&mut img, 8, y as i32 - 4, &format!("{v} mm"), BLACK_LABEL);
+    }
+    draw_label(&mut img, 70, h as i32 - 30, "step 1", BLACK_LABEL);
+    draw_label(
+        &mut img,
+        w as i32 - 110,
+        h as i32 - 30,
+        &format!("step {steps}"),
+        BLACK_LABEL,
+    );
+    write_png(path, &img)
+}

@@ -9,7 +9,7 @@ use std::rc::Rc;
 use std::time::Instant;
 
 use image::{Rgb, RgbImage};
-use nalgebra::{Isometry3, Point3};
+use nalgebra::{Isometry3, Point3, Vector3};
 use serde::Serialize;
 
 use super::animation::Recorder;
@@ -86,6 +86,10 @@ pub struct TargetReport {
     pub true_tip_pf_mm: [f64; 3],
     /// Its height above the part's surface (mm; the standoff is wanted).
     pub height_mm: f64,
+    /// The TRUE tip's distance from the TRUE target after each approach step of the teach
+    /// (mm; empty when the moves could not be told apart).
+    #[serde(default)]
+    pub step_errors_mm: Vec<f64>,
     /// Final distance between the reported tip and the engine's estimate (mm).
     pub final_distance_mm: f64,
     /// LED observations missed on the approach.
@@ -229,6 +233,7 @@ fn measure(
             taught_bf_mm: (t.bf_from_tool.translation.vector * 1e3).into(),
             true_tip_pf_mm: (tip_pf.coords * 1e3).into(),
             height_mm: twin.height_above_part(&at.tip_bf) * 1e3,
+            step_errors_mm: Vec::new(),
             final_distance_mm: t.final_distance_m * 1e3,
             led_misses: t.led_misses,
         });
@@ -237,6 +242,42 @@ fn measure(
 }
 
 /// Adds the repeat run's true tip errors (the twin's path tips, one per taught pose).
+/// The true error after each approach step, per target: the linear moves of the teach fall
+/// into runs of one progress caption (the engine reports each target when it is done, so the
+/// moves of target k happen under the caption the previous one left); a target's run is its
+/// `steps` approach moves and the retreat. Runs of another length are left out, not guessed.
+fn add_step_errors(cell: &Recorder, targets: &[Target], reports: &mut [TargetReport]) {
+    let truth_pf = cell.twin.truth().bf_from_pf;
+    let mut runs: Vec<Vec<Vector3<f64>>> = Vec::new();
+    let mut last: Option<&str> = None;
+    for (caption, tip) in cell.linear_moves() {
+        if last != Some(caption.as_str()) {
+            runs.push(Vec::new());
+            last = Some(caption.as_str());
+        }
+        runs.last_mut().expect("pushed").push(*tip);
+    }
+    // The preplan's and detection's linear moves come first: the targets' runs are the last.
+    let n = reports.len();
+    if runs.len() < n {
+        return;
+    }
+    let runs = &runs[runs.len() - n..];
+    for (r, run) in reports.iter_mut().zip(runs) {
+        let Some(spec) = targets.iter().find(|s| s.id == r.id) else {
+            continue;
+        };
+        if run.len() != r.steps + 1 {
+            continue;
+        }
+        let target_bf = (truth_pf * Point3::from(spec.position_pf())).coords;
+        r.step_errors_mm = run[..r.steps]
+            .iter()
+            .map(|p| (p - target_bf).norm() * 1e3)
+            .collect();
+    }
+}
+
 /// The repeat's tip error per target: where a move ended at the target, the true tip there;
 /// a via point of a circular move (or one a straight move skipped), the closest the true
 /// tip's trace came to it.
@@ -402,6 +443,7 @@ pub fn rehearse(options: &RehearsalOptions, progress: Progress) -> Result<Rehear
     let teach_wall_s = started.elapsed().as_secs_f64();
     let teach_cell_s = cell.twin.clock_s();
     let mut reports = measure(&cell.twin, &targets, &program, Some(&baseline_pf))?;
+    add_step_errors(&cell, &targets, &mut reports);
 
     if let Some(dir) = &options.out {
         program.save(&dir.join("program"))?;
