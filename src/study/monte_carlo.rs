@@ -304,6 +304,36 @@ pub fn read_trials(path: &Path) -> Result<Vec<TrialRecord>> {
     Ok(out)
 }
 
+/// One value of every target of every record, pooled.
+fn pooled<'a>(
+    records: impl IntoIterator<Item = &'a TrialRecord>,
+    value: impl Fn(&TrialTarget) -> f64,
+) -> Vec<f64> {
+    records
+        .into_iter()
+        .flat_map(|r| r.targets.iter().map(&value))
+        .collect()
+}
+
+/// The trials on the scene as it is (no sweep, no ablation).
+fn plain_trials(records: &[TrialRecord]) -> Vec<TrialRecord> {
+    records
+        .iter()
+        .filter(|r| r.vary.is_none() && r.variant.is_none())
+        .cloned()
+        .collect()
+}
+
+/// Records as JSON lines, one per record.
+fn jsonl(records: &[TrialRecord]) -> String {
+    let mut text = String::new();
+    for r in records {
+        text += &serde_json::to_string(r).expect("record serialises");
+        text.push('\n');
+    }
+    text
+}
+
 /// Summarises trial records (sorted by trial; a trial present twice must agree).
 pub fn summarise(records: &[TrialRecord], wall_s: f64) -> StudySummary {
     let mut by_target: BTreeMap<&str, Vec<&TrialTarget>> = BTreeMap::new();
@@ -312,14 +342,8 @@ pub fn summarise(records: &[TrialRecord], wall_s: f64) -> StudySummary {
             by_target.entry(&t.id).or_default().push(t);
         }
     }
-    let all: Vec<f64> = records
-        .iter()
-        .flat_map(|r| r.targets.iter().map(|t| t.error_mm))
-        .collect();
-    let base: Vec<f64> = records
-        .iter()
-        .flat_map(|r| r.targets.iter().map(|t| t.baseline_error_mm))
-        .collect();
+    let all = pooled(records, |t| t.error_mm);
+    let base = pooled(records, |t| t.baseline_error_mm);
     let per_target: Vec<TargetSummary> = by_target
         .iter()
         .map(|(id, ts)| {
@@ -390,17 +414,14 @@ pub fn summary_csv(s: &StudySummary) -> String {
 
 /// Writes `summary.json` and `summary.csv` for `records` into `dir` (atomically).
 pub fn write_summary(dir: &Path, records: &[TrialRecord], wall_s: f64) -> Result<StudySummary> {
-    let plain: Vec<TrialRecord> = records
-        .iter()
-        .filter(|r| r.vary.is_none() && r.variant.is_none())
-        .cloned()
-        .collect();
+    let plain = plain_trials(records);
     let mut s = summarise(&plain, wall_s);
-    let no_refit: Vec<f64> = records
-        .iter()
-        .filter(|r| r.variant.as_deref() == Some("no_refit"))
-        .flat_map(|r| r.targets.iter().map(|t| t.error_mm))
-        .collect();
+    let no_refit = pooled(
+        records
+            .iter()
+            .filter(|r| r.variant.as_deref() == Some("no_refit")),
+        |t| t.error_mm,
+    );
     if !no_refit.is_empty() {
         s.no_refit_p95_error_mm = Some(percentile(&no_refit, 95.0));
     }
@@ -432,11 +453,7 @@ pub fn write_plots(dir: &Path, records: &[TrialRecord], scene: &Path) -> Result<
         .iter()
         .map(|t| (t.id.clone(), t.position_pf_m.map(|x| x * 1e3)))
         .collect();
-    let plain: Vec<TrialRecord> = records
-        .iter()
-        .filter(|r| r.vary.is_none() && r.variant.is_none())
-        .cloned()
-        .collect();
+    let plain = plain_trials(records);
     super::plots::error_histograms(&plain, &dir.join("error_histogram.png"))?;
     super::plots::error_vs_step(&plain, &dir.join("error_vs_step.png"))?;
     super::plots::fig5_top_view(
@@ -519,12 +536,7 @@ pub fn run_study(
         });
     }
     // Rewrite the file without a cut-short last line before appending.
-    let mut text = String::new();
-    for r in &existing {
-        text += &serde_json::to_string(r).expect("record serialises");
-        text.push('\n');
-    }
-    write_atomic(&path, text.as_bytes())?;
+    write_atomic(&path, jsonl(&existing).as_bytes())?;
     let done: std::collections::HashSet<usize> = existing.iter().map(|r| r.trial).collect();
     let todo: Vec<usize> = (0..total)
         .filter(|i| i % n == k - 1 && !done.contains(i))
@@ -619,14 +631,8 @@ pub fn sweep_points(records: &[TrialRecord]) -> Vec<SweepPoint> {
     groups
         .into_iter()
         .map(|((key, _), (value, rs))| {
-            let e: Vec<f64> = rs
-                .iter()
-                .flat_map(|r| r.targets.iter().map(|t| t.error_mm))
-                .collect();
-            let b: Vec<f64> = rs
-                .iter()
-                .flat_map(|r| r.targets.iter().map(|t| t.baseline_error_mm))
-                .collect();
+            let e = pooled(rs.iter().copied(), |t| t.error_mm);
+            let b = pooled(rs.iter().copied(), |t| t.baseline_error_mm);
             SweepPoint {
                 key,
                 value,
@@ -671,12 +677,7 @@ pub fn merge_studies(dirs: &[PathBuf], out: &Path, scene: &Path) -> Result<Study
         source,
     })?;
     let records: Vec<TrialRecord> = by_trial.into_values().collect();
-    let mut text = String::new();
-    for r in &records {
-        text += &serde_json::to_string(r).expect("record serialises");
-        text.push('\n');
-    }
-    write_atomic(&out.join("trials.jsonl"), text.as_bytes())?;
+    write_atomic(&out.join("trials.jsonl"), jsonl(&records).as_bytes())?;
     let wall: f64 = records.iter().map(|r| r.wall_s).sum();
     let summary = write_summary(out, &records, wall)?;
     write_plots(out, &records, scene)?;
