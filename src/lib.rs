@@ -13,6 +13,7 @@ pub mod atomic_file;
 pub mod cad;
 pub mod camera;
 pub mod cli;
+pub mod design;
 pub mod engine;
 pub mod error;
 pub mod export;

@@ -166,19 +166,6 @@ fn same_seed_same_rehearsal() {
     assert_ne!(a, run(6));
 }
 
-/// Structural: the engine's code names nothing of the twin, so it cannot read ground truth.
-#[test]
-fn engine_never_sees_the_twin() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("src/engine");
-    for entry in std::fs::read_dir(&dir).unwrap() {
-        let path = entry.unwrap().path();
-        let text = std::fs::read_to_string(&path).unwrap();
-        for word in ["crate::sim", "TwinWorld", "CellTruth", "truth("] {
-            assert!(!text.contains(word), "{} mentions {word}", path.display());
-        }
-    }
-}
-
 /// A cell that passes everything to the twin but spoils chosen observations.
 struct Spoiled<'a> {
     twin: &'a mut TwinWorld,

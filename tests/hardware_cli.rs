@@ -106,8 +106,8 @@ fn cell_file(dir: &Path, port: &Path, safety: bool) -> PathBuf {
         std::fs::create_dir_all(replay.join(cam)).unwrap();
     }
     let mut text = format!(
-        "scene = {:?}\n[serial]\nport = {:?}\nreply_timeout_ms = 50\ncontroller_timeout_s = 2.0\n[cameras]\nsource = \"replay\"\nreplay_dir = {:?}\n",
-        root().join("scenes/glue_cell.toml"),
+        "design = {:?}\n[serial]\nport = {:?}\nreply_timeout_ms = 50\ncontroller_timeout_s = 2.0\n[cameras]\nsource = \"replay\"\nreplay_dir = {:?}\n",
+        root().join("scenes/glue_cell_design.toml"),
         port,
         replay
     );
@@ -197,8 +197,11 @@ fn a_dry_run_plans_and_prints_every_move_and_sends_none() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    // Every move of the job is printed: on the design's nominal twin (no noise) the plan is
+    // deterministic — measured 216 moves (48 preplan poses, 15 targets' approaches and
+    // retreats, detections, the repeat's path).
     let moves = stdout.lines().filter(|l| l.starts_with("move ")).count();
-    assert!(moves > 100, "{moves} moves printed");
+    assert!((200..=232).contains(&moves), "{moves} moves printed");
     assert!(
         stdout.contains("MoveJ to")
             && stdout.contains("MoveL tool_tip")
@@ -223,6 +226,25 @@ fn a_dry_run_plans_and_prints_every_move_and_sends_none() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("outside the work zone"), "{err}");
+    // A live cell reads a design, never a twin's scene with its TRUE values.
+    let twin = cell_file(&dir, &port, true);
+    let text = std::fs::read_to_string(&twin)
+        .unwrap()
+        .replace("glue_cell_design.toml", "glue_cell.toml");
+    std::fs::write(&twin, text).unwrap();
+    let out = bin()
+        .args(["run", "--hardware", "--dry-run", "--cell"])
+        .arg(&twin)
+        .arg("--out")
+        .arg(dir.join("out3"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("the cell's design") && err.contains("unknown field"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use teachless::engine::{Cell, PathMove};
 use teachless::hardware::*;
-use teachless::sim::{SensorMode, TwinWorld};
+use teachless::sim::{twin_controller, SensorMode, TwinCameras, TwinWorld};
 use teachless::study::{rehearse, RehearsalLink, RehearsalOptions, RehearsalReport};
 
 fn scene() -> PathBuf {
@@ -145,7 +145,7 @@ fn guarded_cell(name: &str, safety: Safety) -> (GuardedCell<SerialCell>, Control
         .unwrap(),
     ));
     let link = std::env::temp_dir().join(format!("teachless-{name}-{}", std::process::id()));
-    let vc = VirtualController::new(twin.clone(), &link, None, FaultSpec::default()).unwrap();
+    let vc = twin_controller(twin.clone(), &link, None, FaultSpec::default()).unwrap();
     let thread = ControllerThread::spawn(vc).unwrap();
     let client = ControllerClient::connect(LinkConfig::new(&link)).unwrap();
     let (setup, arm) = {
@@ -226,7 +226,7 @@ fn a_recorded_run_repeats_offline_from_its_recording() {
     // The run, recorded.
     let link = dir.with_extension("live");
     let live = {
-        let vc = VirtualController::new(twin.clone(), &link, None, FaultSpec::default()).unwrap();
+        let vc = twin_controller(twin.clone(), &link, None, FaultSpec::default()).unwrap();
         let _thread = ControllerThread::spawn(vc).unwrap();
         let client = ControllerClient::connect(LinkConfig::new(&link)).unwrap();
         let cams = Box::new(TwinCameras(twin.clone()));

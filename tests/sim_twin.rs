@@ -144,10 +144,15 @@ fn same_seed_same_frames_and_noise_has_the_configured_statistics() {
 fn bad_scene_files_name_the_key() {
     let dir = std::env::temp_dir().join(format!("teachless-scene-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let good = std::fs::read_to_string(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/glue_cell.toml"),
-    )
-    .unwrap();
+    let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    // The copies name the repository's design by its full path.
+    let good = std::fs::read_to_string(scenes.join("glue_cell.toml"))
+        .unwrap()
+        .replacen(
+            "design = \"glue_cell_design.toml\"",
+            &format!("design = {:?}", scenes.join("glue_cell_design.toml")),
+            1,
+        );
     let cases = [
         (
             good.replacen("seed = 2012", "seed = 2012\nsed = 3", 1),
@@ -158,8 +163,25 @@ fn bad_scene_files_name_the_key() {
             "sensor.read_noise_dn",
         ),
         (
-            good.replacen("cue_radius_m = 0.010", "cue_radius_m = 1.5", 1),
-            "fixture.cue_radius_m",
+            good.replacen("cue_print_sigma_m = 0.0001", "cue_print_sigma_m = 0.5", 1),
+            "fixture.cue_print_sigma_m",
+        ),
+        // What the user measured has one place, the design: the twin may not say otherwise.
+        (
+            good.replacen("[fixture]\n", "[fixture]\ncue_radius_m = 0.02\n", 1),
+            "`fixture.cue_radius_m` is given here and in the design",
+        ),
+        (
+            good.replacen("design = ", "design_x = 1\ndesign = ", 1),
+            "unknown field `design_x`",
+        ),
+        (
+            {
+                let a = good.find("[[cameras]]\nname = \"right\"").unwrap();
+                let b = good.find("[table]").unwrap();
+                format!("{}{}", &good[..a], &good[b..])
+            },
+            "`cameras` has 1 entries here and 2 in the design",
         ),
         (good.replacen("duty = 0.5", "duty = 1.5", 1), "led.duty"),
         (

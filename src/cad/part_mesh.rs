@@ -223,6 +223,19 @@ impl PartMesh {
         })
     }
 
+    /// The axis-aligned box around the mesh in PF (m): `[min, max]`.
+    pub fn bounds_pf(&self) -> [[f64; 3]; 2] {
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for v in &self.vertices {
+            for a in 0..3 {
+                lo[a] = lo[a].min(v[a]);
+                hi[a] = hi[a].max(v[a]);
+            }
+        }
+        [lo, hi]
+    }
+
     /// The file it came from.
     pub fn path(&self) -> &Path {
         &self.path

@@ -9,14 +9,15 @@ use std::sync::{Arc, Mutex};
 
 use anyhow::Context;
 
+use crate::design::CellDesign;
 use crate::engine::{Cell, Engine};
 use crate::export::{write_program_exports, RapidOptions};
 use crate::hardware::{
     CameraKind, CameraSource, CellFile, ControllerClient, FaultSpec, GuardedCell, ReplayCameras,
-    SerialCell, VirtualController,
+    SerialCell,
 };
 use crate::robot::OpwArm;
-use crate::sim::{cell_setup, Scene, SensorMode, SharedTwinCell, TwinWorld};
+use crate::sim::{twin_controller, Scene, SensorMode, SharedTwinCell, TwinWorld};
 
 /// Arguments of `teachless virtual-controller`.
 #[derive(Debug, clap::Args)]
@@ -72,7 +73,7 @@ pub fn run_virtual_controller(args: VirtualControllerArgs) -> anyhow::Result<()>
         seed,
         SensorMode::Analytic,
     )?));
-    let vc = VirtualController::new(twin, &args.link, None, faults)?;
+    let vc = twin_controller(twin, &args.link, None, faults)?;
     let stop = crate::interrupt::install("the virtual controller");
     eprintln!(
         "virtual controller serving at {} (Ctrl-C to stop)",
@@ -114,11 +115,11 @@ fn confirm(question: &str) -> anyhow::Result<bool> {
 /// Preplan, detection, teach and one repeat on `cell`; writes the program into `out`.
 fn teach_and_repeat(
     cell: &mut dyn Cell,
-    scene: &Scene,
+    design: &CellDesign,
     out: &std::path::Path,
 ) -> anyhow::Result<()> {
-    let targets = scene.teach_targets()?;
-    let config = scene.teach.clone();
+    let targets = design.teach_targets()?;
+    let config = design.teach.clone();
     let rapid = RapidOptions::from_config(&config);
     let mut engine = Engine::new(cell, config)?.with_progress(Box::new(|l| eprintln!("{l}")));
     let result = (|| -> anyhow::Result<()> {
@@ -157,29 +158,39 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     );
     let cell_file = CellFile::load(&args.cell)?;
     let safety = cell_file.require_safety()?.clone();
-    let scene = Scene::load(&cell_file.scene)
-        .with_context(|| format!("the cell's scene {}", cell_file.scene.display()))?;
+    // The design only: a live cell never reads a TRUE value.
+    let design = CellDesign::load(&cell_file.design)
+        .with_context(|| format!("the cell's design {}", cell_file.design.display()))?;
+    if design.cameras.len() < 2 {
+        anyhow::bail!(
+            "the cell's design {} has {} camera(s): stereo needs at least two",
+            cell_file.design.display(),
+            design.cameras.len()
+        );
+    }
     if args.dry_run {
-        // The twin of the cell's design stands in for the robot: every move is checked
-        // against the cell file's limits and printed, and none is sent.
+        // The design's nominal twin stands in for the robot (the cell exactly as designed,
+        // no noise): every move is checked against the cell file's limits and printed, and
+        // none is sent.
+        let twin_scene = Scene::nominal_twin(&design)?;
         let twin = Arc::new(Mutex::new(TwinWorld::new(
-            scene.clone(),
-            scene.seed,
+            twin_scene,
+            0,
             SensorMode::Analytic,
         )?));
         let inner = SharedTwinCell::new(twin);
         let mut cell = GuardedCell::new(inner, safety)?.with_log(Box::new(|l| println!("{l}")));
-        teach_and_repeat(&mut cell, &scene, &args.out)?;
+        teach_and_repeat(&mut cell, &design, &args.out)?;
         println!(
-            "dry run: {} moves planned on the twin of {} within the cell's limits; nothing was sent to {}",
+            "dry run: {} moves planned on the nominal twin of {} within the cell's limits; nothing was sent to {}",
             cell.moves(),
-            cell_file.scene.display(),
+            cell_file.design.display(),
             cell_file.serial.port.display()
         );
         return Ok(());
     }
-    let setup = cell_setup(&scene)?;
-    let arm = OpwArm::from_urdf_file(&scene.resolve(&scene.robot.urdf))?;
+    let setup = design.cell_setup()?;
+    let arm = OpwArm::from_urdf_file(&design.resolve(&design.robot.urdf))?;
     let names: Vec<String> = setup.cameras.iter().map(|c| c.name.clone()).collect();
     let cams = cameras(&cell_file, names)?;
     let client = ControllerClient::connect(cell_file.serial.clone())?;
@@ -204,7 +215,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let mut cell = GuardedCell::new(serial, safety)?
         .with_log(Box::new(|l| eprintln!("{l}")))
         .with_interrupt(interrupt);
-    let r = teach_and_repeat(&mut cell, &scene, &args.out);
+    let r = teach_and_repeat(&mut cell, &design, &args.out);
     let stats = cell.inner().link_stats();
     eprintln!(
         "serial link: {} requests, {} lines sent, {} NAKs, {} timeouts, {} reconnects",

@@ -14,7 +14,7 @@ use serde_json::json;
 use crate::atomic_file::write_atomic;
 use crate::cad::{extract_targets, BeadPiece, ExtractedPath, GluePath, PartMesh};
 use crate::robot::{OpwArm, SerialChain};
-use crate::sim::{cell_setup, Scene};
+use crate::sim::Scene;
 
 /// Arguments of `teachless targets`.
 #[derive(Debug, clap::Args)]
@@ -49,7 +49,7 @@ pub fn load_and_extract(cad: Option<&Path>, path: &Path) -> anyhow::Result<Extra
 pub fn check_reach(scene: &Scene, extracted: &ExtractedPath) -> anyhow::Result<()> {
     let chain = SerialChain::from_urdf_file(&scene.resolve(&scene.robot.urdf))?;
     let arm = OpwArm::new(chain)?;
-    let setup = cell_setup(scene)?;
+    let setup = scene.design().cell_setup()?;
     let near = setup.clear_joints;
     for t in &extracted.targets {
         let pf_from_tool = t.pf_from_tool(&Vector3::x());

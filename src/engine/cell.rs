@@ -5,6 +5,7 @@
 use image::RgbImage;
 use nalgebra::{Isometry3, Vector2, Vector3};
 
+use super::samples::SampleStage;
 use crate::camera::Pinhole;
 use crate::error::Result;
 use crate::robot::{Joints, OpwArm};
@@ -184,4 +185,8 @@ pub trait Cell {
 
     /// Stops the robot (end of a job, or on an error).
     fn stop(&mut self) -> Result<()>;
+
+    /// The engine starts `stage` (the preplan's sweep, a target's teach, the LED check before
+    /// a re-teach): a cell may log it or key what it records by it. Default: nothing.
+    fn stage_started(&mut self, _stage: &SampleStage) {}
 }

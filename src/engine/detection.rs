@@ -1,356 +1,80 @@
-//! Detection (paper section III-C) and Algorithm 1's `estimate3DPose`: the three cues found
-//! in every camera, put in correspondence and labelled, triangulated with the current models,
-//! and the fixture pose `bf_from_pf` fitted to the cues' designed positions in PF.
-//!
-//! Three choices beyond the paper, each for precision or robustness:
-//! - Correspondence and labels come from geometry: of all ways to pair the detections of the
-//!   first two cameras, the one whose triangulated triangle has the smallest reprojection
-//!   residual and best matches the designed cue triangle wins; the labels (which cue is which)
-//!   follow from the triangle's side lengths, so the cue triangle must be scalene.
-//! - The pose is the least-squares rigid fit of the designed cues to the triangulated ones
-//!   (all three cues weigh alike), rather than the paper's frame built from two cue-to-cue
-//!   directions ([`crate::fixture_frame`]), which trusts one cue more than the others.
-//! - The detector measures the centre of each cue's image ellipse, which perspective moves off
-//!   the projection of the disc's centre; the estimate predicts that offset from the current
-//!   pose and models ([`crate::camera::disc_image_centre`]) and removes it (two rounds).
+//! Detection (paper section III-C) as the engine runs it: the arm out of the view, the cues
+//! observed a few times in every camera and averaged, matched and labelled, and the fixture
+//! pose estimated with the current models (the estimate itself is in `fixture_estimate.rs`).
 
-use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3};
-use serde::{Deserialize, Serialize};
+use nalgebra::Vector2;
 
-use super::cell::CellSetup;
-use crate::camera::{disc_image_centre, triangulate, Cahvor};
+use super::cell::{mean_of_tracks, Cell};
+use super::fixture_estimate::{estimate_fixture, match_cues, FixtureEstimate};
+use super::Engine;
 use crate::error::{Error, Result};
 
-/// Detections beyond this many per camera (most confident first) are not tried in matching.
-const MAX_CANDIDATES: usize = 6;
-/// A candidate triangle whose sides differ from the design's by more than this (m) is not the
-/// cue triangle.
-const MAX_SHAPE_ERROR_M: f64 = 0.008;
+/// The arm counts as at its clear pose within this of each joint (rad).
+const CLEAR_JOINTS_TOLERANCE_RAD: f64 = 1e-6;
 
-/// The fixture as the cameras see it.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct FixtureEstimate {
-    /// The paper's `H_p`: PF → BF.
-    pub bf_from_pf: Isometry3<f64>,
-    /// The cue centres triangulated (BF, m), in the design's order.
-    pub cues_bf_m: [Vector3<f64>; 3],
-    /// The cues as each camera measured them (px), design order: the paper's `P_C^U`, and the
-    /// fixture's camera-space signature that repeat compares against.
-    pub cues_uv_px: Vec<[Vector2<f64>; 3]>,
-    /// Largest distance between a triangulated cue and its designed place under the fitted pose
-    /// (m): how well the cue triangle matches the design.
-    pub shape_residual_m: f64,
-    /// Largest reprojection residual of a triangulated cue (px), after the ellipse correction.
-    pub reprojection_residual_px: f64,
-}
-
-/// The rigid transform `T` minimising `Σ |T·from_i − to_i|²` (Kabsch/Horn, via the SVD of the
-/// cross-covariance; the determinant guard excludes reflections). Written here because
-/// nalgebra has the SVD but no rigid registration, and three points need nothing more.
-pub fn rigid_fit(from: &[Vector3<f64>; 3], to: &[Vector3<f64>; 3]) -> Result<Isometry3<f64>> {
-    let cf = (from[0] + from[1] + from[2]) / 3.0;
-    let ct = (to[0] + to[1] + to[2]) / 3.0;
-    let mut h = Matrix3::zeros();
-    for (f, t) in from.iter().zip(to) {
-        h += (f - cf) * (t - ct).transpose();
+impl Engine {
+    /// Detection (paper section III-C): finds, matches and labels the cues in every camera and
+    /// estimates the fixture pose with the current models.
+    pub fn detect(&mut self, cell: &mut dyn Cell) -> Result<FixtureEstimate> {
+        let f = self.detect_quietly(cell)?;
+        let t = f.bf_from_pf.translation.vector;
+        self.say(&format!(
+            "detection: fixture at ({:.4}, {:.4}, {:.4}) m, cue triangle within {:.2} mm of the design",
+            t.x,
+            t.y,
+            t.z,
+            f.shape_residual_m * 1e3
+        ));
+        Ok(f)
     }
-    let svd = h.svd(true, true);
-    let (u, v_t) = match (svd.u, svd.v_t) {
-        (Some(u), Some(v_t)) => (u, v_t),
-        _ => {
-            return Err(Error::DegeneratePoints {
-                what: "fixture pose",
-                detail: "the SVD of the cue cross-covariance failed".into(),
-            })
+
+    /// [`Engine::detect`] without the progress line. Each camera's cues are the mean of
+    /// `cue_observations` observations (stereo pairs at different instants: averages noise
+    /// and vibration).
+    pub(super) fn detect_quietly(&mut self, cell: &mut dyn Cell) -> Result<FixtureEstimate> {
+        self.clear_view(cell)?;
+        let n = self.config.cue_observations;
+        let mut per_cam: Vec<Vec<Vec<Vector2<f64>>>> = vec![Vec::new(); self.models.len()];
+        for _ in 0..n {
+            for (cam, obs) in per_cam.iter_mut().enumerate() {
+                obs.push(cell.observe_cues(cam)?);
+            }
         }
-    };
-    let v = v_t.transpose();
-    let d = (v * u.transpose()).determinant().signum();
-    let r = v * Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, d)) * u.transpose();
-    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r));
-    Ok(Isometry3::from_parts(Translation3::from(ct - q * cf), q))
-}
-
-/// The transform `T = shift · Rz(ψ) · level` minimising `Σ |T·from_i − to_i|²` over the shift
-/// and the turn ψ about BF's z, `level` fixed (a fixture resting on a level table): the 2-D
-/// Kabsch solution in the horizontal plane, the height from the mean.
-pub fn level_fit(
-    from: &[Vector3<f64>; 3],
-    to: &[Vector3<f64>; 3],
-    level: &UnitQuaternion<f64>,
-) -> Result<Isometry3<f64>> {
-    let f: Vec<Vector3<f64>> = from.iter().map(|p| level * p).collect();
-    let cf = (f[0] + f[1] + f[2]) / 3.0;
-    let ct = (to[0] + to[1] + to[2]) / 3.0;
-    let (mut sxx, mut sxy) = (0.0, 0.0);
-    for (a, b) in f.iter().zip(to) {
-        let (a, b) = (a - cf, b - ct);
-        sxx += a.x * b.x + a.y * b.y;
-        sxy += a.x * b.y - a.y * b.x;
+        let detections: Vec<Vec<Vector2<f64>>> =
+            per_cam.iter().map(|o| mean_of_tracks(o, 2.0)).collect();
+        let labelled = match_cues(
+            &self.models,
+            &self.setup,
+            &detections,
+            self.config.max_cue_residual_px,
+            self.config.min_side_difference_m,
+        )?;
+        let f = estimate_fixture(
+            &self.models,
+            &self.setup,
+            &labelled,
+            self.config.level_fixture,
+        )?;
+        self.fixture = Some(f.clone());
+        Ok(f)
     }
-    if sxx.abs() + sxy.abs() < 1e-12 {
-        return Err(Error::DegeneratePoints {
-            what: "fixture pose",
-            detail: "the cues do not span the plane".into(),
-        });
+
+    /// Moves the arm to the setup's `clear_joints` (it then hides no cue), unless it is there.
+    pub(super) fn clear_view(&mut self, cell: &mut dyn Cell) -> Result<()> {
+        let q = cell.joints()?;
+        let clear = self.setup.clear_joints;
+        // A controller reports joints to its own resolution (the serial protocol's 1e-5°):
+        // within 1 µrad the arm is there.
+        if (0..6).any(|k| (q[k] - clear[k]).abs() > CLEAR_JOINTS_TOLERANCE_RAD) {
+            cell.move_joints(&clear, self.config.joint_speed_fraction)?;
+        }
+        Ok(())
     }
-    let turn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), sxy.atan2(sxx));
-    let q = turn * level;
-    Ok(Isometry3::from_parts(Translation3::from(ct - turn * cf), q))
-}
 
-fn sides(p: &[Vector3<f64>; 3]) -> [f64; 3] {
-    [
-        (p[1] - p[2]).norm(),
-        (p[0] - p[2]).norm(),
-        (p[0] - p[1]).norm(),
-    ]
-}
-
-/// The labelling of three points that best matches the design: `perm[k]` is the index of the
-/// measured point that is design cue `k`, with the largest side-length mismatch (m).
-fn label_by_shape(measured: &[Vector3<f64>; 3], design: &[Vector3<f64>; 3]) -> ([usize; 3], f64) {
-    const PERMS: [[usize; 3]; 6] = [
-        [0, 1, 2],
-        [0, 2, 1],
-        [1, 0, 2],
-        [1, 2, 0],
-        [2, 0, 1],
-        [2, 1, 0],
-    ];
-    let ds = sides(design);
-    PERMS
-        .iter()
-        .map(|p| {
-            let m = sides(&[measured[p[0]], measured[p[1]], measured[p[2]]]);
-            let e = (0..3).map(|k| (m[k] - ds[k]).abs()).fold(0.0, f64::max);
-            (*p, e)
+    pub(super) fn fixture_or_err(&self) -> Result<&FixtureEstimate> {
+        self.fixture.as_ref().ok_or_else(|| Error::InvalidArgument {
+            name: "engine stage".into(),
+            message: "detection must run before teach".into(),
         })
-        .min_by(|a, b| a.1.total_cmp(&b.1))
-        .expect("six permutations")
-}
-
-/// Checks that the design's cue triangle can be labelled by its sides.
-fn check_design(setup: &CellSetup, min_side_difference_m: f64) -> Result<()> {
-    let mut s = sides(&setup.cues_pf_m);
-    s.sort_by(f64::total_cmp);
-    if s[1] - s[0] < min_side_difference_m || s[2] - s[1] < min_side_difference_m {
-        return Err(Error::DegeneratePoints {
-            what: "fixture design",
-            detail: format!(
-                "the cue triangle's sides ({:.4}, {:.4}, {:.4} m) must differ by at least {min_side_difference_m} m to tell the cues apart",
-                s[0], s[1], s[2]
-            ),
-        });
     }
-    Ok(())
-}
-
-/// Finds and labels the cues: `detections[i]` are camera i's cue detections (px, most
-/// confident first). Every camera must see all three cues. Returns each camera's cues in
-/// design order.
-pub fn match_cues(
-    models: &[Cahvor],
-    setup: &CellSetup,
-    detections: &[Vec<Vector2<f64>>],
-    max_residual_px: f64,
-    min_side_difference_m: f64,
-) -> Result<Vec<[Vector2<f64>; 3]>> {
-    check_design(setup, min_side_difference_m)?;
-    if models.len() < 2 || detections.len() != models.len() {
-        return Err(Error::InvalidArgument {
-            name: "cameras".into(),
-            message: format!(
-                "detection needs at least two cameras with detections each; got {} models and {} detection lists",
-                models.len(),
-                detections.len()
-            ),
-        });
-    }
-    for (i, d) in detections.iter().enumerate() {
-        if d.len() < 3 {
-            return Err(Error::Triangulation(format!(
-                "camera {} ({}) sees {} of the 3 cues: a cue is lost (occluded, off the image, or not lit)",
-                i,
-                setup.cameras[i].name,
-                d.len()
-            )));
-        }
-    }
-    let a: Vec<Vector2<f64>> = detections[0].iter().take(MAX_CANDIDATES).copied().collect();
-    let b: Vec<Vector2<f64>> = detections[1].iter().take(MAX_CANDIDATES).copied().collect();
-    let pair = [models[0], models[1]];
-    // (score, camera 0's cues, camera 1's cues), in candidate order.
-    type Match = (f64, [Vector2<f64>; 3], [Vector2<f64>; 3]);
-    let mut best: Option<Match> = None;
-    for i in 0..a.len() {
-        for j in i + 1..a.len() {
-            for k in j + 1..a.len() {
-                let ta = [a[i], a[j], a[k]];
-                for p in 0..b.len() {
-                    for q in 0..b.len() {
-                        for r in 0..b.len() {
-                            if p == q || q == r || p == r {
-                                continue;
-                            }
-                            let tb = [b[p], b[q], b[r]];
-                            let mut pts = [Vector3::zeros(); 3];
-                            let mut worst_px: f64 = 0.0;
-                            let mut ok = true;
-                            for c in 0..3 {
-                                match triangulate(&pair, &[ta[c], tb[c]]) {
-                                    Ok(t) => {
-                                        pts[c] = t.point;
-                                        for res in &t.residuals_px {
-                                            worst_px = worst_px.max(res.norm());
-                                        }
-                                    }
-                                    Err(_) => ok = false,
-                                }
-                            }
-                            if !ok || worst_px > max_residual_px {
-                                continue;
-                            }
-                            let (_, shape) = label_by_shape(&pts, &setup.cues_pf_m);
-                            if shape > MAX_SHAPE_ERROR_M {
-                                continue;
-                            }
-                            let score = worst_px / max_residual_px + shape / MAX_SHAPE_ERROR_M;
-                            if best.as_ref().is_none_or(|bb| score < bb.0) {
-                                best = Some((score, ta, tb));
-                            }
-                        }
-                    }
-                }
-            }
-        }
-    }
-    let (_, ta, tb) = best.ok_or_else(|| {
-        Error::Triangulation(format!(
-            "no three detections in cameras {} and {} form the fixture's cue triangle (reprojection ≤ {max_residual_px} px, sides within {} mm of the design)",
-            setup.cameras[0].name,
-            setup.cameras[1].name,
-            MAX_SHAPE_ERROR_M * 1e3
-        ))
-    })?;
-    let mut pts = [Vector3::zeros(); 3];
-    for c in 0..3 {
-        pts[c] = triangulate(&pair, &[ta[c], tb[c]])?.point;
-    }
-    let (perm, _) = label_by_shape(&pts, &setup.cues_pf_m);
-    let mut out = vec![
-        [ta[perm[0]], ta[perm[1]], ta[perm[2]]],
-        [tb[perm[0]], tb[perm[1]], tb[perm[2]]],
-    ];
-    let labelled = [pts[perm[0]], pts[perm[1]], pts[perm[2]]];
-    // Further cameras: each cue is the detection nearest its reprojection.
-    for (i, m) in models.iter().enumerate().skip(2) {
-        let mut cues = [Vector2::zeros(); 3];
-        for (c, p) in labelled.iter().enumerate() {
-            let uv = m.project(p).ok_or_else(|| {
-                Error::Triangulation(format!(
-                    "cue {c} is behind camera {} ({})",
-                    i, setup.cameras[i].name
-                ))
-            })?;
-            let near = detections[i]
-                .iter()
-                .min_by(|x, y| (*x - uv).norm().total_cmp(&(*y - uv).norm()))
-                .expect("at least three detections");
-            if (near - uv).norm() > max_residual_px {
-                return Err(Error::Triangulation(format!(
-                    "camera {} ({}) has no detection within {max_residual_px} px of cue {c}",
-                    i, setup.cameras[i].name
-                )));
-            }
-            cues[c] = *near;
-        }
-        out.push(cues);
-    }
-    Ok(out)
-}
-
-/// Algorithm 1's `estimate3DPose(P_C^U, Γ_C)`: the fixture pose from labelled cue images
-/// (`cues_uv_px[i]` for camera i, design order) and the current models.
-///
-/// With `level`, the fixture is taken to rest on a level table, as the cell file says (its
-/// PF axis along the cue plane's normal is BF's z, as at its nominal pose): the cue plane's
-/// height is the mean height of the triangulated cues, each cue is where the cameras' rays
-/// through it meet that plane (the mean over cameras), and the pose is a turn about BF's z
-/// plus a shift ([`level_fit`]). At a 150 mm baseline stereo depth is 14 mm per pixel of
-/// disparity while a ray meets a known plane to a tenth of that, so this trades the depth
-/// noise of three cues (which tilts the frame) for that of their mean height.
-pub fn estimate_fixture(
-    models: &[Cahvor],
-    setup: &CellSetup,
-    cues_uv_px: &[[Vector2<f64>; 3]],
-    level: bool,
-) -> Result<FixtureEstimate> {
-    let mut corrected: Vec<[Vector2<f64>; 3]> = cues_uv_px.to_vec();
-    let mut result = None;
-    for round in 0..3 {
-        let mut pts = [Vector3::zeros(); 3];
-        let mut worst_px: f64 = 0.0;
-        for c in 0..3 {
-            let uvs: Vec<Vector2<f64>> = corrected.iter().map(|cam| cam[c]).collect();
-            let t = triangulate(models, &uvs)?;
-            pts[c] = t.point;
-            for r in &t.residuals_px {
-                worst_px = worst_px.max(r.norm());
-            }
-        }
-        let bf_from_pf = if level {
-            let height = (pts[0].z + pts[1].z + pts[2].z) / 3.0;
-            for (c, p) in pts.iter_mut().enumerate() {
-                let mut sum = Vector3::zeros();
-                for (m, cam) in models.iter().zip(&corrected) {
-                    let ray = m.unproject(&cam[c]);
-                    let t = (height - ray.origin.z) / ray.direction.z;
-                    if !(t.is_finite() && t > 0.0) {
-                        return Err(Error::Triangulation(format!(
-                            "cue {c}: a camera's ray does not meet the cue plane (z = {height:.4} m)"
-                        )));
-                    }
-                    sum += ray.origin + t * ray.direction;
-                }
-                *p = sum / models.len() as f64;
-            }
-            level_fit(&setup.cues_pf_m, &pts, &setup.nominal_bf_from_pf.rotation)?
-        } else {
-            rigid_fit(&setup.cues_pf_m, &pts)?
-        };
-        let shape = (0..3)
-            .map(|c| {
-                (bf_from_pf * nalgebra::Point3::from(setup.cues_pf_m[c])
-                    - nalgebra::Point3::from(pts[c]))
-                .norm()
-            })
-            .fold(0.0, f64::max);
-        result = Some(FixtureEstimate {
-            bf_from_pf,
-            cues_bf_m: pts,
-            cues_uv_px: cues_uv_px.to_vec(),
-            shape_residual_m: shape,
-            reprojection_residual_px: worst_px,
-        });
-        if round == 2 {
-            break;
-        }
-        // The ellipse-centre offset predicted at the designed cue places under this pose.
-        let normal = bf_from_pf.rotation * setup.cue_normal_pf;
-        for (i, m) in models.iter().enumerate() {
-            for c in 0..3 {
-                let centre = bf_from_pf * nalgebra::Point3::from(setup.cues_pf_m[c]);
-                let offset = match (
-                    disc_image_centre(m, &centre.coords, &normal, setup.cue_radius_m),
-                    m.project(&centre.coords),
-                ) {
-                    (Some(e), Some(p)) => e - p,
-                    _ => Vector2::zeros(),
-                };
-                corrected[i][c] = cues_uv_px[i][c] - offset;
-            }
-        }
-    }
-    Ok(result.expect("three rounds"))
 }

@@ -1,21 +1,171 @@
 //! The teach/repeat engine (paper section III, Algorithm 1) on one [`Cell`] trait: preplan,
 //! detection, teach and repeat, and the taught program they produce. The engine sees only the
 //! trait, never a world's ground truth.
+//!
+//! One file per stage of the paper: [`preplan`](Engine::preplan) (III-B) in `preplan.rs`,
+//! [`detect`](Engine::detect) (III-C) in `detection.rs` over the fixture estimate of
+//! `fixture_estimate.rs`, [`teach`](Engine::teach) (III-D, Algorithm 1) in `teach.rs`,
+//! [`repeat`](Engine::repeat) (III-E) in `repeat.rs`; the viewing geometry they share (where
+//! the LED is seen from, which arm configuration) in `aim.rs`.
 
+mod aim;
 mod cell;
 mod config;
 mod detection;
+mod fixture_estimate;
+mod path_moves;
+mod preplan;
 mod program;
+mod repeat;
 mod samples;
-mod state;
 mod target;
+mod teach;
+
+use nalgebra::{Isometry3, Vector2, Vector3};
 
 pub use cell::{
     cues_in_burst, led_in_burst, mean_of_tracks, CameraSetup, Cell, CellSetup, PathMove,
 };
 pub use config::{LocalModel, TeachConfig};
-pub use detection::{estimate_fixture, level_fit, match_cues, rigid_fit, FixtureEstimate};
+pub use fixture_estimate::{estimate_fixture, level_fit, match_cues, rigid_fit, FixtureEstimate};
+pub use path_moves::path_moves;
+pub use preplan::{PreplanReport, KEEP_OUT_MARGIN_M};
 pub use program::{ProgramCamera, SkippedTarget, TaughtProgram, TaughtTarget, PROGRAM_VERSION};
+pub use repeat::RepeatOutcome;
 pub use samples::{refit_camera, sample_weight, RefitReport, Sample, SampleStage, MIN_FIT_SAMPLES};
-pub use state::{path_moves, Engine, PreplanReport, Progress, RepeatOutcome};
 pub use target::{Motion, Target};
+
+use crate::camera::Cahvor;
+use crate::error::Result;
+
+/// A line of progress for the user (the CLI prints them; tests drop them).
+pub type Progress = Box<dyn FnMut(&str)>;
+
+/// The teach/repeat engine: the camera models Γ_C (BF, m; px), the LED samples they are
+/// fitted to, the fixture estimate `bf_from_pf`, and the stages that change them.
+///
+/// On the default cell's twin with the analytic sensor (no rendering), two targets taught:
+/// ```
+/// use std::path::Path;
+/// use teachless::engine::Engine;
+/// use teachless::sim::{Scene, SensorMode, TwinWorld};
+/// let scene = Scene::load(Path::new("scenes/glue_cell.toml"))?;
+/// let targets = scene.teach_targets()?;
+/// let mut twin = TwinWorld::new(scene.clone(), 7, SensorMode::Analytic)?;
+/// let mut engine = Engine::new(&mut twin, scene.teach.clone())?;
+/// let preplan = engine.preplan(&mut twin)?;
+/// assert!(preplan.rms_px.iter().all(|&rms| rms < 0.5));
+/// engine.detect(&mut twin)?;
+/// let program = engine.teach(&mut twin, &targets[..2])?;
+/// assert_eq!(program.targets.len(), 2);
+/// // Each taught pose is within ε of the engine's own estimate of its target.
+/// assert!(program.targets.iter().all(|t| t.final_distance_m <= engine.config().epsilon_m));
+/// # Ok::<(), teachless::Error>(())
+/// ```
+pub struct Engine {
+    config: TeachConfig,
+    setup: CellSetup,
+    models: Vec<Cahvor>,
+    samples: Vec<Sample>,
+    fixture: Option<FixtureEstimate>,
+    tip_from_led: Isometry3<f64>,
+    local_shift_bf: Vector3<f64>,
+    notes: Vec<String>,
+    progress: Progress,
+}
+
+impl std::fmt::Debug for Engine {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Engine")
+            .field("samples", &self.samples.len())
+            .field("fixture", &self.fixture.is_some())
+            .finish()
+    }
+}
+
+impl Engine {
+    /// An engine for `cell`: models start as the nominal pinholes (no distortion).
+    pub fn new(cell: &mut dyn Cell, config: TeachConfig) -> Result<Self> {
+        config.validate()?;
+        let setup = cell.setup().clone();
+        // The tool's LED-to-tip offset is rigid: taken at the setup's clear pose, so it does
+        // not carry the last digits of whatever joints the controller reports now (the
+        // preplan's keep-out test flipped on a 6e-17 m difference).
+        let q = setup.clear_joints;
+        let tip = cell.arm().forward(&q, &setup.tip_frame)?;
+        let led = cell.arm().forward(&q, &setup.led_frame)?;
+        let models = setup
+            .cameras
+            .iter()
+            .map(|c| Cahvor::from(c.nominal.to_cahv()))
+            .collect();
+        Ok(Engine {
+            config,
+            setup,
+            models,
+            samples: Vec::new(),
+            fixture: None,
+            tip_from_led: tip.inverse() * led,
+            local_shift_bf: Vector3::zeros(),
+            notes: Vec::new(),
+            progress: Box::new(|_| {}),
+        })
+    }
+
+    /// Sends progress lines to `f`.
+    pub fn with_progress(mut self, f: Progress) -> Self {
+        self.progress = f;
+        self
+    }
+
+    /// The current camera models Γ_C (BF, m; px).
+    pub fn models(&self) -> &[Cahvor] {
+        &self.models
+    }
+
+    /// The LED samples so far.
+    pub fn samples(&self) -> &[Sample] {
+        &self.samples
+    }
+
+    /// The current fixture estimate, once detection ran.
+    pub fn fixture(&self) -> Option<&FixtureEstimate> {
+        self.fixture.as_ref()
+    }
+
+    /// The parameters.
+    pub fn config(&self) -> &TeachConfig {
+        &self.config
+    }
+
+    /// Things the engine worked around (a refit that failed, a retried observation).
+    pub fn notes(&self) -> &[String] {
+        &self.notes
+    }
+
+    /// The LED's pose given the tool tip's (BF).
+    pub fn led_from_tip(&self, bf_from_tip: &Isometry3<f64>) -> Vector3<f64> {
+        (bf_from_tip * self.tip_from_led).translation.vector
+    }
+
+    /// Passes a progress line to the engine's progress callback (for a study driving it).
+    pub fn say(&mut self, line: &str) {
+        (self.progress)(line);
+    }
+
+    /// Observes the LED in every camera; a camera that misses is asked once more.
+    pub(super) fn observe_led_all(
+        &mut self,
+        cell: &mut dyn Cell,
+    ) -> Result<Vec<Option<Vector2<f64>>>> {
+        let mut uvs = Vec::with_capacity(self.models.len());
+        for cam in 0..self.models.len() {
+            let mut uv = cell.observe_led(cam)?;
+            if uv.is_none() {
+                uv = cell.observe_led(cam)?;
+            }
+            uvs.push(uv);
+        }
+        Ok(uvs)
+    }
+}

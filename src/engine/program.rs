@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Isometry3, Vector2};
 use serde::{Deserialize, Serialize};
 
-use super::detection::FixtureEstimate;
+use super::fixture_estimate::FixtureEstimate;
 use super::samples::Sample;
 use super::target::Motion;
 use crate::atomic_file::write_atomic;

@@ -1,6 +1,6 @@
 //! Where a hardware cell's frames come from: real cameras (V4L2, behind the `v4l` feature),
-//! a recorded run replayed from a folder, or the twin's cameras (a rehearsal over the serial
-//! link). Bursts are recorded and replayed in one layout: `DIR/<camera>/<burst:05>/<frame:02>.png`.
+//! a recorded run replayed from a folder, or the twin's cameras (`crate::sim::TwinCameras`, a
+//! rehearsal over the serial link). Bursts are recorded and replayed in one layout: `DIR/<camera>/<burst:05>/<frame:02>.png`.
 
 use std::path::{Path, PathBuf};
 
@@ -9,7 +9,6 @@ use nalgebra::Vector2;
 
 use crate::engine::{cues_in_burst, led_in_burst};
 use crate::error::{Error, Result};
-use crate::sim::{lock_twin, SharedTwin};
 use crate::vision::write_png;
 
 /// A source of stereo bursts (one burst per call, camera `cam` in the setup's order).
@@ -25,22 +24,6 @@ pub trait CameraSource: Send {
     /// The cues' image positions (px); default: the detector on a burst.
     fn observe_cues(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
         Ok(cues_in_burst(&self.capture_burst(cam)?))
-    }
-}
-
-/// The twin's cameras (rendered, or the analytic sensor), for a rehearsal over the link.
-#[derive(Debug)]
-pub struct TwinCameras(pub SharedTwin);
-
-impl CameraSource for TwinCameras {
-    fn capture_burst(&mut self, cam: usize) -> Result<Vec<RgbImage>> {
-        lock_twin(&self.0).capture_burst(cam)
-    }
-    fn observe_led(&mut self, cam: usize) -> Result<Option<Vector2<f64>>> {
-        lock_twin(&self.0).observe_led(cam)
-    }
-    fn observe_cues(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
-        lock_twin(&self.0).observe_cues(cam)
     }
 }
 

@@ -1,5 +1,6 @@
-//! The cell file (`teachless run --hardware --cell CELL.toml`): which scene describes the cell's
-//! design (nominal cameras, fixture, part, targets, teach settings), how to reach the
+//! The cell file (`teachless run --hardware --cell CELL.toml`): which design file describes
+//! the cell (nominal cameras, fixture, part, targets, teach settings; no TRUE value, see
+//! [`crate::design`]), how to reach the
 //! controller (`[serial]`), the limits the robot must keep (`[safety]`, required to move), and
 //! where frames come from (`[cameras]`). Relative paths are relative to the file.
 
@@ -69,9 +70,8 @@ fn relative_to(base: &Path, p: &Path) -> PathBuf {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CellFile {
-    /// The scene file of the cell's design (its NOMINAL values are used; its TRUE values,
-    /// meaningful only for the twin, are ignored).
-    pub scene: PathBuf,
+    /// The cell's design file ([`crate::design::CellDesign`]: NOMINAL values only).
+    pub design: PathBuf,
     /// The controller's serial line.
     pub serial: LinkConfig,
     /// The limits; a live run refuses to move without them.
@@ -86,7 +86,7 @@ impl CellFile {
         let text = read_text(path)?;
         let mut c: CellFile = parse_toml(&text, path)?;
         let base = path.parent().unwrap_or(Path::new("."));
-        c.scene = relative_to(base, &c.scene);
+        c.design = relative_to(base, &c.design);
         c.cameras.replay_dir = c.cameras.replay_dir.as_ref().map(|p| relative_to(base, p));
         c.serial.validate()?;
         if let Some(s) = &c.safety {

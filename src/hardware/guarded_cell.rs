@@ -197,4 +197,7 @@ impl<C: Cell> Cell for GuardedCell<C> {
     fn stop(&mut self) -> Result<()> {
         self.inner.stop()
     }
+    fn stage_started(&mut self, stage: &crate::engine::SampleStage) {
+        self.inner.stage_started(stage);
+    }
 }

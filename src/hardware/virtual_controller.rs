@@ -1,4 +1,5 @@
-//! The virtual controller: the protocol's server on a pseudo-terminal, moving the twin's arm —
+//! The virtual controller: the protocol's server on a pseudo-terminal around an [`Executor`]
+//! (the twin's arm, `crate::sim::TwinExecutor`, or a recorded run) —
 //! what the RAPID server (robots/abb_irb140/rapid/TeachlessServer.mod) does on a real
 //! controller, so the serial client and the hardware cell are tested without a robot.
 //!
@@ -17,19 +18,13 @@ use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::Duration;
 
-use nalgebra::Isometry3;
 use serialport::{SerialPort, TTYPort};
 
 use super::faults::{FaultInjector, FaultSpec};
 use super::message::{
-    decode_request, encode_reply, joints_from_wire, joints_to_wire, ControllerError, LineAssembler,
-    Reply, Request, WirePose,
+    decode_request, encode_reply, ControllerError, LineAssembler, Reply, Request,
 };
-use super::safety::Safety;
-use crate::engine::PathMove;
 use crate::error::{Error, Result};
-use crate::robot::{controller_resolution, Joints};
-use crate::sim::{lock_twin, SharedTwin, INK_CONTACT_M};
 
 /// The most moves the path buffer holds (as the RAPID server's array).
 pub const BUFFER_CAPACITY: usize = 200;
@@ -106,35 +101,7 @@ pub struct VirtualController {
     gone: bool,
 }
 
-/// Executes requests on the twin's arm.
-pub struct TwinExecutor {
-    twin: SharedTwin,
-    safety: Option<Safety>,
-    /// The arm's frames after the flange, as `tool0_from_frame`: a `TL` must name one of them.
-    tools: Vec<(String, Isometry3<f64>)>,
-    tool: Option<String>,
-    tcp_speed_m_s: f64,
-    joint_fraction: f64,
-    buffer: Vec<PathMove>,
-    via: Option<Isometry3<f64>>,
-}
-
 impl VirtualController {
-    /// A controller of `twin`'s arm with its own `safety` limits (None: the arm's limits
-    /// only) and line `faults`, serving at `link`.
-    pub fn new(
-        twin: SharedTwin,
-        link: impl Into<PathBuf>,
-        safety: Option<Safety>,
-        faults: FaultSpec,
-    ) -> Result<Self> {
-        Ok(Self::with_executor(
-            Box::new(TwinExecutor::new(twin, safety)?),
-            link,
-            faults,
-        ))
-    }
-
     /// A controller whose requests `executor` runs, serving at `link` through `faults`.
     pub fn with_executor(
         executor: Box<dyn Executor>,
@@ -256,167 +223,6 @@ impl VirtualController {
         self.last = Some((seq, request, text.clone()));
         self.send(port, &text);
         Ok(())
-    }
-}
-
-impl TwinExecutor {
-    /// The executor of `twin`'s arm, with its own `safety` limits (None: the arm's only).
-    pub fn new(twin: SharedTwin, safety: Option<Safety>) -> Result<Self> {
-        let tools = {
-            let t = lock_twin(&twin);
-            let arm = t.arm();
-            let q0 = [0.0; 6];
-            let tool0 = arm.forward(&q0, "tool0")?;
-            let mut tools = Vec::new();
-            for l in arm.chain.links.iter().filter(|l| l.after_joints == 6) {
-                tools.push((l.name.clone(), tool0.inverse() * arm.forward(&q0, &l.name)?));
-            }
-            tools
-        };
-        if let Some(s) = &safety {
-            s.validate()?;
-        }
-        Ok(TwinExecutor {
-            twin,
-            safety,
-            tools,
-            tool: None,
-            tcp_speed_m_s: 0.1,
-            joint_fraction: 0.1,
-            buffer: Vec::new(),
-            via: None,
-        })
-    }
-
-    fn tool(&self) -> std::result::Result<&str, ControllerError> {
-        self.tool.as_deref().ok_or(ControllerError::UnknownTool)
-    }
-
-    fn pose(&self, p: &WirePose) -> std::result::Result<Isometry3<f64>, ControllerError> {
-        let pose = p.to_isometry().ok_or(ControllerError::BadCommand)?;
-        if let Some(s) = &self.safety {
-            if !s.contains(&pose.translation.vector) {
-                return Err(ControllerError::OutsideWorkZone);
-            }
-        }
-        Ok(pose)
-    }
-
-    fn motion_error(e: Error) -> ControllerError {
-        match e {
-            Error::OutOfLimits { .. } | Error::Unreachable(_) => ControllerError::Unreachable,
-            _ => ControllerError::MoveFailed,
-        }
-    }
-
-    fn run(&mut self, r: &Request) -> std::result::Result<Vec<i64>, ControllerError> {
-        match r {
-            Request::Ping => Ok(Vec::new()),
-            Request::Status => Ok(vec![0, self.buffer.len() as i64]),
-            Request::Stop => {
-                self.buffer.clear();
-                self.via = None;
-                Ok(Vec::new())
-            }
-            Request::SetTool(p) => {
-                let want = p.to_isometry().ok_or(ControllerError::BadCommand)?;
-                let found = self.tools.iter().find(|(_, t)| {
-                    (t.translation.vector - want.translation.vector).norm() < 2e-6
-                        && t.rotation.angle_to(&want.rotation) < 1e-5
-                });
-                self.tool = Some(found.ok_or(ControllerError::UnknownTool)?.0.clone());
-                Ok(Vec::new())
-            }
-            Request::SetSpeed {
-                tcp_dmm_s,
-                joint_permille,
-            } => {
-                let v = controller_resolution::speed_from_counts(*tcp_dmm_s);
-                let f = controller_resolution::fraction_from_counts(*joint_permille);
-                if v <= 0.0 || !(f > 0.0 && f <= 1.0) {
-                    return Err(ControllerError::BadCommand);
-                }
-                if let Some(s) = &self.safety {
-                    if v * 1e3 > s.max_tcp_speed_mm_s || f > s.max_joint_speed_fraction {
-                        return Err(ControllerError::SpeedCap);
-                    }
-                }
-                self.tcp_speed_m_s = v;
-                self.joint_fraction = f;
-                Ok(Vec::new())
-            }
-            // The twin stops at every point (fine); the zone is accepted and not modelled.
-            Request::SetZone { zone_um } if *zone_um >= 0 => Ok(Vec::new()),
-            Request::SetZone { .. } => Err(ControllerError::BadCommand),
-            Request::MoveLinear(p) => {
-                let goal = self.pose(p)?;
-                let tool = self.tool()?.to_string();
-                let speed = self.tcp_speed_m_s;
-                lock_twin(&self.twin)
-                    .move_linear(&goal, &tool, speed)
-                    .map(|_| Vec::new())
-                    .map_err(Self::motion_error)
-            }
-            Request::MoveJoints(j) => {
-                let q: Joints = joints_from_wire(j);
-                let f = self.joint_fraction;
-                lock_twin(&self.twin)
-                    .move_joints(&q, f)
-                    .map(|_| Vec::new())
-                    .map_err(Self::motion_error)
-            }
-            Request::GetPose => {
-                let tool = self.tool()?.to_string();
-                let p = lock_twin(&self.twin)
-                    .reported_pose(&tool)
-                    .map_err(|_| ControllerError::BadCommand)?;
-                let w = WirePose::from_isometry(&p);
-                Ok(w.pos_um.iter().chain(&w.quat_e6).copied().collect())
-            }
-            Request::GetJoints => Ok(joints_to_wire(&lock_twin(&self.twin).joints()).to_vec()),
-            Request::BufferClear => {
-                self.buffer.clear();
-                self.via = None;
-                Ok(vec![0])
-            }
-            Request::BufferLinear(p) | Request::BufferVia(p) | Request::BufferCircleEnd(p) => {
-                let pose = self.pose(p)?;
-                if self.buffer.len() >= BUFFER_CAPACITY {
-                    return Err(ControllerError::BufferFull);
-                }
-                match r {
-                    Request::BufferLinear(_) if self.via.is_none() => {
-                        self.buffer.push(PathMove::Linear { to: pose })
-                    }
-                    Request::BufferVia(_) if self.via.is_none() => self.via = Some(pose),
-                    Request::BufferCircleEnd(_) if self.via.is_some() => {
-                        let via = self.via.take().expect("checked");
-                        self.buffer.push(PathMove::Circular { via, to: pose })
-                    }
-                    _ => return Err(ControllerError::BadCommand),
-                }
-                Ok(vec![self.buffer.len() as i64])
-            }
-            Request::BufferRun => {
-                if self.buffer.is_empty() || self.via.is_some() {
-                    return Err(ControllerError::BadCommand);
-                }
-                let tool = self.tool()?.to_string();
-                let speed = self.tcp_speed_m_s;
-                let mut twin = lock_twin(&self.twin);
-                let ink = twin
-                    .run_path(&self.buffer, &tool, speed, INK_CONTACT_M)
-                    .map_err(Self::motion_error)?;
-                twin.set_ink(ink);
-                Ok(Vec::new())
-            }
-        }
-    }
-}
-
-impl Executor for TwinExecutor {
-    fn execute(&mut self, r: &Request) -> std::result::Result<Vec<i64>, ControllerError> {
-        self.run(r)
     }
 }
 

@@ -28,11 +28,7 @@ pub const RENDER_SCALE: f64 = 2.0;
 /// The fixture's nominal placement (PF → BF): at `nominal_position_m`, turned by
 /// `nominal_yaw_deg` about BF z, PF's y up (BF z).
 pub fn nominal_bf_from_pf(f: &super::scene::FixtureSpec) -> Isometry3<f64> {
-    Isometry3::from_parts(
-        Translation3::from(v3(&f.nominal_position_m)),
-        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), f.nominal_yaw_deg.to_radians())
-            * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2),
-    )
+    crate::design::fixture_placement(&f.nominal_position_m, f.nominal_yaw_deg)
 }
 
 /// Thickness of the printed cue discs (m): their face is this far above the plate, which the

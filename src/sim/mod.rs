@@ -13,7 +13,11 @@ mod physics;
 mod scene;
 mod sensor;
 mod twin;
+#[cfg(unix)]
+mod twin_cameras;
 mod twin_cell;
+#[cfg(unix)]
+mod twin_executor;
 mod view;
 
 pub use analytic::{analytic_cues, analytic_led};
@@ -33,6 +37,10 @@ pub use scene::{
     TableSpec, VibrationSpec,
 };
 pub use sensor::{compose_burst, on_fraction, BurstDraw, LinearImage};
-pub use twin::{cell_setup, SensorMode, TwinWorld};
+pub use twin::{SensorMode, TwinWorld};
+#[cfg(unix)]
+pub use twin_cameras::TwinCameras;
 pub use twin_cell::{lock_twin, SharedTwin, SharedTwinCell, INK_CONTACT_M};
+#[cfg(unix)]
+pub use twin_executor::{twin_controller, TwinExecutor};
 pub use view::{Drawable, PinholeView, FAR_M, NEAR_M};

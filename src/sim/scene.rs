@@ -1,18 +1,29 @@
-//! Scene files (`scenes/*.toml`): a cell as it really is (TRUE) and as its user measured it
-//! (NOMINAL, the engine's starting point).
+//! Scene files (`scenes/*.toml`): the twin of a cell — its design (what its user measured,
+//! NOMINAL, the engine's starting point: [`crate::design::CellDesign`]) and how it really is
+//! (TRUE), with the sensor's noise, the lighting and the physics that only the twin has.
+//!
+//! A scene names its design file (`design = "glue_cell_design.toml"`) and adds the twin's keys
+//! beside it: the two are merged table by table (the `[[cameras]]` entry by entry, in order),
+//! and a key given in both is an error — the design is the one place for what the user
+//! measured. A scene may also hold everything itself (no `design` key).
 //!
 //! Units are in the key names (`_m`, `_deg`, `_px`, `_dn` = grey levels of the 8-bit sensor).
-//! Paths are relative to the scene file. Every table rejects unknown keys, and
+//! Paths are relative to the file that gives them. Every table rejects unknown keys, and
 //! [`Scene::validate`] checks every value's range, naming the key. The default cell is
-//! `scenes/glue_cell.toml`.
+//! `scenes/glue_cell.toml` over `scenes/glue_cell_design.toml`.
 
 use std::path::{Path, PathBuf};
 
-use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{UnitQuaternion, Vector3};
 use serde::Deserialize;
 
 use super::arm_dynamics::ServoSpec;
-use crate::camera::{Cahvor, Intrinsics, Pinhole};
+use crate::camera::Cahvor;
+pub use crate::design::CameraPose;
+use crate::design::{
+    bad, finite, in_range, CellDesign, DesignCamera, DesignFixture, DesignPart, DesignRobot,
+    DesignTable,
+};
 use crate::engine::{Target, TeachConfig};
 use crate::error::{parse_toml, read_text, Error, Result};
 use crate::robot::RobotErrorModel;
@@ -21,6 +32,9 @@ use crate::robot::RobotErrorModel;
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scene {
+    /// The design file this scene is the twin of (relative to the scene), if it has one.
+    #[serde(default)]
+    pub design: Option<PathBuf>,
     /// Seed of every random draw of the twin unless the command line gives one.
     pub seed: u64,
     /// The robot.
@@ -61,8 +75,9 @@ pub struct RobotSpec {
     /// URDF file (relative to the scene).
     pub urdf: PathBuf,
     /// The real arm's errors: a TOML file (relative to the scene) with the keys of
-    /// [`RobotErrorModel`].
-    pub errors: PathBuf,
+    /// [`RobotErrorModel`]; none, a perfect arm.
+    #[serde(default)]
+    pub errors: Option<PathBuf>,
     /// Joint angles at the start (deg).
     pub home_joints_deg: [f64; 6],
     /// TRUE position of the LED in tool0 (m); the URDF's `led` frame is the NOMINAL one.
@@ -72,22 +87,6 @@ pub struct RobotSpec {
     /// The joint servos of the twin's arm (`[robot.servo]`, every key optional).
     #[serde(default)]
     pub servo: ServoSpec,
-}
-
-/// A pinhole pose and intrinsics as a user would give them.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CameraPose {
-    /// Camera centre in BF (m).
-    pub position_m: [f64; 3],
-    /// A point on the optical axis in BF (m).
-    pub look_at_m: [f64; 3],
-    /// Rotation about the optical axis from "image x horizontal" (deg).
-    pub roll_deg: f64,
-    /// Focal lengths (px).
-    pub focal_px: [f64; 2],
-    /// Principal point (px).
-    pub principal_px: [f64; 2],
 }
 
 /// One camera: its TRUE model (with lens distortion) and the NOMINAL pinhole guess.
@@ -230,52 +229,6 @@ fn vec3(a: &[f64; 3]) -> Vector3<f64> {
     Vector3::new(a[0], a[1], a[2])
 }
 
-impl CameraPose {
-    /// `camera_from_world` (x right, y down, z along the optical axis; world z up).
-    pub fn camera_from_world(&self) -> Result<Isometry3<f64>> {
-        let eye = vec3(&self.position_m);
-        let z = vec3(&self.look_at_m) - eye;
-        if z.norm() < 1e-6 {
-            return Err(Error::InvalidArgument {
-                name: "camera look_at_m".into(),
-                message: "equals position_m".into(),
-            });
-        }
-        let z = z.normalize();
-        let x0 = z.cross(&Vector3::z());
-        if x0.norm() < 1e-6 {
-            return Err(Error::InvalidArgument {
-                name: "camera look_at_m".into(),
-                message: "the camera looks straight up or down; give a tilted view".into(),
-            });
-        }
-        let x0 = x0.normalize();
-        let y0 = z.cross(&x0);
-        let (s, c) = self.roll_deg.to_radians().sin_cos();
-        let (x, y) = (c * x0 + s * y0, -s * x0 + c * y0);
-        let rot = Rotation3::from_matrix_unchecked(Matrix3::from_rows(&[
-            x.transpose(),
-            y.transpose(),
-            z.transpose(),
-        ]));
-        let q = UnitQuaternion::from_rotation_matrix(&rot);
-        Ok(Isometry3::from_parts(Translation3::from(-(q * eye)), q))
-    }
-
-    /// The pinhole camera.
-    pub fn pinhole(&self) -> Result<Pinhole> {
-        Ok(Pinhole {
-            k: Intrinsics {
-                fx: self.focal_px[0],
-                fy: self.focal_px[1],
-                cx: self.principal_px[0],
-                cy: self.principal_px[1],
-            },
-            camera_from_world: self.camera_from_world()?,
-        })
-    }
-}
-
 impl CameraSpec {
     /// The TRUE CAHVOR model (ground truth: studies and tests only).
     pub fn true_model(&self) -> Result<Cahvor> {
@@ -300,67 +253,35 @@ impl CameraSpec {
 }
 
 impl Scene {
-    /// Reads and validates a scene file.
+    /// Reads and validates a scene file (merged with its design, if it names one).
     pub fn load(path: &Path) -> Result<Self> {
-        let text = read_text(path)?;
-        let mut s: Scene = parse_toml(&text, path)?;
-        s.path = path.to_path_buf();
-        s.validate()?;
-        Ok(s)
+        Self::load_with(path, &[])
     }
 
     /// Reads a scene file with some of its numbers replaced: each `(key, value)` names a value
-    /// by its dotted path (`teach.alpha`, `vibration.amplitude_px`, `teach.preplan_grid.0`,
-    /// `cameras.1.true.position_m.2`); integers stay integers (rounded). An unknown key, or one
-    /// that is not a number, is an error naming it; the result is validated as any scene.
+    /// by its dotted path in the merged scene (`teach.alpha`, `vibration.amplitude_px`,
+    /// `teach.preplan_grid.0`, `cameras.1.true.position_m.2`); integers stay integers
+    /// (rounded). An unknown key, or one that is not a number, is an error naming it; the
+    /// result is validated as any scene.
     pub fn load_with(path: &Path, overrides: &[(String, f64)]) -> Result<Self> {
-        if overrides.is_empty() {
-            return Self::load(path);
-        }
         let text = read_text(path)?;
         let mut doc: toml::Value = parse_toml(&text, path)?;
-        // Keys the file leaves to their defaults are added (as floats first; as integers if
-        // the scene wants an integer there).
-        let mut added: Vec<Vec<String>> = Vec::new();
-        for (key, value) in overrides {
-            let bad = |message: String| Error::InvalidArgument {
-                name: format!("scene key `{key}`"),
-                message,
-            };
-            let parts: Vec<&str> = key.split('.').collect();
-            let mut at = &mut doc;
-            for (depth, part) in parts.iter().enumerate() {
-                let last = depth + 1 == parts.len();
-                at = match at {
-                    toml::Value::Table(t) => {
-                        if !t.contains_key(*part) {
-                            let fresh = if last {
-                                added.push(parts.iter().map(|p| p.to_string()).collect());
-                                toml::Value::Float(*value)
-                            } else {
-                                toml::Value::Table(Default::default())
-                            };
-                            t.insert(part.to_string(), fresh);
-                        }
-                        t.get_mut(*part).expect("present")
-                    }
-                    toml::Value::Array(a) => {
-                        let i: usize = part
-                            .parse()
-                            .map_err(|_| bad(format!("`{part}` is not an index")))?;
-                        let n = a.len();
-                        a.get_mut(i)
-                            .ok_or_else(|| bad(format!("index {i} is past the {n} entries")))?
-                    }
-                    _ => return Err(bad(format!("`{part}` is inside a value"))),
-                };
-            }
-            *at = match at {
-                toml::Value::Integer(_) => toml::Value::Integer(value.round() as i64),
-                toml::Value::Float(_) => toml::Value::Float(*value),
-                other => return Err(bad(format!("is not a number (it is {})", other.type_str()))),
-            };
+        if overrides.is_empty() && doc.get("design").is_none() {
+            // Parsed straight from the text, so an error names its line.
+            let mut s: Scene = parse_toml(&text, path)?;
+            s.path = path.to_path_buf();
+            s.validate()?;
+            return Ok(s);
         }
+        if let Some(design) = doc.get("design") {
+            let rel = PathBuf::from(design.as_str().ok_or_else(|| Error::Parse {
+                path: path.to_path_buf(),
+                line: 0,
+                message: "`design` must be a path (a string)".into(),
+            })?);
+            doc = merged_with_design(path, &rel, doc)?;
+        }
+        let added = apply_overrides(&mut doc, overrides)?;
         let parse = |doc: toml::Value| -> Result<Scene> {
             doc.try_into().map_err(|e: toml::de::Error| Error::Parse {
                 path: path.to_path_buf(),
@@ -371,6 +292,8 @@ impl Scene {
         let mut s = match parse(doc.clone()) {
             Ok(s) => s,
             Err(first) if !added.is_empty() => {
+                // Keys the file left to their defaults were added as floats; the scene may
+                // want integers there.
                 for parts in &added {
                     let mut at = &mut doc;
                     for p in parts {
@@ -389,50 +312,166 @@ impl Scene {
         Ok(s)
     }
 
+    /// The nominal twin of a design, for a dry run: the cell exactly as designed (TRUE =
+    /// NOMINAL, no lens distortion, a perfect arm with the URDF's LED and tip), no noise and
+    /// no vibration, seen through the analytic sensor. `led_true_m` and `tip_true_m` are the
+    /// URDF's `led` and `tool_tip` frames in `tool0`.
+    pub fn nominal_twin(design: &CellDesign) -> Result<Self> {
+        let chain = crate::robot::SerialChain::from_urdf_file(&design.resolve(&design.robot.urdf))?;
+        let q0 = [0.0; 6];
+        let tool0 = chain.forward(&q0, "tool0")?;
+        let in_tool0 = |frame: &str| -> Result<[f64; 3]> {
+            let v = (tool0.inverse() * chain.forward(&q0, frame)?)
+                .translation
+                .vector;
+            Ok([v.x, v.y, v.z])
+        };
+        let d = design;
+        let f = &d.fixture;
+        let s = Scene {
+            design: Some(d.path.clone()),
+            seed: 0,
+            robot: RobotSpec {
+                urdf: d.robot.urdf.clone(),
+                errors: None,
+                home_joints_deg: d.robot.home_joints_deg,
+                led_true_m: in_tool0("led")?,
+                tip_true_m: in_tool0("tool_tip")?,
+                servo: ServoSpec::default(),
+            },
+            cameras: d
+                .cameras
+                .iter()
+                .map(|c| CameraSpec {
+                    name: c.name.clone(),
+                    width: c.width,
+                    height: c.height,
+                    fps: c.fps,
+                    truth: c.nominal.clone(),
+                    true_o_tilt_deg: [0.0; 2],
+                    true_r: [0.0; 3],
+                    nominal: c.nominal.clone(),
+                })
+                .collect(),
+            table: TableSpec {
+                top_centre_m: d.table.top_centre_m,
+                size_m: d.table.size_m,
+                rgb: [0.4; 3],
+            },
+            fixture: FixtureSpec {
+                nominal_position_m: f.nominal_position_m,
+                nominal_yaw_deg: f.nominal_yaw_deg,
+                placement_range_m: 0.0,
+                placement_range_deg: 0.0,
+                plate_size_m: f.plate_size_m,
+                plate_centre_pf_m: f.plate_centre_pf_m,
+                plate_rgb: [0.16; 3],
+                cues_pf_m: f.cues_pf_m,
+                cue_radius_m: f.cue_radius_m,
+                cue_print_sigma_m: 0.0,
+            },
+            part: PartSpec {
+                mesh: d.part.mesh.clone(),
+                glue_path: d.part.glue_path.clone(),
+                rgb: [0.55; 3],
+            },
+            led: LedSpec {
+                radius_m: 0.003,
+                period_frames: 3.0,
+                duty: 0.5,
+                on_rgb: [0.25, 1.0, 1.0],
+                off_rgb: [0.1, 0.14, 0.14],
+                burst_frames: 10,
+            },
+            sensor: SensorSpec {
+                read_noise_dn: 0.0,
+                shot_noise_dn2_per_dn: 0.0,
+                saturation_dn: 255.0,
+            },
+            lighting: LightingSpec {
+                direction: [0.4, 0.3, 1.0],
+                background_rgb: [0.3; 3],
+            },
+            vibration: VibrationSpec {
+                amplitude_px: 0.0,
+                frequency_hz: 0.0,
+                drift_px: 0.0,
+            },
+            analytic: AnalyticSpec {
+                led_sigma_px: 0.0,
+                cue_sigma_px: 0.0,
+            },
+            teach: d.teach.clone(),
+            targets: d.targets.clone(),
+            path: d.path.clone(),
+        };
+        s.validate()?;
+        Ok(s)
+    }
+
     /// A path given in the scene, resolved against the scene file's folder.
     pub fn resolve(&self, p: &Path) -> PathBuf {
         self.path.parent().unwrap_or(Path::new(".")).join(p)
     }
 
-    /// The targets to teach: the scene's `[[targets]]`, or, when it lists none, the ones
-    /// extracted from the part's glue path (`[part] glue_path`) on its mesh (see
-    /// [`crate::cad::extract_targets`]).
+    /// The targets to teach (see [`CellDesign::teach_targets`]).
     pub fn teach_targets(&self) -> Result<Vec<Target>> {
-        if !self.targets.is_empty() {
-            return Ok(self.targets.clone());
+        self.design().teach_targets()
+    }
+
+    /// The cell's design as this scene holds it: its NOMINAL values only.
+    pub fn design(&self) -> CellDesign {
+        let f = &self.fixture;
+        CellDesign {
+            robot: DesignRobot {
+                urdf: self.robot.urdf.clone(),
+                home_joints_deg: self.robot.home_joints_deg,
+            },
+            cameras: self
+                .cameras
+                .iter()
+                .map(|c| DesignCamera {
+                    name: c.name.clone(),
+                    width: c.width,
+                    height: c.height,
+                    fps: c.fps,
+                    nominal: c.nominal.clone(),
+                })
+                .collect(),
+            table: DesignTable {
+                top_centre_m: self.table.top_centre_m,
+                size_m: self.table.size_m,
+            },
+            fixture: DesignFixture {
+                nominal_position_m: f.nominal_position_m,
+                nominal_yaw_deg: f.nominal_yaw_deg,
+                plate_size_m: f.plate_size_m,
+                plate_centre_pf_m: f.plate_centre_pf_m,
+                cues_pf_m: f.cues_pf_m,
+                cue_radius_m: f.cue_radius_m,
+            },
+            part: DesignPart {
+                mesh: self.part.mesh.clone(),
+                glue_path: self.part.glue_path.clone(),
+            },
+            teach: self.teach.clone(),
+            targets: self.targets.clone(),
+            path: self.path.clone(),
         }
-        let glue = crate::cad::GluePath::load(&self.resolve(&self.part.glue_path))?;
-        let mesh = crate::cad::PartMesh::load(&self.resolve(&self.part.mesh), glue.unit)?;
-        Ok(crate::cad::extract_targets(&mesh, &glue)?.targets)
     }
 
     /// The robot's error model (read from the file the scene names).
     pub fn robot_errors(&self) -> Result<RobotErrorModel> {
-        RobotErrorModel::from_toml_file(&self.resolve(&self.robot.errors))
+        match &self.robot.errors {
+            Some(p) => RobotErrorModel::from_toml_file(&self.resolve(p)),
+            None => Ok(RobotErrorModel::default()),
+        }
     }
 
-    /// Checks every value's range; the error names the key.
+    /// Checks every value's range; the error names the key. The design's values are checked
+    /// by [`CellDesign::validate`], the twin's here.
     pub fn validate(&self) -> Result<()> {
-        let bad = |key: &str, message: String| {
-            Err(Error::InvalidArgument {
-                name: format!("scene key `{key}`"),
-                message,
-            })
-        };
-        let finite = |key: &str, v: &[f64]| -> Result<()> {
-            match v.iter().find(|x| !x.is_finite()) {
-                Some(x) => bad(key, format!("{x} is not finite")),
-                None => Ok(()),
-            }
-        };
-        let in_range = |key: &str, x: f64, lo: f64, hi: f64| -> Result<()> {
-            if x.is_finite() && x >= lo && x <= hi {
-                Ok(())
-            } else {
-                bad(key, format!("{x} is outside {lo}..{hi}"))
-            }
-        };
-        finite("robot.home_joints_deg", &self.robot.home_joints_deg)?;
+        self.design().validate()?;
         self.robot.servo.validate()?;
         for (k, v) in [
             ("robot.led_true_m", &self.robot.led_true_m),
@@ -443,35 +482,9 @@ impl Scene {
                 return bad(k, "is more than 0.5 m from tool0".into());
             }
         }
-        if self.cameras.is_empty() {
-            return bad(
-                "cameras",
-                "at least one camera is needed (two for stereo)".into(),
-            );
-        }
         for (i, c) in self.cameras.iter().enumerate() {
             let key = |k: &str| format!("cameras[{i}].{k}");
-            in_range(&key("width"), c.width as f64, 16.0, 8192.0)?;
-            in_range(&key("height"), c.height as f64, 16.0, 8192.0)?;
-            in_range(&key("fps"), c.fps, 0.1, 1000.0)?;
-            for (which, p) in [("true", &c.truth), ("nominal", &c.nominal)] {
-                finite(&key(&format!("{which}.position_m")), &p.position_m)?;
-                finite(&key(&format!("{which}.look_at_m")), &p.look_at_m)?;
-                for f in p.focal_px {
-                    in_range(&key(&format!("{which}.focal_px")), f, 10.0, 100000.0)?;
-                }
-                finite(&key(&format!("{which}.principal_px")), &p.principal_px)?;
-                in_range(
-                    &key(&format!("{which}.roll_deg")),
-                    p.roll_deg,
-                    -180.0,
-                    180.0,
-                )?;
-                p.camera_from_world().map_err(|e| Error::InvalidArgument {
-                    name: format!("scene key `{}`", key(which)),
-                    message: e.to_string(),
-                })?;
-            }
+            c.truth.validate(&key("true"))?;
             for t in c.true_o_tilt_deg {
                 in_range(&key("true_o_tilt_deg"), t, -10.0, 10.0)?;
             }
@@ -480,13 +493,7 @@ impl Scene {
                 return bad(&key("true_r"), format!("{:?} is outside ±2", c.true_r));
             }
         }
-        finite("table.top_centre_m", &self.table.top_centre_m)?;
-        for s in self.table.size_m {
-            in_range("table.size_m", s, 0.01, 10.0)?;
-        }
         let f = &self.fixture;
-        finite("fixture.nominal_position_m", &f.nominal_position_m)?;
-        in_range("fixture.nominal_yaw_deg", f.nominal_yaw_deg, -180.0, 180.0)?;
         in_range("fixture.placement_range_m", f.placement_range_m, 0.0, 0.5)?;
         in_range(
             "fixture.placement_range_deg",
@@ -494,14 +501,7 @@ impl Scene {
             0.0,
             45.0,
         )?;
-        for s in f.plate_size_m {
-            in_range("fixture.plate_size_m", s, 0.001, 2.0)?;
-        }
-        in_range("fixture.cue_radius_m", f.cue_radius_m, 0.001, 0.1)?;
         in_range("fixture.cue_print_sigma_m", f.cue_print_sigma_m, 0.0, 0.005)?;
-        for c in &f.cues_pf_m {
-            finite("fixture.cues_pf_m", c)?;
-        }
         let l = &self.led;
         in_range("led.radius_m", l.radius_m, 0.0005, 0.05)?;
         in_range("led.period_frames", l.period_frames, 1.5, 100.0)?;
@@ -541,13 +541,129 @@ impl Scene {
             0.0,
             10.0,
         )?;
-        self.teach.validate()?;
-        for (k, t) in self.targets.iter().enumerate() {
-            t.validate()?;
-            if self.targets[..k].iter().any(|o| o.id == t.id) {
-                return bad("targets", format!("target id {:?} appears twice", t.id));
-            }
-        }
         Ok(())
     }
+}
+
+/// The scene document `scene` (read from `scene_path`) merged over its design file `rel`
+/// (relative to the scene): tables key by key, arrays of tables entry by entry; a value given
+/// in both, unless the same, is an error naming it. The design's paths are rewritten relative to the scene.
+fn merged_with_design(scene_path: &Path, rel: &Path, scene: toml::Value) -> Result<toml::Value> {
+    let design_path = scene_path.parent().unwrap_or(Path::new(".")).join(rel);
+    // Loaded as a design first: its own errors name its file and line, and a TRUE key in it
+    // is refused there.
+    CellDesign::load(&design_path)?;
+    let text = read_text(&design_path)?;
+    let mut doc: toml::Value = parse_toml(&text, &design_path)?;
+    let base = rel.parent().unwrap_or(Path::new(""));
+    for key in [["robot", "urdf"], ["part", "mesh"], ["part", "glue_path"]] {
+        if let Some(toml::Value::String(p)) = doc.get_mut(key[0]).and_then(|t| t.get_mut(key[1])) {
+            *p = base.join(&*p).to_string_lossy().into_owned();
+        }
+    }
+    merge_into(&mut doc, scene, "", &design_path, scene_path)?;
+    Ok(doc)
+}
+
+/// Merges `over` into `base` (see [`merged_with_design`]); `at` is the dotted key so far.
+fn merge_into(
+    base: &mut toml::Value,
+    over: toml::Value,
+    at: &str,
+    design_path: &Path,
+    scene_path: &Path,
+) -> Result<()> {
+    let clash = |message: String| Error::Parse {
+        path: scene_path.to_path_buf(),
+        line: 0,
+        message,
+    };
+    let key = |k: &str| {
+        if at.is_empty() {
+            k.to_string()
+        } else {
+            format!("{at}.{k}")
+        }
+    };
+    match (base, over) {
+        (toml::Value::Table(b), toml::Value::Table(o)) => {
+            for (k, v) in o {
+                match b.get_mut(&k) {
+                    None => {
+                        b.insert(k, v);
+                    }
+                    Some(existing) => merge_into(existing, v, &key(&k), design_path, scene_path)?,
+                }
+            }
+            Ok(())
+        }
+        (toml::Value::Array(b), toml::Value::Array(o))
+            if b.iter().chain(&o).all(toml::Value::is_table) =>
+        {
+            if b.len() != o.len() {
+                return Err(clash(format!(
+                    "`{at}` has {} entries here and {} in the design {}: give one per design entry, in its order",
+                    o.len(),
+                    b.len(),
+                    design_path.display()
+                )));
+            }
+            for (k, (be, oe)) in b.iter_mut().zip(o).enumerate() {
+                merge_into(be, oe, &key(&k.to_string()), design_path, scene_path)?;
+            }
+            Ok(())
+        }
+        // The same value in both (a camera's `name`, to say which entry this is) is fine.
+        (b, o) if *b == o => Ok(()),
+        _ => Err(clash(format!(
+            "`{at}` is given here and in the design {} with another value: the design is the one place for it",
+            design_path.display()
+        ))),
+    }
+}
+
+/// Sets each `(dotted key, value)` in `doc` (see [`Scene::load_with`]); returns the keys that
+/// were not in the document and were added.
+fn apply_overrides(doc: &mut toml::Value, overrides: &[(String, f64)]) -> Result<Vec<Vec<String>>> {
+    let mut added: Vec<Vec<String>> = Vec::new();
+    for (key, value) in overrides {
+        let bad = |message: String| Error::InvalidArgument {
+            name: format!("scene key `{key}`"),
+            message,
+        };
+        let parts: Vec<&str> = key.split('.').collect();
+        let mut at = &mut *doc;
+        for (depth, part) in parts.iter().enumerate() {
+            let last = depth + 1 == parts.len();
+            at = match at {
+                toml::Value::Table(t) => {
+                    if !t.contains_key(*part) {
+                        let fresh = if last {
+                            added.push(parts.iter().map(|p| p.to_string()).collect());
+                            toml::Value::Float(*value)
+                        } else {
+                            toml::Value::Table(Default::default())
+                        };
+                        t.insert(part.to_string(), fresh);
+                    }
+                    t.get_mut(*part).expect("present")
+                }
+                toml::Value::Array(a) => {
+                    let i: usize = part
+                        .parse()
+                        .map_err(|_| bad(format!("`{part}` is not an index")))?;
+                    let n = a.len();
+                    a.get_mut(i)
+                        .ok_or_else(|| bad(format!("index {i} is past the {n} entries")))?
+                }
+                _ => return Err(bad(format!("`{part}` is inside a value"))),
+            };
+        }
+        *at = match at {
+            toml::Value::Integer(_) => toml::Value::Integer(value.round() as i64),
+            toml::Value::Float(_) => toml::Value::Float(*value),
+            other => return Err(bad(format!("is not a number (it is {})", other.type_str()))),
+        };
+    }
+    Ok(added)
 }

@@ -23,12 +23,12 @@ use super::analytic::{analytic_cues, analytic_led};
 use super::arm_dynamics::{
     ArmDynamics, Hold, JointMove, JointTrajectory, MoveOutcome, SampledPath,
 };
-use super::cell_render::{nominal_bf_from_pf, CellRenderer, CellTruth};
+use super::cell_render::{CellRenderer, CellTruth};
 use super::occlusion::line_of_sight_blocked;
 use super::physics::{cell_obstacles, settle_fixture, InkDot, PartSurface};
 use super::scene::Scene;
 use super::sensor::BurstDraw;
-use crate::engine::{cues_in_burst, led_in_burst, CameraSetup, CellSetup, PathMove};
+use crate::engine::{cues_in_burst, led_in_burst, CellSetup, PathMove};
 use crate::error::{Error, Result};
 use crate::robot::{
     circular_path, controller_resolution, linear_path, Arc3, Joints, LinearPathOptions, OpwArm,
@@ -121,8 +121,7 @@ impl TwinWorld {
         // Servos on: the arm settles against gravity before anything starts.
         dynamics.run(&Hold { q, duration_s: 0.5 }, |_, _| {})?;
         let truth = cell.truth_servo(&q, &dynamics.joints(), &bf_from_pf, Some(&mut rng))?;
-        let mut setup = cell_setup(&cell.scene)?;
-        setup.part_bounds_pf_m = Some(part.bounds_pf());
+        let setup = cell.scene.design().cell_setup()?;
         Ok(TwinWorld {
             setup,
             path_tips: Vec::new(),
@@ -393,7 +392,7 @@ impl TwinWorld {
     }
 
     /// What the engine may know of this cell: the scene's NOMINAL values (see
-    /// [`cell_setup`]).
+    /// [`crate::design::CellDesign::cell_setup`]).
     pub fn setup(&self) -> &CellSetup {
         &self.setup
     }
@@ -402,8 +401,10 @@ impl TwinWorld {
         self.ink = ink;
     }
 
-    /// A burst of camera `cam` (rendered mode only), exposed with the other cameras' (see
-    /// [`Epoch`]); the clock advances by a burst's frames once per epoch.
+    /// A burst of camera `cam` (rendered mode only), exposed with the other cameras' (one
+    /// synchronised exposure: the first capture of each camera shares the blink phase,
+    /// vibration and drift, a second capture or a move starts a new one); the clock advances
+    /// by a burst's frames once per exposure.
     pub fn capture_burst(&mut self, cam: usize) -> Result<Vec<RgbImage>> {
         let draw = self.burst_draw(cam)?;
         self.cell.render_burst(cam, &self.truth, &draw)
@@ -559,35 +560,4 @@ fn check_speed(speed_m_s: f64) -> Result<()> {
             message: format!("{speed_m_s} must be positive"),
         })
     }
-}
-
-/// The engine's view of a scene: the cameras' NOMINAL pinholes, the cues as designed, the
-/// URDF's `led` and `tool_tip` frames (nominal offsets), the table top as the floor, the
-/// fixture's nominal placement, the home joints as the pose that hides nothing; the part's bounds are left to the caller (they need its mesh).
-pub fn cell_setup(scene: &Scene) -> Result<CellSetup> {
-    let cameras = scene
-        .cameras
-        .iter()
-        .map(|c| {
-            Ok(CameraSetup {
-                name: c.name.clone(),
-                width: c.width,
-                height: c.height,
-                nominal: c.nominal.pinhole()?,
-            })
-        })
-        .collect::<Result<Vec<_>>>()?;
-    let f = &scene.fixture;
-    Ok(CellSetup {
-        cameras,
-        cues_pf_m: f.cues_pf_m.map(Vector3::from),
-        cue_radius_m: f.cue_radius_m,
-        cue_normal_pf: Vector3::y(),
-        led_frame: "led".into(),
-        tip_frame: "tool_tip".into(),
-        floor_z_bf_m: scene.table.top_centre_m[2],
-        nominal_bf_from_pf: nominal_bf_from_pf(&scene.fixture),
-        part_bounds_pf_m: None,
-        clear_joints: scene.robot.home_joints_deg.map(f64::to_radians),
-    })
 }

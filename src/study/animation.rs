@@ -12,7 +12,7 @@ use image::{Delay, Frame, Rgb, RgbImage, RgbaImage};
 use nalgebra::{Isometry3, Vector2, Vector3};
 
 use crate::atomic_file::write_atomic;
-use crate::engine::{Cell, CellSetup, PathMove};
+use crate::engine::{Cell, CellSetup, PathMove, SampleStage};
 use crate::error::{Error, Result};
 use crate::robot::{Joints, OpwArm};
 use crate::sim::{lock_twin, Bystander, SharedTwin, TwinWorld};
@@ -32,8 +32,10 @@ pub struct Recorder {
     caption: Rc<RefCell<String>>,
     frames: Vec<RgbImage>,
     moves: usize,
-    /// GROUND TRUTH after every linear move: the caption then, and the true tip (BF).
-    linear_moves: Vec<(String, Vector3<f64>)>,
+    /// The stage the engine last said it started.
+    stage: Option<SampleStage>,
+    /// GROUND TRUTH after every linear move: the engine's stage then, and the true tip (BF).
+    linear_moves: Vec<(Option<SampleStage>, Vector3<f64>)>,
 }
 
 impl std::fmt::Debug for Recorder {
@@ -60,14 +62,15 @@ impl Recorder {
             caption,
             frames: Vec::new(),
             moves: 0,
+            stage: None,
             linear_moves: Vec::new(),
         }
     }
 
-    /// GROUND TRUTH: after every linear move so far, the progress caption at the time and
-    /// the true tip (BF): a study groups them by caption (one group per target's teach:
-    /// its approach steps, then the retreat).
-    pub fn linear_moves(&self) -> &[(String, Vector3<f64>)] {
+    /// GROUND TRUTH: after every linear move so far, the stage the engine was in (see
+    /// [`Cell::stage_started`]) and the true tip (BF): a study keys them by target (a
+    /// target's teach: its approach steps, then the retreat).
+    pub fn linear_moves(&self) -> &[(Option<SampleStage>, Vector3<f64>)] {
         &self.linear_moves
     }
 
@@ -153,7 +156,7 @@ impl Cell for Recorder {
         self.moves += 1;
         self.inner.move_linear(goal, frame, speed_m_s)?;
         let tip = self.twin().truth().tip_bf;
-        self.linear_moves.push((self.caption.borrow().clone(), tip));
+        self.linear_moves.push((self.stage.clone(), tip));
         self.snap()
     }
     fn run_path(&mut self, moves: &[PathMove], frame: &str, speed_m_s: f64) -> Result<()> {
@@ -172,5 +175,9 @@ impl Cell for Recorder {
     }
     fn stop(&mut self) -> Result<()> {
         self.inner.stop()
+    }
+    fn stage_started(&mut self, stage: &SampleStage) {
+        self.stage = Some(stage.clone());
+        self.inner.stage_started(stage);
     }
 }

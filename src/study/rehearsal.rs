@@ -17,10 +17,15 @@ use super::animation::Recorder;
 use super::path_deviation::{deviation_on_curved, ideal_tip_path, Deviation};
 use super::stats::percentile;
 use crate::atomic_file::write_atomic;
-use crate::engine::{path_moves, Engine, PreplanReport, Progress, Target, TaughtProgram};
+use crate::engine::{
+    path_moves, Engine, PreplanReport, Progress, SampleStage, Target, TaughtProgram,
+};
 use crate::error::{Error, Result};
 use crate::export::{write_program_exports, RapidOptions};
-use crate::sim::{Bystander, Scene, SensorMode, SharedTwin, SharedTwinCell, TwinWorld};
+use crate::sim::{
+    twin_controller, Bystander, Scene, SensorMode, SharedTwin, SharedTwinCell, TwinCameras,
+    TwinWorld,
+};
 use crate::vision::{draw_label, write_png};
 
 /// What to rehearse and where to write it.
@@ -280,32 +285,24 @@ fn measure(
     Ok(out)
 }
 
-/// Adds the repeat run's true tip errors (the twin's path tips, one per taught pose).
-/// The true error after each approach step, per target: the linear moves of the teach fall
-/// into runs of one progress caption (the engine reports each target when it is done, so the
-/// moves of target k happen under the caption the previous one left); a target's run is its
-/// `steps` approach moves and the retreat. Runs of another length are left out, not guessed.
+/// The true error after each approach step, per target: the linear moves the recorder saw
+/// while the engine taught that target (keyed by the stage the engine announced, so a note or
+/// a skipped target cannot shift them), which are its `steps` approach moves and the retreat.
+/// A run of another length (a redetection's moves, say) is left out, not guessed.
 fn add_step_errors(cell: &Recorder, targets: &[Target], reports: &mut [TargetReport]) {
     let truth_pf = cell.twin().truth().bf_from_pf;
-    let mut runs: Vec<Vec<Vector3<f64>>> = Vec::new();
-    let mut last: Option<&str> = None;
-    for (caption, tip) in cell.linear_moves() {
-        if last != Some(caption.as_str()) {
-            runs.push(Vec::new());
-            last = Some(caption.as_str());
-        }
-        runs.last_mut().expect("pushed").push(*tip);
-    }
-    // The preplan's and detection's linear moves come first: the targets' runs are the last.
-    let n = reports.len();
-    if runs.len() < n {
-        return;
-    }
-    let runs = &runs[runs.len() - n..];
-    for (r, run) in reports.iter_mut().zip(runs) {
+    for r in reports.iter_mut() {
         let Some(spec) = targets.iter().find(|s| s.id == r.id) else {
             continue;
         };
+        let run: Vec<Vector3<f64>> = cell
+            .linear_moves()
+            .iter()
+            .filter(|(stage, _)| {
+                matches!(stage, Some(SampleStage::Teach { target }) if *target == r.id)
+            })
+            .map(|(_, tip)| *tip)
+            .collect();
         if run.len() != r.steps + 1 {
             continue;
         }
@@ -679,7 +676,7 @@ fn serial_rehearsal_cell(
         std::process::id(),
         COUNT.fetch_add(1, std::sync::atomic::Ordering::SeqCst)
     ));
-    let vc = VirtualController::new(
+    let vc = twin_controller(
         twin.clone(),
         &link,
         Some(rehearsal_safety()),

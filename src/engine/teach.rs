@@ -1,0 +1,355 @@
+//! Teach (paper section III-D, Algorithm 1): each target approached from a standoff by
+//! steps of a fraction α of the remaining distance, the LED observed after every step, the
+//! model refined near the target and the fixture re-estimated, until the reported tip is
+//! within ε of the target's current estimate.
+
+use nalgebra::{Isometry3, Point3, Translation3, Vector3};
+
+use super::aim::in_configuration;
+use super::cell::Cell;
+use super::config::LocalModel;
+use super::fixture_estimate::estimate_fixture;
+use super::program::{ProgramCamera, SkippedTarget, TaughtProgram, TaughtTarget, PROGRAM_VERSION};
+use super::samples::{refit_camera, Sample, SampleStage};
+use super::target::Target;
+use super::Engine;
+use crate::camera::triangulate;
+use crate::error::{Error, Result};
+use crate::robot::{linear_path, Joints, LinearPathOptions};
+
+impl Engine {
+    /// The tool pose in PF the engine will aim for at `target`: the target's axis, and its
+    /// spin or, left open, the spin that puts the LED toward the cameras, turned by `extra_spin`.
+    pub(super) fn pf_from_tool(
+        &self,
+        target: &Target,
+        extra_spin_rad: f64,
+    ) -> Result<Isometry3<f64>> {
+        let f = self.fixture_or_err()?;
+        if let Some(spin) = target.spin_deg {
+            let mut t = target.clone();
+            t.spin_deg = Some(spin + extra_spin_rad.to_degrees());
+            return Ok(t.pf_from_tool(&Vector3::x()));
+        }
+        let at_bf = f.bf_from_pf * Point3::from(target.position_pf());
+        let z_bf = f.bf_from_pf.rotation * Vector3::from(target.tool_z_pf);
+        let rot_bf = self.facing_rotation(&at_bf.coords, &z_bf, extra_spin_rad);
+        let x_pf = f.bf_from_pf.rotation.inverse() * (rot_bf * Vector3::x());
+        Ok(target.pf_from_tool(&x_pf))
+    }
+
+    /// Where the tip must go for `pf_from_tool` under the current fixture estimate (BF): the
+    /// paper's `x_t^R = H_p x_i^P` and `q_r^R`, the fixture's rotation composed with the
+    /// target's.
+    pub fn goal_bf(&self, pf_from_tool: &Isometry3<f64>) -> Result<Isometry3<f64>> {
+        let mut g = self.fixture_or_err()?.bf_from_pf * pf_from_tool;
+        g.translation.vector += self.local_shift_bf;
+        Ok(g)
+    }
+
+    /// The local part of the model (`LocalModel::RigidShift`): the weighted mean, over the
+    /// samples every camera saw, of the reported LED minus the LED triangulated with the
+    /// current models, weights `exp(−(d/r)²)` around `focus_bf`. Zero with no sample near.
+    pub(super) fn update_local_shift(&mut self, focus_bf: &Vector3<f64>) {
+        let r = self.config.near_radius_m;
+        let (mut sum, mut wsum) = (Vector3::zeros(), 0.0);
+        for s in &self.samples {
+            let w = (-((s.led_bf_m - focus_bf).norm() / r).powi(2)).exp();
+            if w < 1e-3 || s.outlier.iter().any(|&o| o) {
+                continue;
+            }
+            let Some(uvs) = s.uv_px.iter().copied().collect::<Option<Vec<_>>>() else {
+                continue;
+            };
+            if let Ok(t) = triangulate(&self.models, &uvs) {
+                sum += w * (s.led_bf_m - t.point);
+                wsum += w;
+            }
+        }
+        self.local_shift_bf = if wsum > 0.0 {
+            sum / wsum
+        } else {
+            Vector3::zeros()
+        };
+    }
+
+    /// The current local shift of the model (BF, m): see [`LocalModel::RigidShift`].
+    pub fn local_shift_bf(&self) -> Vector3<f64> {
+        self.local_shift_bf
+    }
+
+    /// Plans a target's approach: a spin (the preferred one, else turned in 30° steps) for
+    /// which the approach start and the goal are reachable, the straight approach between them
+    /// is feasible, and the LED is predicted inside every image at both ends. Returns the PF
+    /// tool pose and the joints at the approach start.
+    pub(super) fn plan_target(
+        &self,
+        cell: &mut dyn Cell,
+        target: &Target,
+    ) -> Result<(Isometry3<f64>, Joints)> {
+        let q0 = cell.joints()?;
+        let mut last = String::from("no spin tried");
+        for k in [
+            0.0, 30.0, -30.0, 60.0, -60.0, 90.0, -90.0, 120.0, -120.0, 180.0f64,
+        ] {
+            let pf_from_tool = self.pf_from_tool(target, k.to_radians())?;
+            let goal = self.goal_bf(&pf_from_tool)?;
+            let start = goal * Translation3::new(0.0, 0.0, -self.config.approach_standoff_m);
+            if !self.in_view(&self.led_from_tip(&goal)) || !self.in_view(&self.led_from_tip(&start))
+            {
+                last = format!("spin {k:+.0}°: the LED would leave a camera's view");
+                continue;
+            }
+            if (goal.translation.z - self.setup.floor_z_bf_m) < 0.0 {
+                last = "the target is below the floor".into();
+                continue;
+            }
+            let arm = cell.arm();
+            let q_start = match arm.inverse(&start, &self.setup.tip_frame, Some(&q0)) {
+                Ok(sols) => match in_configuration(arm, &sols, &self.setup.clear_joints) {
+                    Some(q) => q,
+                    None => {
+                        last = format!(
+                            "spin {k:+.0}°: approach start reachable only in another arm configuration"
+                        );
+                        continue;
+                    }
+                },
+                Err(e) => {
+                    last = format!("spin {k:+.0}°: approach start unreachable: {e}");
+                    continue;
+                }
+            };
+            if let Err(e) = linear_path(
+                arm,
+                &q_start,
+                &goal,
+                &self.setup.tip_frame,
+                &LinearPathOptions::default(),
+            ) {
+                last = format!("spin {k:+.0}°: {e}");
+                continue;
+            }
+            return Ok((pf_from_tool, q_start));
+        }
+        Err(Error::TargetFailed {
+            target: target.id.clone(),
+            reason: format!("unreachable with the LED in view ({last})"),
+        })
+    }
+
+    /// Refines the model around `focus_bf` (the LED's place at the target), as
+    /// `local_model` says: with `RigidShift` only the local part (the preplan's CAHVOR models
+    /// stay as fitted); with `WeightedRefit` every camera's CAHVOR model, weighted toward the
+    /// focus — a camera whose fit fails keeps its previous model and the failure is noted;
+    /// with `None` nothing.
+    pub(super) fn refine_locally(&mut self, focus_bf: &Vector3<f64>) {
+        match self.config.local_model {
+            LocalModel::None => {}
+            LocalModel::RigidShift => self.update_local_shift(focus_bf),
+            LocalModel::WeightedRefit => {
+                for cam in 0..self.models.len() {
+                    let mut m = self.models[cam];
+                    match refit_camera(
+                        &mut self.samples,
+                        cam,
+                        &mut m,
+                        Some(focus_bf),
+                        self.config.near_weight,
+                        self.config.near_radius_m,
+                    ) {
+                        Ok(_) => self.models[cam] = m,
+                        Err(e) => {
+                            let note = format!(
+                                "refit of camera {} failed ({e}); the previous model is kept",
+                                self.setup.cameras[cam].name
+                            );
+                            self.say(&note);
+                            self.notes.push(note);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Algorithm 1's `H_p ← estimate3DPose(P_C^U, Γ_C)` with the current models; a failure
+    /// keeps the previous estimate and is noted.
+    pub(super) fn reestimate_fixture(&mut self, target_id: &str) {
+        let Some(cues) = self.fixture.as_ref().map(|f| f.cues_uv_px.clone()) else {
+            return;
+        };
+        match estimate_fixture(&self.models, &self.setup, &cues, self.config.level_fixture) {
+            Ok(f) => self.fixture = Some(f),
+            Err(e) => {
+                let note = format!("target {target_id}: fixture re-estimate failed ({e}); kept");
+                self.notes.push(note);
+            }
+        }
+    }
+
+    /// Teach (Algorithm 1) for one target: from the approach start, move a fraction α of the
+    /// remaining distance toward the current estimate of the target, observe the LED, add the
+    /// sample, refit the models (weighted toward the target), re-estimate the fixture and the
+    /// target, until the reported tip is within ε. Returns the taught pose.
+    pub fn teach_target(&mut self, cell: &mut dyn Cell, target: &Target) -> Result<TaughtTarget> {
+        target.validate()?;
+        cell.stage_started(&SampleStage::Teach {
+            target: target.id.clone(),
+        });
+        if self.config.redetect_each_target {
+            self.detect_quietly(cell)?;
+        }
+        let (pf_from_tool, q_start) = self.plan_target(cell, target)?;
+        // The local part of the model at this target, from the samples already near it.
+        if self.config.local_model == LocalModel::RigidShift {
+            let focus = self.led_from_tip(&(self.fixture_or_err()?.bf_from_pf * pf_from_tool));
+            self.update_local_shift(&focus);
+        }
+        cell.move_joints(&q_start, self.config.joint_speed_fraction)?;
+        let tip = self.setup.tip_frame.clone();
+        let led = self.setup.led_frame.clone();
+        let mut x_r = cell.reported_pose(&tip)?.translation.vector;
+        let mut steps = 0;
+        let mut misses = 0;
+        let mut dwelled = self.config.dwell_observations == 0;
+        let stage = SampleStage::Teach {
+            target: target.id.clone(),
+        };
+        let result = loop {
+            let goal = self.goal_bf(&pf_from_tool)?;
+            let x_t = goal.translation.vector;
+            let d = (x_r - x_t).norm();
+            if d <= self.config.epsilon_m && steps > 0 {
+                if dwelled {
+                    break Ok(d);
+                }
+                // Dwell: more samples at the reached pose, then the target is looked at again.
+                dwelled = true;
+                let led_bf = cell.reported_pose(&led)?.translation.vector;
+                for _ in 0..self.config.dwell_observations {
+                    let uvs = self.observe_led_all(cell)?;
+                    self.samples.push(Sample::new(led_bf, uvs, stage.clone()));
+                }
+                self.refine_locally(&self.led_from_tip(&goal));
+                self.reestimate_fixture(&target.id);
+                continue;
+            }
+            if steps == self.config.max_steps {
+                break Err(Error::TargetFailed {
+                    target: target.id.clone(),
+                    reason: format!(
+                        "not reached in {} steps: still {:.3} mm from the estimate (ε = {:.3} mm)",
+                        steps,
+                        d * 1e3,
+                        self.config.epsilon_m * 1e3
+                    ),
+                });
+            }
+            let alpha = if (1.0 - self.config.alpha) * d < self.config.epsilon_m {
+                1.0
+            } else {
+                self.config.alpha
+            };
+            let x_m = x_r + alpha * (x_t - x_r);
+            let pose = Isometry3::from_parts(Translation3::from(x_m), goal.rotation);
+            cell.move_linear(&pose, &tip, self.config.approach_speed_m_s)?;
+            steps += 1;
+            x_r = cell.reported_pose(&tip)?.translation.vector;
+            let uvs = self.observe_led_all(cell)?;
+            if uvs.iter().any(Option::is_none) {
+                misses += 1;
+                let note = format!(
+                    "target {}: step {steps}: the LED was not seen by every camera",
+                    target.id
+                );
+                self.say(&note);
+                self.notes.push(note);
+                if misses > self.config.max_led_misses {
+                    break Err(Error::TargetFailed {
+                        target: target.id.clone(),
+                        reason: format!("the LED was not seen at {misses} steps (occluded?)"),
+                    });
+                }
+            }
+            let led_bf = cell.reported_pose(&led)?.translation.vector;
+            self.samples.push(Sample::new(led_bf, uvs, stage.clone()));
+            self.refine_locally(&self.led_from_tip(&goal));
+            self.reestimate_fixture(&target.id);
+        };
+        let q = cell.joints()?;
+        let reached = cell.reported_pose(&tip)?;
+        // Back out along the tool axis, clear of the part, whatever happened.
+        let back = reached * Translation3::new(0.0, 0.0, -self.config.approach_standoff_m);
+        cell.move_linear(&back, &tip, self.config.approach_speed_m_s)?;
+        let d = result?;
+        Ok(TaughtTarget {
+            id: target.id.clone(),
+            bf_from_tool: reached,
+            pf_from_tool,
+            joints_rad: q,
+            steps,
+            final_distance_m: d,
+            led_misses: misses,
+            motion: target.motion,
+        })
+    }
+
+    /// Teach (paper section III-D) every target in order; a target that fails is skipped with
+    /// its reason (the program says which). Needs preplan and detection first.
+    pub fn teach(&mut self, cell: &mut dyn Cell, targets: &[Target]) -> Result<TaughtProgram> {
+        self.fixture_or_err()?;
+        let mut taught = Vec::new();
+        let mut skipped = Vec::new();
+        for (k, t) in targets.iter().enumerate() {
+            match self.teach_target(cell, t) {
+                Ok(tt) => {
+                    self.say(&format!(
+                        "teach: target {} ({}/{}) reached in {} steps",
+                        t.id,
+                        k + 1,
+                        targets.len(),
+                        tt.steps
+                    ));
+                    taught.push(tt);
+                }
+                Err(
+                    e @ (Error::TargetFailed { .. }
+                    | Error::Unreachable(_)
+                    | Error::OutOfLimits { .. }),
+                ) => {
+                    self.say(&format!("teach: target {} skipped: {e}", t.id));
+                    skipped.push(SkippedTarget {
+                        id: t.id.clone(),
+                        reason: e.to_string(),
+                    });
+                }
+                Err(e) => return Err(e),
+            }
+        }
+        // The final models and fixture describe the program; re-estimate once with them.
+        let cues = self.fixture_or_err()?.cues_uv_px.clone();
+        let fixture =
+            estimate_fixture(&self.models, &self.setup, &cues, self.config.level_fixture)?;
+        Ok(TaughtProgram {
+            version: PROGRAM_VERSION,
+            tip_frame: self.setup.tip_frame.clone(),
+            targets: taught,
+            skipped,
+            cameras: self
+                .setup
+                .cameras
+                .iter()
+                .zip(&self.models)
+                .map(|(c, m)| ProgramCamera {
+                    name: c.name.clone(),
+                    width: c.width,
+                    height: c.height,
+                    model: *m,
+                })
+                .collect(),
+            fixture,
+            samples: self.samples.clone(),
+        })
+    }
+}

@@ -1,0 +1,25 @@
+//! The twin's cameras as a hardware [`CameraSource`]: a rehearsal over the serial link sees
+//! the same rendered (or analytic) frames as one in process.
+
+use image::RgbImage;
+use nalgebra::Vector2;
+
+use super::twin_cell::{lock_twin, SharedTwin};
+use crate::error::Result;
+use crate::hardware::CameraSource;
+
+/// The twin's cameras (rendered, or the analytic sensor), for a rehearsal over the link.
+#[derive(Debug)]
+pub struct TwinCameras(pub SharedTwin);
+
+impl CameraSource for TwinCameras {
+    fn capture_burst(&mut self, cam: usize) -> Result<Vec<RgbImage>> {
+        lock_twin(&self.0).capture_burst(cam)
+    }
+    fn observe_led(&mut self, cam: usize) -> Result<Option<Vector2<f64>>> {
+        lock_twin(&self.0).observe_led(cam)
+    }
+    fn observe_cues(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
+        lock_twin(&self.0).observe_cues(cam)
+    }
+}

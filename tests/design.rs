@@ -1,0 +1,118 @@
+//! The cell's design file: what a live cell reads, with no TRUE value in it. The twin's
+//! scene names a design and adds the truth; the design alone refuses any twin key.
+
+use std::path::{Path, PathBuf};
+
+use teachless::design::CellDesign;
+use teachless::sim::Scene;
+
+fn scenes() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes")
+}
+
+#[test]
+fn the_default_scene_is_its_design_plus_the_twin() {
+    let design = CellDesign::load(&scenes().join("glue_cell_design.toml")).unwrap();
+    let scene = Scene::load(&scenes().join("glue_cell.toml")).unwrap();
+    let from_scene = scene.design();
+    // The same nominal values and targets, whichever file they were read through.
+    assert_eq!(from_scene.cameras, design.cameras);
+    assert_eq!(from_scene.fixture, design.fixture);
+    assert_eq!(from_scene.table, design.table);
+    assert_eq!(
+        from_scene.robot.home_joints_deg,
+        design.robot.home_joints_deg
+    );
+    assert_eq!(from_scene.teach, design.teach);
+    assert_eq!(
+        std::fs::canonicalize(scene.resolve(&scene.robot.urdf)).unwrap(),
+        std::fs::canonicalize(design.resolve(&design.robot.urdf)).unwrap()
+    );
+    assert_eq!(
+        from_scene.teach_targets().unwrap(),
+        design.teach_targets().unwrap()
+    );
+    // The engine is told the same of the cell either way, the part's box included.
+    assert_eq!(
+        from_scene.cell_setup().unwrap(),
+        design.cell_setup().unwrap()
+    );
+    let bounds = design.part_bounds_pf_m().unwrap();
+    assert!((0..3).all(|a| bounds[1][a] > bounds[0][a]));
+}
+
+#[test]
+fn a_design_refuses_every_true_value() {
+    // The twin's scene where a design is expected: refused at its first key of the twin.
+    let e = CellDesign::load(&scenes().join("glue_cell.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("unknown field"), "{e}");
+    // A TRUE camera model slipped into a design is refused, naming it.
+    let good = std::fs::read_to_string(scenes().join("glue_cell_design.toml")).unwrap();
+    let dir = std::env::temp_dir().join(format!("teachless-design-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (from, to, want) in [
+        (
+            "[cameras.nominal]",
+            "true_r = [0.0, -0.15, 0.03]\n[cameras.nominal]",
+            "unknown field `true_r`",
+        ),
+        (
+            "[robot]\n",
+            "[robot]\nled_true_m = [0.0, 0.0, 0.07]\n",
+            "unknown field `led_true_m`",
+        ),
+        (
+            "cue_radius_m = 0.010",
+            "cue_radius_m = 0.010\ncue_print_sigma_m = 0.0001",
+            "unknown field `cue_print_sigma_m`",
+        ),
+        (
+            "cue_radius_m = 0.010",
+            "cue_radius_m = -1.0",
+            "fixture.cue_radius_m",
+        ),
+        (
+            "focal_px = [828.0, 828.0]",
+            "focal_px = [828.0, nan]",
+            "cameras[0].nominal.focal_px",
+        ),
+        ("name = \"right\"", "name = \"left\"", "names two cameras"),
+    ] {
+        assert!(good.contains(from), "{from}");
+        let p = dir.join("d.toml");
+        std::fs::write(&p, good.replacen(from, to, 1)).unwrap();
+        let e = CellDesign::load(&p).unwrap_err().to_string();
+        assert!(e.contains(want), "expected `{want}` in: {e}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_nominal_twin_of_a_design_is_the_cell_as_designed() {
+    let design = CellDesign::load(&scenes().join("glue_cell_design.toml")).unwrap();
+    let twin = Scene::nominal_twin(&design).unwrap();
+    for c in &twin.cameras {
+        assert_eq!(c.truth, c.nominal);
+        assert_eq!(c.true_model().unwrap(), c.nominal_model().unwrap());
+    }
+    // The URDF's nominal LED and tip, in tool0 (irb140.urdf: (-0.076, 0, 0.072) and (0, 0, 0.150)).
+    let close = |a: [f64; 3], b: [f64; 3]| (0..3).all(|k| (a[k] - b[k]).abs() < 1e-12);
+    assert!(
+        close(twin.robot.led_true_m, [-0.076, 0.0, 0.072]),
+        "{:?}",
+        twin.robot.led_true_m
+    );
+    assert!(
+        close(twin.robot.tip_true_m, [0.0, 0.0, 0.150]),
+        "{:?}",
+        twin.robot.tip_true_m
+    );
+    assert_eq!(twin.analytic.led_sigma_px, 0.0);
+    assert_eq!(twin.fixture.placement_range_m, 0.0);
+    assert_eq!(
+        twin.design().cell_setup().unwrap(),
+        design.cell_setup().unwrap()
+    );
+}
