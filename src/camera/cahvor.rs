@@ -148,6 +148,25 @@ impl Cahvor {
 
     /// Projects a world point (m) to pixels; `None` if it is behind the camera
     /// (`(P − C)·O ≤ 0` or `p'·A ≤ 0`) or the result is not finite.
+    ///
+    /// ```
+    /// use nalgebra::Vector3;
+    /// use teachless::camera::Cahvor;
+    /// // A camera at the origin looking along +z: f = 800 px, principal point (320, 240),
+    /// // no distortion (O = A, R = 0). Then u = (P·H)/(P·A), v = (P·V)/(P·A).
+    /// let cam = Cahvor {
+    ///     c: Vector3::zeros(),
+    ///     a: Vector3::z(),
+    ///     h: Vector3::new(800.0, 0.0, 320.0),
+    ///     v: Vector3::new(0.0, 800.0, 240.0),
+    ///     o: Vector3::z(),
+    ///     r: Vector3::zeros(),
+    /// };
+    /// let uv = cam.project(&Vector3::new(0.1, 0.05, 2.0)).unwrap();
+    /// assert!((uv.x - 360.0).abs() < 1e-12 && (uv.y - 260.0).abs() < 1e-12);
+    /// // A point behind the camera has no image.
+    /// assert!(cam.project(&Vector3::new(0.0, 0.0, -1.0)).is_none());
+    /// ```
     #[inline]
     pub fn project(&self, p: &Vector3<f64>) -> Option<Vector2<f64>> {
         let d = p - self.c;

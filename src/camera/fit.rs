@@ -92,6 +92,38 @@ pub struct FitReport {
 
 /// Fits a CAHVOR model to weighted observations, starting from `initial` (a previous model,
 /// for the warm start of the teach loop, or a DLT/nominal start).
+///
+/// ```
+/// use nalgebra::Vector3;
+/// use teachless::camera::{fit_cahvor, Cahvor, FitOptions, Observation};
+/// // A distorted camera looking along +z, and 5 × 5 × 3 points in front of it.
+/// let truth = Cahvor {
+///     c: Vector3::new(0.01, -0.02, 0.0),
+///     a: Vector3::z(),
+///     h: Vector3::new(800.0, 0.0, 320.0),
+///     v: Vector3::new(0.0, 800.0, 240.0),
+///     o: Vector3::new(0.01, 0.0, 1.0).normalize(),
+///     r: Vector3::new(0.0, -0.1, 0.02),
+/// };
+/// let mut obs = Vec::new();
+/// for i in 0..5 {
+///     for j in 0..5 {
+///         for k in 0..3 {
+///             let p = Vector3::new(0.1 * i as f64 - 0.2, 0.08 * j as f64 - 0.16, 1.0 + 0.3 * k as f64);
+///             obs.push(Observation::new(p, truth.project(&p).unwrap()));
+///         }
+///     }
+/// }
+/// // From a start without distortion, a little off in H: the fit finds the camera again.
+/// let mut start = truth;
+/// start.o = start.a;
+/// start.r = Vector3::zeros();
+/// start.h.x += 5.0;
+/// let fit = fit_cahvor(&obs, &start, &FitOptions::default()).unwrap();
+/// assert!(fit.rms_px < 1e-6, "{}", fit.rms_px);
+/// let p = Vector3::new(0.05, 0.05, 1.5);
+/// assert!((fit.model.project(&p).unwrap() - truth.project(&p).unwrap()).norm() < 1e-6);
+/// ```
 pub fn fit_cahvor(
     obs: &[Observation],
     initial: &Cahvor,

@@ -1,0 +1,57 @@
+#!/usr/bin/env bash
+# Regenerates docs/results.md: runs every rehearsal, study and benchmark whose figures the
+# README and docs/ quote, keeps their reports under out/results/, and writes the page from
+# them with the commit and the machine they were measured on. Nothing in docs/results.md is
+# typed by hand.
+#
+#   scripts/results.sh            everything (about 25 min on 2 cores)
+#   scripts/results.sh --quick    the analytic rehearsals and studies only (about 3 min)
+#
+# Runs from anywhere; needs cargo and python3.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+quick=0
+[ "${1:-}" = "--quick" ] && quick=1
+out=out/results
+rm -rf "$out"
+mkdir -p "$out"
+cargo build --release --quiet
+bin=target/release/teachless
+
+log() { printf '[results] %s\n' "$*" >&2; }
+
+# The rehearsal: the rendered twin on the default seed and four more, the analytic sensor on
+# nine seeds. Each writes report.json (its wall time inside).
+analytic_seeds="2012 1 2 3 4 5 6 7 8"
+rendered_seeds="2012 1 2 3 4"
+for s in $analytic_seeds; do
+  log "rehearse --sensor analytic --seed $s"
+  "$bin" rehearse --sensor analytic --seed "$s" --out "$out/rehearse_analytic_$s" >/dev/null 2>&1
+done
+if [ $quick = 0 ]; then
+  for s in $rendered_seeds; do
+    log "rehearse --seed $s (rendered)"
+    "$bin" rehearse --seed "$s" --out "$out/rehearse_rendered_$s" >/dev/null 2>&1
+  done
+fi
+
+# Studies over random placements: 200 analytic trials, the ablation on 40, and (full run)
+# ten rendered trials.
+log "study --trials 200 --seed 1"
+"$bin" study --trials 200 --seed 1 --out "$out/study_200" >/dev/null 2>&1
+log "study --trials 40 --seed 1 --ablation"
+"$bin" study --trials 40 --seed 1 --ablation --out "$out/study_ablation_40" >/dev/null 2>&1
+if [ $quick = 0 ]; then
+  log "study --trials 10 --seed 1 --sensor rendered"
+  "$bin" study --trials 10 --seed 1 --sensor rendered --out "$out/study_rendered_10" >/dev/null 2>&1
+  # The benchmarks (criterion's own estimates, read from target/criterion).
+  log "cargo bench"
+  rm -rf target/criterion
+  cargo bench --quiet >"$out/bench.log" 2>&1
+  cp -r target/criterion "$out/criterion"
+fi
+
+log "writing docs/results.md"
+python3 scripts/results_md.py "$out" > docs/results.md.tmp
+mv docs/results.md.tmp docs/results.md
+log "done: docs/results.md"

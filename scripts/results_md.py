@@ -1,0 +1,205 @@
+#!/usr/bin/env python3
+"""Writes docs/results.md (to stdout) from the reports scripts/results.sh left in OUT.
+
+Every figure on the page is read from a report the project's own commands wrote
+(report.json of `teachless rehearse`, summary.json of `teachless study`, criterion's
+estimates.json of `cargo bench`); this script only formats them, with the commit and the
+machine they were measured on.
+"""
+
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+
+
+def sh(*args):
+    try:
+        return subprocess.run(args, capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def machine():
+    cpu = "unknown CPU"
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    mem = "?"
+    try:
+        with open("/proc/meminfo") as f:
+            kb = int(f.readline().split()[1])
+            mem = f"{kb / 1024 / 1024:.0f} GiB"
+    except (OSError, ValueError, IndexError):
+        pass
+    return f"{cpu}, {os.cpu_count()} cores, {mem}, {platform.system()} {platform.release()}"
+
+
+def load(path):
+    with open(path) as f:
+        return json.load(f)
+
+
+def mm(x):
+    return "–" if x is None else f"{x:.2f}"
+
+
+def rehearsal_rows(out, sensor, seeds):
+    rows = []
+    for s in seeds:
+        p = os.path.join(out, f"rehearse_{sensor}_{s}", "report.json")
+        if os.path.exists(p):
+            rows.append((s, load(p)))
+    return rows
+
+
+def rehearsal_table(rows):
+    lines = [
+        "| seed | p50 | p95 | max | max orientation | baseline p95 | baseline / method | "
+        "re-teach p95 | repeat p95 | bend, arcs RMS / max | bend, lines RMS / max | wall |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for s, r in rows:
+        m = r["summary"]
+        rt = r.get("reteach") or {}
+        arcs = r.get("arcs") or {}
+        a, li = arcs.get("arcs", {}), arcs.get("lines", {})
+        lines.append(
+            f"| {s} | {mm(m['p50_error_mm'])} mm | {mm(m['p95_error_mm'])} mm | "
+            f"{mm(m['max_error_mm'])} mm | {m['max_error_deg']:.3f}° | "
+            f"{mm(m['baseline_p95_error_mm'])} mm | {m['gain_p95']:.2f}× | "
+            f"{mm(rt.get('p95_error_mm'))} mm | {mm(m['repeat_p95_error_mm'])} mm | "
+            f"{mm(a.get('rms_mm'))} / {mm(a.get('max_mm'))} mm | "
+            f"{mm(li.get('rms_mm'))} / {mm(li.get('max_mm'))} mm | {m['total_wall_s']:.1f} s |"
+        )
+    return "\n".join(lines)
+
+
+def study_line(name, cmd, s):
+    ablation = s.get("no_refit_p95_error_mm")
+    return (
+        f"| {name} | `{cmd}` | {s['trials']} | {mm(s['p50_error_mm'])} mm | "
+        f"{mm(s['p95_error_mm'])} mm | {mm(s['max_error_mm'])} mm | "
+        f"{mm(s['baseline_p95_error_mm'])} mm | "
+        f"{s['baseline_p95_error_mm'] / s['p95_error_mm']:.2f}× | {mm(s['max_spread_mm'])} mm | "
+        f"{mm(ablation)}{' mm' if ablation is not None else ''} | {s['wall_s']:.1f} s |"
+    )
+
+
+def bench_rows(out):
+    root = os.path.join(out, "criterion")
+    rows = []
+    if not os.path.isdir(root):
+        return rows
+    for dirpath, _dirs, files in os.walk(root):
+        if "estimates.json" in files and os.path.basename(dirpath) == "new":
+            est = load(os.path.join(dirpath, "estimates.json"))
+            bench = os.path.join(dirpath, "benchmark.json")
+            name = os.path.relpath(os.path.dirname(dirpath), root)
+            if os.path.exists(bench):
+                name = load(bench).get("full_id", name)
+            rows.append((name, est["median"]["point_estimate"]))
+    return sorted(rows)
+
+
+def duration(ns):
+    for unit, k in (("s", 1e9), ("ms", 1e6), ("µs", 1e3)):
+        if ns >= k:
+            return f"{ns / k:.3g} {unit}"
+    return f"{ns:.3g} ns"
+
+
+def main():
+    out = sys.argv[1]
+    commit = sh("git", "rev-parse", "--short=12", "HEAD")
+    dirty = sh("git", "status", "--porcelain", "--untracked-files=no")
+    if dirty and dirty != "unknown":
+        commit += " (with uncommitted changes)"
+    print("# Results")
+    print()
+    print(
+        "Written by `scripts/results.sh` from the reports of the commands below; not edited by "
+        "hand. Terms (p50/p95 pooling, spread, baseline, re-teach, ablation, analytic sensor) "
+        "are defined in [conventions.md](conventions.md#results-vocabulary); what limits these "
+        "figures is in [findings.md](findings.md)."
+    )
+    print()
+    print(f"- commit: `{commit}`")
+    print(f"- measured: {sh('date', '-u', '+%Y-%m-%d %H:%M UTC')}")
+    print(f"- machine: {machine()}")
+    print(f"- toolchain: {sh('rustc', '--version')}")
+    print()
+
+    for sensor, title, seeds in (
+        ("rendered", "rendered twin (the quick start's `cargo run --release -- rehearse`)",
+         ["2012", "1", "2", "3", "4"]),
+        ("analytic", "analytic sensor (`rehearse --sensor analytic`)",
+         ["2012"] + [str(k) for k in range(1, 9)]),
+    ):
+        rows = rehearsal_rows(out, sensor, seeds)
+        if not rows:
+            continue
+        print(f"## Rehearsal, {title}")
+        print()
+        print(
+            "Default scene (`scenes/glue_cell.toml`), 15 targets from the CAD glue path; "
+            "tool-tip error against the twin's ground truth. Command: "
+            f"`teachless rehearse{' --sensor analytic' if sensor == 'analytic' else ''} "
+            "--seed N`."
+        )
+        print()
+        print(rehearsal_table(rows))
+        print()
+        p95 = [r["summary"]["p95_error_mm"] for _, r in rows]
+        base = [r["summary"]["baseline_p95_error_mm"] for _, r in rows]
+        print(
+            f"Over these {len(rows)} seeds: p95 median {statistics.median(p95):.2f} mm "
+            f"(range {min(p95):.2f}–{max(p95):.2f} mm), baseline p95 median "
+            f"{statistics.median(base):.2f} mm (range {min(base):.2f}–{max(base):.2f} mm)."
+        )
+        print()
+
+    studies = [
+        ("analytic", "teachless study --trials 200 --seed 1", "study_200"),
+        ("ablation", "teachless study --trials 40 --seed 1 --ablation", "study_ablation_40"),
+        ("rendered", "teachless study --trials 10 --seed 1 --sensor rendered", "study_rendered_10"),
+    ]
+    found = [(n, c, load(os.path.join(out, d, "summary.json")))
+             for n, c, d in studies if os.path.exists(os.path.join(out, d, "summary.json"))]
+    if found:
+        print("## Studies over random placements")
+        print()
+        print(
+            "The fixture placed anywhere within the scene's placement range (±20 mm, ±5°); "
+            "errors pooled over every target of every trial."
+        )
+        print()
+        print("| study | command | trials | p50 | p95 | max | baseline p95 | baseline / method | "
+              "largest spread of one target | p95 without refinement (ablation) | wall |")
+        print("|---|---|---|---|---|---|---|---|---|---|---|")
+        for n, c, s in found:
+            print(study_line(n, c, s))
+        print()
+
+    benches = bench_rows(out)
+    if benches:
+        print("## Benchmarks")
+        print()
+        print("`cargo bench`: criterion's median per benchmark.")
+        print()
+        print("| benchmark | median |")
+        print("|---|---|")
+        for name, ns in benches:
+            print(f"| `{name}` | {duration(ns)} |")
+        print()
+
+
+if __name__ == "__main__":
+    main()
