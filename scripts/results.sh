@@ -4,14 +4,22 @@
 # them with the commit and the machine they were measured on. Nothing in docs/results.md is
 # typed by hand.
 #
-#   scripts/results.sh            everything (about 25 min on 2 cores)
-#   scripts/results.sh --quick    the analytic rehearsals and studies only (about 3 min)
+#   scripts/results.sh              everything (about 25 min on 2 cores)
+#   scripts/results.sh --no-bench   all but the benchmarks (about 12 min)
+#   scripts/results.sh --quick      the analytic rehearsals and studies only (about 3 min)
 #
 # Runs from anywhere; needs cargo and python3.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 quick=0
-[ "${1:-}" = "--quick" ] && quick=1
+bench=1
+for arg in "$@"; do
+  case "$arg" in
+    --quick) quick=1; bench=0 ;;
+    --no-bench) bench=0 ;;
+    *) echo "usage: scripts/results.sh [--quick|--no-bench]" >&2; exit 2 ;;
+  esac
+done
 out=out/results
 rm -rf "$out"
 mkdir -p "$out"
@@ -44,6 +52,8 @@ log "study --trials 40 --seed 1 --ablation"
 if [ $quick = 0 ]; then
   log "study --trials 10 --seed 1 --sensor rendered"
   "$bin" study --trials 10 --seed 1 --sensor rendered --out "$out/study_rendered_10" >/dev/null 2>&1
+fi
+if [ $bench = 1 ]; then
   # The benchmarks (criterion's own estimates, read from target/criterion).
   log "cargo bench"
   rm -rf target/criterion
