@@ -283,6 +283,16 @@ impl CellDesign {
             finite("fixture.cues_pf_m", c)?;
         }
         self.teach.validate()?;
+        // The cues are told apart by their triangle's sides (detection labels them so, and the
+        // paper's PF construction needs it): a near-isosceles design would flip with noise.
+        crate::fixture_frame::fixture_frame_from_cues(
+            &f.cues_pf_m.map(Vector3::from),
+            self.teach.min_side_difference_m,
+        )
+        .map_err(|e| Error::InvalidArgument {
+            name: "key `fixture.cues_pf_m`".into(),
+            message: format!("the cues cannot be told apart: {e}"),
+        })?;
         for (k, t) in self.targets.iter().enumerate() {
             t.validate()?;
             if self.targets[..k].iter().any(|o| o.id == t.id) {

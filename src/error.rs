@@ -105,6 +105,23 @@ pub enum Error {
     /// Input rays or observations do not determine a 3-D point.
     #[error("triangulation failed: {0}")]
     Triangulation(String),
+    /// The fixture's cues were not seen as designed: one lost in a camera (occluded, off the
+    /// image, not lit), or no three detections form the designed triangle. An observation
+    /// problem, not a numerical one: clear the view, light the cues, or check the fixture.
+    #[error("cues not found: {0}")]
+    CuesNotFound(String),
+    /// A stage was asked for before the one it needs (e.g. teach before detection).
+    #[error("out of order: {0}")]
+    OutOfOrder(String),
+    /// An output could not be made: a report's serialisation, a picture's drawing or encoding,
+    /// the worker threads of a study.
+    #[error("{what} failed: {message}")]
+    Output {
+        /// What was being made (e.g. `report.json`, `plot`, `GIF encoding`).
+        what: String,
+        /// The underlying error.
+        message: String,
+    },
     /// A malformed text file (camera model, CSV, ...), with the line where it was found.
     #[error("{}:{line}: {message}", path.display())]
     Parse {

@@ -5,6 +5,9 @@
 //! 0.2 px Gaussian noise, and 20 stereo pixel pairs of known points. This test checks that the
 //! shipped files are exactly what the generator makes; to rewrite them after a deliberate
 //! change, run `TEACHLESS_REGENERATE=1 cargo test --release --test camera_example`.
+//! These are golden files made by our own code: beside that check, an independent one has
+//! Debian's python3-mrcal read the shipped `*_true.cahvor` and project the shipped points — its
+//! pixels must sit from the shipped ones by the 0.2 px noise the generator added, and no more.
 
 mod common;
 
@@ -65,4 +68,44 @@ fn make_example() -> Vec<(String, String)> {
 fn shipped_example_is_what_the_generator_makes() {
     let dir = example_dir();
     common::check_shipped(&dir, &make_example());
+}
+
+/// The golden files checked by someone else's code: mrcal reads each shipped true model and
+/// projects the shipped preplan points; the shipped pixels differ from mrcal's by the
+/// generator's noise (0.2 px σ per coordinate over 200 points: the RMS lies in 0.17–0.23 px
+/// with near certainty), so a wrong model, point or pixel in the files shows.
+#[test]
+fn shipped_example_agrees_with_mrcal() {
+    if !common::python_module("mrcal", "python3-mrcal") {
+        return;
+    }
+    for cam in ["left", "right"] {
+        let dir = example_dir();
+        let script = format!(
+            "import mrcal, numpy as np\n\
+             m = mrcal.cameramodel('{}')\n\
+             d = np.loadtxt('{}', delimiter=',', skiprows=1, ndmin=2)\n\
+             q = mrcal.project(mrcal.transform_point_rt(m.extrinsics_rt_fromref(), d[:, :3]), *m.intrinsics())\n\
+             e = q - d[:, 3:5]\n\
+             print(len(d), np.sqrt(np.mean(e * e)))\n",
+            dir.join(format!("{cam}_true.cahvor")).display(),
+            dir.join(format!("{cam}_preplan.csv")).display()
+        );
+        let out = std::process::Command::new(common::PYTHON)
+            .args(["-c", &script])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "mrcal failed: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let text = String::from_utf8(out.stdout).unwrap();
+        let v: Vec<f64> = text
+            .split_whitespace()
+            .map(|x| x.parse().unwrap())
+            .collect();
+        assert_eq!(v[0], 200.0, "{cam}: {text}");
+        assert!((0.17..0.23).contains(&v[1]), "{cam}: noise RMS {} px", v[1]);
+    }
 }

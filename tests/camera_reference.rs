@@ -1,6 +1,6 @@
 //! CAHVOR projection against references no one on this project wrote.
 //!
-//! - JPL/mrcal public test vectors, as quoted in ../shared/DESIGN.md: mrcal's
+//! - JPL/mrcal public test vectors (their source: tests/reference/README.md): mrcal's
 //!   `test/test-cahvor.c` (a raw CAHVOR model) and `test/test-projections.py` (mrcal's
 //!   LENSMODEL_CAHVOR intrinsics layout).
 //! - 90 projections recorded from Debian's python3-mrcal 2.2 by

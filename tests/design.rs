@@ -79,6 +79,12 @@ fn a_design_refuses_every_true_value() {
             "cameras[0].nominal.focal_px",
         ),
         ("name = \"right\"", "name = \"left\"", "names two cameras"),
+        // An isosceles cue triangle: detection could not tell its cues apart.
+        (
+            "[0.08, 0.0, 0.17]]",
+            "[0.15, 0.0, 0.17]]",
+            "the cues cannot be told apart",
+        ),
     ] {
         assert!(good.contains(from), "{from}");
         let p = dir.join("d.toml");

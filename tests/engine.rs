@@ -38,8 +38,11 @@ fn out_dir(name: &str) -> PathBuf {
 
 /// The rehearsal on the analytic sensor: every target taught, repeat re-teaches when (and only
 /// when) the fixture moved, the method beats the calibrated-once baseline, and the outputs
-/// carry the keys other tools read. Measured on the default seed: p95 0.42 mm against 0.71 mm
-/// for the baseline, 0.45 mm after the re-teach.
+/// carry the keys other tools read. The bounds are 1.5–1.7× what the default seed measures
+/// (`teachless rehearse --sensor analytic`; docs/results.md): p95 0.35 mm against 0.66 mm for
+/// the baseline, the tool's orientation within 0.151°, 0.52 mm after the re-teach; on the bend
+/// the drawn path runs 0.13 mm RMS (0.25 mm at most) from the bead with circular moves,
+/// 0.41 mm RMS (0.86 mm) with as many straight ones.
 #[test]
 fn analytic_rehearsal_end_to_end() {
     let out = out_dir("analytic");
@@ -61,7 +64,21 @@ fn analytic_rehearsal_end_to_end() {
             && r.reteach.as_ref().unwrap().cue_shift_without_move_px < 1.0
     );
     let s = &r.summary;
-    assert!(s.p95_error_mm <= 1.0, "p95 {} mm", s.p95_error_mm);
+    assert!(s.p95_error_mm <= 0.55, "p95 {} mm", s.p95_error_mm);
+    assert!(s.max_error_deg <= 0.25, "orientation {}°", s.max_error_deg);
+    let arcs = r.arcs.as_ref().expect("the default path has arcs");
+    assert_eq!(arcs.circular_moves, 3);
+    assert!(
+        arcs.arcs.rms_mm <= 0.2 && arcs.arcs.max_mm <= 0.4,
+        "arcs {:?}",
+        arcs.arcs
+    );
+    assert!(
+        arcs.lines.rms_mm <= 0.62 && arcs.lines.rms_mm > 2.0 * arcs.arcs.rms_mm,
+        "lines {:?} against arcs {:?}",
+        arcs.lines,
+        arcs.arcs
+    );
     assert!(
         s.p95_error_mm < s.baseline_p95_error_mm,
         "method p95 {} mm vs baseline {} mm",
@@ -69,7 +86,7 @@ fn analytic_rehearsal_end_to_end() {
         s.baseline_p95_error_mm
     );
     assert!(
-        r.reteach.as_ref().unwrap().p95_error_mm < 1.5,
+        r.reteach.as_ref().unwrap().p95_error_mm < 0.8,
         "{}",
         r.reteach.as_ref().unwrap().p95_error_mm
     );
@@ -146,9 +163,22 @@ fn rendered_rehearsal_end_to_end() {
         r.reteach.as_ref().unwrap().triggered
             && !r.reteach.as_ref().unwrap().triggered_without_move
     );
-    // The goal: p95 ≤ 1.0 mm. Measured (seed 2012): 0.61 mm, against 1.33 mm for the
-    // baseline (the 3× is not reached: 2.2×; other seeds: README).
-    assert!(r.summary.p95_error_mm <= 1.0, "{}", r.summary.p95_error_mm);
+    // The quick start's figures (seed 2012, docs/results.md): p95 0.64 mm against 1.34 mm for
+    // the baseline, orientation within 0.156°, 0.72 mm after the re-teach, the drawn path on
+    // the bend 0.46 mm RMS with circular moves against 0.69 mm with straight ones. Bounds at
+    // 1.5×.
+    let s = &r.summary;
+    assert!(s.p95_error_mm <= 0.96, "p95 {}", s.p95_error_mm);
+    assert!(s.max_error_deg <= 0.24, "orientation {}°", s.max_error_deg);
+    let reteach = r.reteach.as_ref().unwrap().p95_error_mm;
+    assert!(reteach <= 1.1, "re-teach p95 {reteach}");
+    let arcs = r.arcs.as_ref().unwrap();
+    assert!(
+        arcs.arcs.rms_mm <= 0.7 && arcs.arcs.rms_mm < arcs.lines.rms_mm,
+        "{:?} against {:?}",
+        arcs.arcs,
+        arcs.lines
+    );
     assert!(r.summary.p95_error_mm < r.summary.baseline_p95_error_mm);
 }
 
@@ -232,7 +262,11 @@ impl Cell for Spoiled<'_> {
     fn observe_cues(&mut self, cam: usize) -> teachless::Result<Vec<Vector2<f64>>> {
         let mut d = Cell::observe_cues(self.twin, cam)?;
         if self.drop_cue_in_camera == Some(cam) {
-            d.pop();
+            // The same cue every time, as an obstacle would hide it: the rightmost in the image
+            // (the sensor reports cues in no particular order).
+            if let Some(k) = (0..d.len()).max_by(|&a, &b| d[a].x.total_cmp(&d[b].x)) {
+                d.remove(k);
+            }
         }
         Ok(d)
     }

@@ -202,10 +202,14 @@ fn moves_outside_the_work_zone_or_above_the_caps_are_refused_before_sending() {
 fn a_recorded_run_repeats_offline_from_its_recording() {
     use teachless::engine::Engine;
     let scene = teachless::sim::Scene::load(&scene()).unwrap();
-    let Ok(twin) = TwinWorld::new(scene.clone(), 5, SensorMode::Rendered) else {
-        eprintln!("skipped: no graphics adapter for the rendered twin");
-        assert!(std::env::var_os("CI").is_none(), "CI must render");
-        return;
+    let twin = match TwinWorld::new(scene.clone(), 5, SensorMode::Rendered) {
+        Ok(t) => t,
+        Err(e @ teachless::Error::NoGraphicsAdapter(_)) => {
+            assert!(std::env::var_os("CI").is_none(), "CI must render: {e}");
+            eprintln!("note: {e}; skipping");
+            return;
+        }
+        Err(e) => panic!("{e}"),
     };
     let twin = Arc::new(Mutex::new(twin));
     let dir = std::env::temp_dir().join(format!("teachless-record-{}", std::process::id()));

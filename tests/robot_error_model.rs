@@ -59,8 +59,9 @@ fn shipped_model_gives_about_1_mm_absolute_and_0_03_mm_repeatability() {
         .sum();
     let rms_mm = (sq / configs.len() as f64).sqrt() * 1e3;
     eprintln!("absolute accuracy: {rms_mm:.3} mm RMS over the work volume");
+    // Deterministic (seeded configurations, no repeatability draw): measured 1.050 mm.
     assert!(
-        (0.7..1.4).contains(&rms_mm),
+        (1.04..1.06).contains(&rms_mm),
         "absolute error {rms_mm} mm RMS"
     );
 
@@ -85,7 +86,8 @@ fn shipped_model_gives_about_1_mm_absolute_and_0_03_mm_repeatability() {
     }
     let rp = rps.iter().sum::<f64>() / rps.len() as f64;
     eprintln!("ISO 9283 repeatability RP: {rp:.4} mm");
-    assert!((0.02..0.045).contains(&rp), "RP {rp} mm");
+    // Seeded: measured 0.0307 mm.
+    assert!((0.030..0.032).contains(&rp), "RP {rp} mm");
 }
 
 #[test]

@@ -3,7 +3,7 @@
 //! linear moves, and URDF loading errors.
 //!
 //! The independent model is Peter Corke's IRB 140 DH table (Robotics Toolbox `mdl_irb140`, as
-//! quoted in ../shared/DESIGN.md): d = [0.352 0 0 0.380 0 0.065], a = [0.070 0.360 0 0 0 0],
+//! source: tests/reference/README.md): d = [0.352 0 0 0.380 0 0.065], a = [0.070 0.360 0 0 0 0],
 //! α = [−90° 0 −90° 90° −90° 0], θ offsets [0 −90° 0 0 0 180°], standard DH
 //! `T_i = Rz(θ_i) Tz(d_i) Tx(a_i) Rx(α_i)`, written here without any project code.
 

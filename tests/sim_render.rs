@@ -44,13 +44,14 @@ fn backdrop(model: &Cahvor) -> Drawable {
 fn renderer_for(map: &DistortionMap) -> Option<OffscreenRenderer> {
     match OffscreenRenderer::new(map.view.width, map.view.height) {
         Ok(r) => Some(r),
-        Err(e) => {
+        Err(e @ teachless::Error::NoGraphicsAdapter(_)) => {
             // Without any adapter the error is clear; on CI (Mesa installed) it is a failure.
             assert!(std::env::var_os("CI").is_none(), "{e}");
             assert!(e.to_string().contains("analytic sensor"), "{e}");
             eprintln!("note: {e}; skipping the render test");
             None
         }
+        Err(e) => panic!("{e}"),
     }
 }
 

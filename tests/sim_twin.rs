@@ -6,6 +6,7 @@ use std::path::Path;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use teachless::engine::cues_in_burst;
 use teachless::sim::{analytic_cues, analytic_led, on_fraction, CellRenderer, Scene};
 use teachless::vision::{detect_fiducials, detect_leds, FiducialOptions, LedOptions};
 
@@ -13,13 +14,15 @@ fn twin(seed: u64) -> Option<(CellRenderer, ChaCha8Rng)> {
     let scene =
         Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/glue_cell.toml")).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    // Skipped only without a graphics adapter, and never on CI.
     match CellRenderer::new(scene, &mut rng) {
         Ok(t) => Some((t, rng)),
-        Err(e) => {
+        Err(e @ teachless::Error::NoGraphicsAdapter(_)) => {
             assert!(std::env::var_os("CI").is_none(), "{e}");
             eprintln!("note: {e}; skipping");
             None
         }
+        Err(e) => panic!("{e}"),
     }
 }
 
@@ -66,8 +69,9 @@ fn detections_in_rendered_frames_match_the_true_models() {
         }
     }
     eprintln!("rendered vs true model: LED worst {worst_led:.3} px, cues worst {worst_cue:.3} px");
-    assert!(worst_led < 0.2, "LED {worst_led} px");
-    assert!(worst_cue < 0.2, "cues {worst_cue} px");
+    // Measured: LED 0.069 px, cues 0.073 px at worst.
+    assert!(worst_led < 0.11, "LED {worst_led} px");
+    assert!(worst_cue < 0.11, "cues {worst_cue} px");
 }
 
 #[test]
@@ -99,7 +103,8 @@ fn same_seed_same_frames_and_noise_has_the_configured_statistics() {
     assert_eq!(leds.len(), 1, "{leds:?}");
     let e = (leds[0].uv - model.project(&truth_a.led_bf).unwrap()).norm();
     eprintln!("LED in a noisy, vibrating burst: {e:.3} px from the true projection");
-    assert!(e < 0.3, "{e} px");
+    // Measured 0.073 px.
+    assert!(e < 0.11, "{e} px");
     let (b, _, truth_b, _) = burst(5).unwrap();
     assert!(a == b, "same seed, different frames");
     assert_eq!(truth_a, truth_b);
@@ -132,7 +137,8 @@ fn same_seed_same_frames_and_noise_has_the_configured_statistics() {
     assert!(n > 100.0, "{n} flat pixels");
     let ratio = (sum_var / sum_pred).sqrt();
     eprintln!("temporal noise / predicted: {ratio:.3} over {n} pixels");
-    assert!((0.85..1.15).contains(&ratio), "{ratio}");
+    // Measured 1.005 (seed 5): within 1 %.
+    assert!((0.99..1.01).contains(&ratio), "{ratio}");
     // The blink is integrated over the exposure: on-fractions of a 3-frame, 50 % wave.
     let total: f64 = (0..9)
         .map(|k| on_fraction(k as f64, 3.0, 0.5, draw.blink_phase_frames))
@@ -208,7 +214,9 @@ fn analytic_sensor_matches_rendered_detections() {
     exact.analytic.cue_sigma_px = 0.0;
     let q = twin.scene.robot.home_joints_deg.map(f64::to_radians);
     let (mut led_sq, mut cue_sq, mut n_led, mut n_cue) = (0.0, 0.0, 0.0, 0.0);
-    for _ in 0..6 {
+    // 30 placements, both cameras: 120 LED and 360 cue coordinates, enough to tell a σ within
+    // 20 % (the RMS of n normal draws scatters by about 1/√(2n): 6 % for the LED's 120).
+    for _ in 0..30 {
         let fixture = twin.random_bf_from_pf(&mut rng);
         let truth = twin.truth(&q, &fixture, Some(&mut rng)).unwrap();
         for (i, cam) in twin.cameras.iter().enumerate() {
@@ -222,7 +230,8 @@ fn analytic_sensor_matches_rendered_detections() {
             assert_eq!(leds.len(), 1);
             led_sq += (leds[0].uv - a).norm_squared();
             n_led += 1.0;
-            let cues = detect_fiducials(&frames[0], &FiducialOptions::default());
+            // The cues as the engine measures them: the mean over the burst's frames.
+            let cues = cues_in_burst(&frames);
             for a in analytic_cues(
                 &exact,
                 i,
@@ -235,7 +244,7 @@ fn analytic_sensor_matches_rendered_detections() {
                 let a = a.unwrap();
                 let e = cues
                     .iter()
-                    .map(|d| (d.uv - a).norm())
+                    .map(|d| (d - a).norm())
                     .fold(f64::INFINITY, f64::min);
                 assert!(e < 0.3, "cue {e} px from the analytic one");
                 cue_sq += e * e;
@@ -244,16 +253,29 @@ fn analytic_sensor_matches_rendered_detections() {
         }
     }
     // Per-coordinate RMS of rendered minus exact analytic: the detectors' own noise, which the
-    // scene's analytic σ should match (within a factor of 2).
+    // scene's analytic σ must match within 20 % (the studies on the analytic sensor rest on it).
     let (led_rms, cue_rms) = ((led_sq / n_led / 2.0).sqrt(), (cue_sq / n_cue / 2.0).sqrt());
-    eprintln!("rendered - analytic: LED {led_rms:.3} px, cues {cue_rms:.3} px per coordinate (scene: {}, {})", twin.scene.analytic.led_sigma_px, twin.scene.analytic.cue_sigma_px);
-    for (measured, configured) in [
-        (led_rms, twin.scene.analytic.led_sigma_px),
-        (cue_rms, twin.scene.analytic.cue_sigma_px),
+    eprintln!("rendered - analytic: LED {led_rms:.4} px, cues {cue_rms:.4} px per coordinate (scene: {}, {})", twin.scene.analytic.led_sigma_px, twin.scene.analytic.cue_sigma_px);
+    for (what, measured, configured) in [
+        ("LED", led_rms, twin.scene.analytic.led_sigma_px),
+        ("cues", cue_rms, twin.scene.analytic.cue_sigma_px),
     ] {
         assert!(
-            measured < 2.0 * configured && measured > 0.5 * configured,
-            "measured {measured} vs configured {configured}"
+            (measured / configured - 1.0).abs() <= 0.2,
+            "{what}: the detectors scatter {measured:.4} px on rendered frames, the analytic sensor is set to {configured} px"
         );
+    }
+}
+
+/// A swept key the scene does not have is an error naming it, also inside an array of tables
+/// (it panicked there).
+#[test]
+fn an_unknown_swept_key_is_an_error_naming_it() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/glue_cell.toml");
+    for key in ["cameras.0.bogus", "cameras.0.true.bogus", "teach.bogus"] {
+        let e = Scene::load_with(&path, &[(key.to_string(), 1.0)])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("bogus"), "{key}: {e}");
     }
 }

@@ -106,11 +106,12 @@ fn a_buffered_path_over_the_flat_region_leaves_ink_on_it() {
 fn rendered_world_observes_like_the_truth() {
     let mut w = match TwinWorld::new(scene(), 9, SensorMode::Rendered) {
         Ok(w) => w,
-        Err(e) => {
+        Err(e @ teachless::Error::NoGraphicsAdapter(_)) => {
             assert!(std::env::var_os("CI").is_none(), "{e}");
             eprintln!("note: {e}; skipping");
             return;
         }
+        Err(e) => panic!("{e}"),
     };
     let models = w.true_camera_models();
     for (cam, model) in models.iter().enumerate() {

@@ -313,3 +313,52 @@ fn the_ablation_runs_each_trial_without_refinement_too() {
     assert!(no_refit.is_finite() && no_refit > 0.0);
     let _ = std::fs::remove_dir_all(d);
 }
+
+/// A small seeded study proves what the README says of studies: the method's pooled p95
+/// against the calibrated-once baseline's and the ablation's (no refinement during the
+/// approach: the method's gain is the local refinement), and the spread of a target between
+/// placements. 20 analytic trials, seed 1, bounds at about 1.5× what they measure
+/// (`MEASURED` below, from this very test; docs/results.md has the 200- and 40-trial figures).
+#[test]
+fn a_small_study_shows_the_gain_over_the_baseline_and_the_ablation() {
+    const MEASURED: [f64; 4] = [P95_MM, BASELINE_P95_MM, NO_REFIT_P95_MM, SPREAD_MM];
+    let d = out("small");
+    let mut o = options(d.clone(), 20, 2);
+    o.seed = 1;
+    o.ablation = true;
+    let s = run_study(&o, &|_, _| {}).unwrap();
+    let no_refit = s.no_refit_p95_error_mm.expect("ablation ran");
+    eprintln!(
+        "20 trials: p95 {:.3} mm, baseline {:.3} mm, without refinement {:.3} mm, spread {:.3} mm (expected {MEASURED:?})",
+        s.p95_error_mm, s.baseline_p95_error_mm, no_refit, s.max_spread_mm
+    );
+    assert_eq!(s.trials, 20);
+    assert!(s.p95_error_mm <= 1.5 * P95_MM, "p95 {}", s.p95_error_mm);
+    assert!(
+        s.max_spread_mm <= 1.5 * SPREAD_MM,
+        "spread {}",
+        s.max_spread_mm
+    );
+    // The gain: the baseline and the ablation are worse by most of what they measure.
+    let gain = BASELINE_P95_MM / P95_MM;
+    assert!(
+        s.baseline_p95_error_mm / s.p95_error_mm >= 1.0 + (gain - 1.0) / 1.5,
+        "baseline {} against {}",
+        s.baseline_p95_error_mm,
+        s.p95_error_mm
+    );
+    let ablation_gain = NO_REFIT_P95_MM / P95_MM;
+    assert!(
+        no_refit / s.p95_error_mm >= 1.0 + (ablation_gain - 1.0) / 1.5,
+        "without refinement {no_refit} against {}",
+        s.p95_error_mm
+    );
+    let _ = std::fs::remove_dir_all(d);
+}
+
+// Measured by `a_small_study_shows_the_gain_over_the_baseline_and_the_ablation` (20 analytic
+// trials, seed 1), mm.
+const P95_MM: f64 = 1.063;
+const BASELINE_P95_MM: f64 = 1.691;
+const NO_REFIT_P95_MM: f64 = 1.692;
+const SPREAD_MM: f64 = 2.100;

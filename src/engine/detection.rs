@@ -72,9 +72,8 @@ impl Engine {
     }
 
     pub(super) fn fixture_or_err(&self) -> Result<&FixtureEstimate> {
-        self.fixture.as_ref().ok_or_else(|| Error::InvalidArgument {
-            name: "engine stage".into(),
-            message: "detection must run before teach".into(),
-        })
+        self.fixture
+            .as_ref()
+            .ok_or_else(|| Error::OutOfOrder("detection must run before teach".into()))
     }
 }

@@ -169,7 +169,7 @@ pub fn match_cues(
     }
     for (i, d) in detections.iter().enumerate() {
         if d.len() < 3 {
-            return Err(Error::Triangulation(format!(
+            return Err(Error::CuesNotFound(format!(
                 "camera {} ({}) sees {} of the 3 cues: a cue is lost (occluded, off the image, or not lit)",
                 i,
                 setup.cameras[i].name,
@@ -226,7 +226,7 @@ pub fn match_cues(
         }
     }
     let (_, ta, tb) = best.ok_or_else(|| {
-        Error::Triangulation(format!(
+        Error::CuesNotFound(format!(
             "no three detections in cameras {} and {} form the fixture's cue triangle (reprojection ≤ {max_residual_px} px, sides within {} mm of the design)",
             setup.cameras[0].name,
             setup.cameras[1].name,
@@ -258,7 +258,7 @@ pub fn match_cues(
                 .min_by(|x, y| (*x - uv).norm().total_cmp(&(*y - uv).norm()))
                 .expect("at least three detections");
             if (near - uv).norm() > max_residual_px {
-                return Err(Error::Triangulation(format!(
+                return Err(Error::CuesNotFound(format!(
                     "camera {} ({}) has no detection within {max_residual_px} px of cue {c}",
                     i, setup.cameras[i].name
                 )));

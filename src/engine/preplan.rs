@@ -51,7 +51,7 @@ impl Engine {
             let d = cell.observe_cues(cam)?;
             let c = &self.setup.cameras[cam];
             if d.len() < 3 {
-                return Err(Error::Triangulation(format!(
+                return Err(Error::CuesNotFound(format!(
                     "preplan: camera {} ({}) sees {} of the 3 cues; the fixture must be in view",
                     cam,
                     c.name,

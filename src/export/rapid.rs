@@ -279,7 +279,10 @@ pub fn rapid_module(
                 let _ = writeln!(m, "    MoveL {to},vBead,{zone},tGlue\\WObj:=wFixture;");
             }
             PathMove::Circular { .. } => {
-                let via = via_of(end).expect("a circular move has its via before its end");
+                let via = via_of(end).ok_or_else(|| Error::InvalidArgument {
+                    name: format!("target `{end}`"),
+                    message: "a circular move ends here, but no target before it is its via".into(),
+                })?;
                 let _ = writeln!(
                     m,
                     "    MoveC {via},{to},vBead,{zone},tGlue\\WObj:=wFixture;"

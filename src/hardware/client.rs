@@ -154,7 +154,9 @@ impl ControllerClient {
                     }
                 }
             }
-            let port = self.port.as_mut().expect("opened");
+            let Some(port) = self.port.as_mut() else {
+                continue;
+            };
             if port
                 .write_all(line.as_bytes())
                 .and_then(|_| port.flush())

@@ -182,8 +182,13 @@ impl VirtualController {
         let _ = port.write_all(&bytes);
     }
 
+    /// The reply's line; one whose values would not fit a line is answered `ER` (bad
+    /// command) instead, so the client is never left waiting.
     fn reply_line(seq: Option<u8>, r: &Reply) -> String {
-        encode_reply(seq, r).expect("replies fit the line")
+        encode_reply(seq, r)
+            .or_else(|_| encode_reply(seq, &Reply::Error(ControllerError::BadCommand)))
+            .or_else(|_| encode_reply(None, &Reply::Nak))
+            .unwrap_or_default()
     }
 
     fn handle(&mut self, line: &[u8], port: &mut TTYPort) -> Result<()> {

@@ -295,12 +295,21 @@ impl Scene {
                 // Keys the file left to their defaults were added as floats; the scene may
                 // want integers there.
                 for parts in &added {
-                    let mut at = &mut doc;
+                    // The path was walked when the key was added: tables by name, arrays
+                    // by index.
+                    let mut at = Some(&mut doc);
                     for p in parts {
-                        at = at.get_mut(p.as_str()).expect("added above");
+                        at = at.and_then(|v| match v {
+                            toml::Value::Array(a) => {
+                                p.parse::<usize>().ok().and_then(|i| a.get_mut(i))
+                            }
+                            other => other.get_mut(p.as_str()),
+                        });
                     }
-                    if let toml::Value::Float(f) = *at {
-                        *at = toml::Value::Integer(f.round() as i64);
+                    if let Some(at) = at {
+                        if let toml::Value::Float(f) = *at {
+                            *at = toml::Value::Integer(f.round() as i64);
+                        }
                     }
                 }
                 parse(doc).map_err(|_| first)?

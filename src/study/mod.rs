@@ -1,14 +1,13 @@
 //! Studies on the twin: they drive the engine through the `Cell` trait and then, unlike the
 //! engine, read the twin's ground truth to measure what the engine achieved.
 
-mod animation;
 mod monte_carlo;
 mod path_deviation;
 mod plots;
+mod recorder;
 mod rehearsal;
 mod stats;
 
-pub use animation::{Recorder, MAX_FRAMES};
 pub use monte_carlo::{
     merge_studies, read_trials, run_study, run_trial, summarise, summary_csv, sweep_points,
     trial_seed, write_summary, StudyOptions, StudySummary, Sweep, SweepPoint, TargetSummary,
@@ -16,6 +15,7 @@ pub use monte_carlo::{
 };
 pub use path_deviation::{deviation_on_curved, ideal_tip_path, Deviation, IdealPath};
 pub use plots::{error_histograms, error_vs_step, fig5_top_view, sweep_plot};
+pub use recorder::{Recorder, MAX_FRAMES};
 pub use rehearsal::{
     rehearse, ArcReport, RehearsalLink, RehearsalOptions, RehearsalReport, ReteachReport, Summary,
     TargetReport,

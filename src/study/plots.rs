@@ -17,8 +17,8 @@ use crate::error::{Error, Result};
 use crate::vision::{draw_label, write_png};
 
 fn plot_err(e: impl std::fmt::Display) -> Error {
-    Error::InvalidArgument {
-        name: "plot".into(),
+    Error::Output {
+        what: "plot".into(),
         message: e.to_string(),
     }
 }

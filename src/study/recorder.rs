@@ -114,9 +114,9 @@ impl Recorder {
         let mut bytes = Vec::new();
         {
             let mut enc = GifEncoder::new_with_speed(&mut bytes, 20);
-            let gif_err = |e: image::ImageError| Error::InvalidArgument {
-                name: "animation".into(),
-                message: format!("GIF encoding failed: {e}"),
+            let gif_err = |e: image::ImageError| Error::Output {
+                what: "the animation's GIF encoding".into(),
+                message: e.to_string(),
             };
             enc.set_repeat(Repeat::Infinite).map_err(gif_err)?;
             for k in 0..keep {

@@ -23,290 +23,20 @@
 //!
 //! Rapier works in f32: angles of a few radians resolve to ~0.5 µrad, poses to micrometres.
 
+mod collision;
+mod servo;
+mod trajectory;
+
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
-use serde::Deserialize;
+
+use collision::{shape_of, z_from_y, ARM_GROUP, OBSTACLE_GROUP};
+pub use collision::{Obstacle, FELT_TIP_M};
+pub use servo::ServoSpec;
+pub use trajectory::{Hold, JointMove, JointTrajectory, MoveOutcome, SampledPath};
 
 use crate::error::{Error, Result};
 use crate::robot::{SerialChain, Shape};
-
-/// How the twin's joint servos behave (`[robot.servo]` in a scene; every key optional).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ServoSpec {
-    /// Natural frequency of each joint's position loop (Hz).
-    pub bandwidth_hz: f64,
-    /// Damping ratio of the position loop (1 = critical).
-    pub damping_ratio: f64,
-    /// Corner frequency of the integral action (Hz; 0: none, the gravity the controller's
-    /// model misses then leaves an error).
-    pub integral_hz: f64,
-    /// Fraction of the links' weight the controller's gravity feedforward misses (its
-    /// model's error; the integral action takes out the rest).
-    pub gravity_model_error: f64,
-    /// Physics time step (s).
-    pub step_s: f64,
-    /// A move is done when every joint is this close to its goal (µrad) ...
-    pub in_position_urad: f64,
-    /// ... and moves slower than this (µrad/s).
-    pub in_position_speed_urad_s: f64,
-    /// A move that has not settled this long after its trajectory ended fails (s).
-    pub settle_timeout_s: f64,
-    /// Acceleration limit of every joint for the trajectory (rad/s²).
-    pub max_acceleration_rad_s2: f64,
-    /// Acceleration limit of the tool along a linear move (m/s²).
-    pub max_linear_acceleration_m_s2: f64,
-}
-
-impl Default for ServoSpec {
-    fn default() -> Self {
-        ServoSpec {
-            bandwidth_hz: 12.0,
-            damping_ratio: 1.0,
-            integral_hz: 2.0,
-            gravity_model_error: 0.05,
-            step_s: 1.0 / 250.0,
-            in_position_urad: 5.0,
-            in_position_speed_urad_s: 100.0,
-            settle_timeout_s: 2.0,
-            max_acceleration_rad_s2: 12.0,
-            max_linear_acceleration_m_s2: 2.0,
-        }
-    }
-}
-
-impl ServoSpec {
-    /// Checks every value's range; the error names the key.
-    pub fn validate(&self) -> Result<()> {
-        let checks: [(&str, f64, f64, f64); 10] = [
-            (
-                "robot.servo.gravity_model_error",
-                self.gravity_model_error,
-                0.0,
-                1.0,
-            ),
-            ("robot.servo.bandwidth_hz", self.bandwidth_hz, 0.5, 50.0),
-            ("robot.servo.damping_ratio", self.damping_ratio, 0.2, 5.0),
-            ("robot.servo.integral_hz", self.integral_hz, 0.0, 10.0),
-            ("robot.servo.step_s", self.step_s, 1e-4, 0.01),
-            (
-                "robot.servo.in_position_urad",
-                self.in_position_urad,
-                0.1,
-                1e4,
-            ),
-            (
-                "robot.servo.in_position_speed_urad_s",
-                self.in_position_speed_urad_s,
-                1.0,
-                1e6,
-            ),
-            (
-                "robot.servo.settle_timeout_s",
-                self.settle_timeout_s,
-                0.1,
-                60.0,
-            ),
-            (
-                "robot.servo.max_acceleration_rad_s2",
-                self.max_acceleration_rad_s2,
-                0.1,
-                100.0,
-            ),
-            (
-                "robot.servo.max_linear_acceleration_m_s2",
-                self.max_linear_acceleration_m_s2,
-                0.01,
-                50.0,
-            ),
-        ];
-        for (key, v, lo, hi) in checks {
-            if !(v.is_finite() && (lo..=hi).contains(&v)) {
-                return Err(Error::InvalidArgument {
-                    name: key.into(),
-                    message: format!("{v} is outside {lo}..{hi}"),
-                });
-            }
-        }
-        if self.step_s * self.bandwidth_hz > 0.05 {
-            return Err(Error::InvalidArgument {
-                name: "robot.servo.step_s".into(),
-                message: format!(
-                    "{} s is too coarse for a {} Hz servo (needs step × bandwidth ≤ 0.05)",
-                    self.step_s, self.bandwidth_hz
-                ),
-            });
-        }
-        Ok(())
-    }
-}
-
-/// A commanded joint trajectory: set-points (rad) and their rates (rad/s) over `duration_s`.
-pub trait JointTrajectory {
-    /// Its length (s).
-    fn duration_s(&self) -> f64;
-    /// Set-point and rate at time `t_s` (clamped to the ends).
-    fn at(&self, t_s: f64) -> ([f64; 6], [f64; 6]);
-}
-
-/// Minimum-jerk (quintic) time scaling s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ and its derivative ds/dτ:
-/// zero speed and acceleration at both ends; the peak rate is 15/8 of the mean, the peak
-/// acceleration 10/√3 ≈ 5.77 times distance / duration².
-fn min_jerk(tau: f64) -> (f64, f64) {
-    let t = tau.clamp(0.0, 1.0);
-    let s = t * t * t * (10.0 + t * (-15.0 + 6.0 * t));
-    let ds = 30.0 * t * t * (1.0 - t) * (1.0 - t);
-    (s, ds)
-}
-
-/// Peak rate of the min-jerk profile over its mean.
-const MIN_JERK_PEAK_RATE: f64 = 15.0 / 8.0;
-/// Peak acceleration of the min-jerk profile, in units of distance / duration².
-const MIN_JERK_PEAK_ACCEL: f64 = 5.773_502_691_896_258;
-
-/// A synchronised joint move: every joint from `from` to `to` on one min-jerk profile, as
-/// long as the slowest joint needs at its speed (scaled) and acceleration limits.
-#[derive(Debug, Clone)]
-pub struct JointMove {
-    from: [f64; 6],
-    to: [f64; 6],
-    duration_s: f64,
-}
-
-impl JointMove {
-    /// The move from `from` to `to` (rad) for joints with speed limits `max_speed_rad_s`,
-    /// at `speed_fraction` of them, with the servo's acceleration limit.
-    pub fn new(
-        from: &[f64; 6],
-        to: &[f64; 6],
-        max_speed_rad_s: &[f64; 6],
-        speed_fraction: f64,
-        spec: &ServoSpec,
-    ) -> Self {
-        let mut duration_s: f64 = 0.0;
-        for i in 0..6 {
-            let d = (to[i] - from[i]).abs();
-            let by_speed = MIN_JERK_PEAK_RATE * d / (max_speed_rad_s[i] * speed_fraction);
-            let by_accel = (MIN_JERK_PEAK_ACCEL * d / spec.max_acceleration_rad_s2).sqrt();
-            duration_s = duration_s.max(by_speed).max(by_accel);
-        }
-        JointMove {
-            from: *from,
-            to: *to,
-            duration_s,
-        }
-    }
-}
-
-impl JointTrajectory for JointMove {
-    fn duration_s(&self) -> f64 {
-        self.duration_s
-    }
-
-    fn at(&self, t_s: f64) -> ([f64; 6], [f64; 6]) {
-        if self.duration_s <= 0.0 {
-            return (self.to, [0.0; 6]);
-        }
-        let (s, ds) = min_jerk(t_s / self.duration_s);
-        let mut q = [0.0; 6];
-        let mut qd = [0.0; 6];
-        for i in 0..6 {
-            let d = self.to[i] - self.from[i];
-            q[i] = self.from[i] + s * d;
-            qd[i] = ds * d / self.duration_s;
-        }
-        (q, qd)
-    }
-}
-
-/// Standing still at `q` (rad) for `duration_s`: the servos holding a pose.
-#[derive(Debug, Clone)]
-pub struct Hold {
-    /// The held joints (rad).
-    pub q: [f64; 6],
-    /// For how long (s).
-    pub duration_s: f64,
-}
-
-impl JointTrajectory for Hold {
-    fn duration_s(&self) -> f64 {
-        self.duration_s
-    }
-
-    fn at(&self, _t_s: f64) -> ([f64; 6], [f64; 6]) {
-        (self.q, [0.0; 6])
-    }
-}
-
-/// A linear move as the controller interpolates it: joint samples of the straight tool path
-/// (from [`crate::robot::linear_path`], evenly spaced along it), run through on one min-jerk
-/// profile so that the tool's peak speed is the commanded one.
-#[derive(Debug, Clone)]
-pub struct SampledPath {
-    samples: Vec<[f64; 6]>,
-    duration_s: f64,
-}
-
-impl SampledPath {
-    /// The path through `samples` (rad; the start first), `length_m` long, at a peak tool
-    /// speed of `speed_m_s` and the servo's linear acceleration limit.
-    pub fn new(samples: Vec<[f64; 6]>, length_m: f64, speed_m_s: f64, spec: &ServoSpec) -> Self {
-        let by_speed = MIN_JERK_PEAK_RATE * length_m / speed_m_s;
-        let by_accel = (MIN_JERK_PEAK_ACCEL * length_m / spec.max_linear_acceleration_m_s2).sqrt();
-        SampledPath {
-            samples,
-            duration_s: by_speed.max(by_accel),
-        }
-    }
-}
-
-impl JointTrajectory for SampledPath {
-    fn duration_s(&self) -> f64 {
-        self.duration_s
-    }
-
-    fn at(&self, t_s: f64) -> ([f64; 6], [f64; 6]) {
-        let n = self.samples.len();
-        if n < 2 || self.duration_s <= 0.0 {
-            return (*self.samples.last().unwrap_or(&[0.0; 6]), [0.0; 6]);
-        }
-        let (s, ds) = min_jerk(t_s / self.duration_s);
-        let x = s * (n - 1) as f64;
-        let k = (x.floor() as usize).min(n - 2);
-        let f = x - k as f64;
-        let (a, b) = (&self.samples[k], &self.samples[k + 1]);
-        let rate = ds * (n - 1) as f64 / self.duration_s;
-        let mut q = [0.0; 6];
-        let mut qd = [0.0; 6];
-        for i in 0..6 {
-            q[i] = a[i] + f * (b[i] - a[i]);
-            qd[i] = (b[i] - a[i]) * rate;
-        }
-        (q, qd)
-    }
-}
-
-/// How a move went.
-#[derive(Debug, Clone, PartialEq)]
-pub struct MoveOutcome {
-    /// Time from the start of the move until it settled (s).
-    pub duration_s: f64,
-    /// Of which, after the trajectory ended (s).
-    pub settle_s: f64,
-    /// Largest joint tracking error during the move (rad).
-    pub max_following_error_rad: f64,
-}
-
-/// Something the arm may run into: a fixed obstacle of the cell.
-#[derive(Debug, Clone)]
-pub struct Obstacle {
-    /// Its name, for errors ("table", "fixture plate", "part").
-    pub name: String,
-    /// Its shape.
-    pub shape: SharedShape,
-    /// Where it is (BF, m).
-    pub bf_from_obstacle: Isometry3<f64>,
-}
 
 /// The arm's physics world.
 pub struct ArmDynamics {
@@ -337,40 +67,6 @@ impl std::fmt::Debug for ArmDynamics {
             .field("clock_s", &self.clock_s)
             .finish()
     }
-}
-
-/// Collision groups: the arm's colliders meet the cell's obstacles, not each other.
-const ARM_GROUP: Group = Group::GROUP_1;
-const OBSTACLE_GROUP: Group = Group::GROUP_2;
-
-/// How far short of the tool tip (m) the tool's collider ends: the felt tip that touches.
-pub const FELT_TIP_M: f64 = 0.003;
-
-fn shape_of(shape: &Shape) -> Option<SharedShape> {
-    match shape {
-        Shape::Box { size } => Some(SharedShape::cuboid(
-            (size[0] / 2.0) as f32,
-            (size[1] / 2.0) as f32,
-            (size[2] / 2.0) as f32,
-        )),
-        // Parry's cylinders and capsules stand on y; URDF's on z.
-        Shape::Cylinder { radius, length } => Some(SharedShape::cylinder(
-            (*length / 2.0) as f32,
-            *radius as f32,
-        )),
-        Shape::Sphere { radius } => Some(SharedShape::ball(*radius as f32)),
-        Shape::Capsule { radius, length } => Some(SharedShape::capsule_y(
-            (*length / 2.0) as f32,
-            *radius as f32,
-        )),
-        // Meshes are drawn, not collided (the IRB 140 URDF here uses primitives).
-        Shape::Mesh { .. } => None,
-    }
-}
-
-/// Parry's y-axis shapes turned to stand on the URDF's z axis.
-fn z_from_y() -> Isometry3<f64> {
-    Isometry3::rotation(Vector3::x() * std::f64::consts::FRAC_PI_2)
 }
 
 impl ArmDynamics {
@@ -525,27 +221,6 @@ impl ArmDynamics {
         Ok(world)
     }
 
-    /// Replaces the cell's obstacles (e.g. after the fixture moved).
-    pub fn set_obstacles(&mut self, obstacles: &[Obstacle]) {
-        for (h, _) in self.obstacles.drain(..) {
-            self.colliders
-                .remove(h, &mut self.islands, &mut self.bodies, false);
-        }
-        for o in obstacles {
-            let c = ColliderBuilder::new(o.shape.clone())
-                .position(o.bf_from_obstacle.cast::<f32>())
-                .sensor(true)
-                .collision_groups(InteractionGroups::new(
-                    OBSTACLE_GROUP,
-                    ARM_GROUP,
-                    InteractionTestMode::And,
-                ))
-                .build();
-            let h = self.colliders.insert(c);
-            self.obstacles.push((h, o.name.clone()));
-        }
-    }
-
     /// Each moving link's body as rapier holds it: pose (BF), centre of mass (BF, m) and
     /// mass (kg), joint 1's first.
     pub fn link_bodies(&self) -> Vec<(Isometry3<f64>, Point3<f64>, f64)> {
@@ -657,43 +332,6 @@ impl ArmDynamics {
             self.integral[i] += ki * (set_q[i] - q[i]) * self.spec.step_s;
         }
         self.q = q;
-    }
-
-    /// The arm–obstacle pairs touching now.
-    fn touching(&self) -> Vec<(ColliderHandle, ColliderHandle)> {
-        let mut out = Vec::new();
-        for (a, _) in &self.arm_colliders {
-            for (b, _) in &self.obstacles {
-                if self.narrow.intersection_pair(*a, *b) == Some(true) {
-                    out.push((*a, *b));
-                }
-            }
-        }
-        out
-    }
-
-    /// The first arm collider touching an obstacle, as an error naming both; pairs in
-    /// `excused` (touching when the move began, being backed out of) are passed over.
-    fn check_contacts_except(&self, excused: &[(ColliderHandle, ColliderHandle)]) -> Result<()> {
-        for (a, link) in &self.arm_colliders {
-            for (b, name) in &self.obstacles {
-                if excused.contains(&(*a, *b)) {
-                    continue;
-                }
-                if self.narrow.intersection_pair(*a, *b) == Some(true) {
-                    let p = self.bodies[self.colliders[*a].parent().expect("parent")]
-                        .translation()
-                        .cast::<f64>();
-                    return Err(Error::Collision {
-                        link: link.clone(),
-                        obstacle: name.clone(),
-                        joints_deg: self.q.map(f64::to_degrees),
-                        near_bf_m: [p.x, p.y, p.z],
-                    });
-                }
-            }
-        }
-        Ok(())
     }
 
     /// Runs `trajectory` from the arm's present state until it has settled at its end;

@@ -1,0 +1,141 @@
+//! The twin's cameras: synchronised bursts rendered through the TRUE lenses, or the analytic
+//! sensor's detections (the LED hidden by the arm or tool is not seen); vibration and drift.
+
+use image::RgbImage;
+use nalgebra::Vector2;
+use rand::seq::SliceRandom;
+
+use super::super::analytic::{analytic_cues, analytic_led};
+use super::super::occlusion::line_of_sight_blocked;
+use super::super::sensor::BurstDraw;
+use super::{Epoch, SensorMode, TwinWorld};
+use crate::engine::{cues_in_burst, led_in_burst};
+use crate::error::{Error, Result};
+
+/// The analytic sensor's line of sight to the LED ends this far (m) short of the LED's surface,
+/// so that the LED's own mount does not count as hiding it.
+pub(super) const LED_SIGHT_MARGIN_M: f64 = 0.002;
+
+impl TwinWorld {
+    /// What a bystander sees of the cell now (the TRUE state: for pictures, not for the
+    /// engine), the LED lit or not.
+    pub fn bystander_frame(
+        &self,
+        bystander: &super::super::bystander::Bystander,
+        led_on: bool,
+    ) -> Result<RgbImage> {
+        bystander.frame(&self.cell.drawables(&self.truth, led_on)?)
+    }
+
+    /// A burst of camera `cam` (rendered mode only), exposed with the other cameras' (one
+    /// synchronised exposure: the first capture of each camera shares the blink phase,
+    /// vibration and drift, a second capture or a move starts a new one); the clock advances
+    /// by a burst's frames once per exposure.
+    pub fn capture_burst(&mut self, cam: usize) -> Result<Vec<RgbImage>> {
+        let draw = self.burst_draw(cam)?;
+        self.cell.render_burst(cam, &self.truth, &draw)
+    }
+
+    /// The burst draw of camera `cam`: the current epoch's if this camera has not used it,
+    /// else a new epoch's (drawn at the current clock, which then advances by the burst).
+    /// Each camera gets its own sensor-noise stream.
+    pub(super) fn burst_draw(&mut self, cam: usize) -> Result<BurstDraw> {
+        let fps = self.camera(cam)?.fps;
+        let fresh = self
+            .epoch
+            .as_ref()
+            .is_none_or(|e| e.used.get(cam).copied().unwrap_or(true));
+        if fresh {
+            let drift = self.drift();
+            let draw = self.cell.draw_burst(&mut self.rng, self.clock_s, drift);
+            self.clock_s += self.cell.scene.led.burst_frames as f64 / fps;
+            self.epoch = Some(Epoch {
+                draw,
+                used: vec![false; self.cell.cameras.len()],
+            });
+        }
+        let e = self.epoch.as_mut().expect("set above");
+        e.used[cam] = true;
+        let mut draw = e.draw;
+        draw.noise_seed ^= (cam as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        Ok(draw)
+    }
+
+    /// The LED's position in camera `cam` (px), or None when it is not seen.
+    pub fn observe_led(&mut self, cam: usize) -> Result<Option<Vector2<f64>>> {
+        match self.mode {
+            SensorMode::Rendered => {
+                let frames = self.capture_burst(cam)?;
+                led_in_burst(&frames)
+            }
+            SensorMode::Analytic => {
+                let model = self.camera(cam)?.true_model;
+                let draw = self.burst_draw(cam)?;
+                let uv = analytic_led(
+                    &self.cell.scene,
+                    cam,
+                    &model,
+                    &self.truth.led_bf,
+                    &draw,
+                    &mut self.rng,
+                );
+                // Hidden by the arm or the tool: as the rendered frames would show it.
+                let blocked = line_of_sight_blocked(
+                    &self.cell.drawables(&self.truth, true)?,
+                    &model.c,
+                    &self.truth.led_bf,
+                    self.cell.scene.led.radius_m + LED_SIGHT_MARGIN_M,
+                );
+                Ok(if blocked { None } else { uv })
+            }
+        }
+    }
+
+    /// The cues' positions in camera `cam` (px), most often detected first (rendered; the
+    /// mean over every third frame of a burst) or in the fixture's order (analytic); the ones
+    /// not seen are left out.
+    pub fn observe_cues(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
+        match self.mode {
+            SensorMode::Rendered => {
+                let frames = self.capture_burst(cam)?;
+                Ok(cues_in_burst(&frames))
+            }
+            SensorMode::Analytic => {
+                let model = self.camera(cam)?.true_model;
+                let draw = self.burst_draw(cam)?;
+                let mut cues: Vec<Vector2<f64>> = analytic_cues(
+                    &self.cell.scene,
+                    cam,
+                    &model,
+                    &self.truth.bf_from_pf,
+                    &self.truth.cues_bf,
+                    &draw,
+                    &mut self.rng,
+                )
+                .into_iter()
+                .flatten()
+                .collect();
+                // In no particular order, as a detector reports them: the engine must match
+                // the cues to the design itself, without rendering too.
+                cues.shuffle(&mut self.cue_order_rng);
+                Ok(cues)
+            }
+        }
+    }
+
+    pub(super) fn camera(&self, cam: usize) -> Result<&super::super::cell_render::TwinCamera> {
+        self.cell
+            .cameras
+            .get(cam)
+            .ok_or_else(|| Error::InvalidArgument {
+                name: "camera".into(),
+                message: format!("no camera {cam}: the scene has {}", self.cell.cameras.len()),
+            })
+    }
+
+    /// The slow drift of the support so far: `drift_px` over a 5-minute teach run, along u.
+    pub(super) fn drift(&self) -> (f64, f64) {
+        let d = self.cell.scene.vibration.drift_px * (self.clock_s / 300.0).min(1.0);
+        (d, 0.5 * d)
+    }
+}

@@ -1,0 +1,60 @@
+//! Merging the shards of a study run on a cluster (`teachless study merge`).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use super::summary::{write_plots, write_summary, StudySummary};
+use super::trial::{jsonl, read_trials, TrialRecord};
+use crate::atomic_file::write_atomic;
+use crate::error::{Error, Result};
+
+/// A record's identity in a study: its trial, and the sweep value or variant it ran with.
+type RecordKey = (usize, Option<(String, u64)>, Option<String>);
+
+fn record_key(r: &TrialRecord) -> RecordKey {
+    (
+        r.trial,
+        r.vary.as_ref().map(|v| (v.key.clone(), v.value.to_bits())),
+        r.variant.clone(),
+    )
+}
+
+/// Merges the `trials.jsonl` of shard folders into `out`: every record once (a trial with its
+/// sweep value or variant; one found in two folders must have the same seed, else the shards
+/// are of different studies), then the summary and the pictures (`scene`: the study's).
+pub fn merge_studies(dirs: &[PathBuf], out: &Path, scene: &Path) -> Result<StudySummary> {
+    let mut by_trial: BTreeMap<RecordKey, TrialRecord> = BTreeMap::new();
+    for d in dirs {
+        for r in read_trials(&d.join("trials.jsonl"))? {
+            if let Some(prev) = by_trial.get(&record_key(&r)) {
+                if prev.seed != r.seed {
+                    return Err(Error::InvalidArgument {
+                        name: "merge".into(),
+                        message: format!(
+                            "trial {} appears with two seeds ({} and {}): shards of different studies?",
+                            r.trial, prev.seed, r.seed
+                        ),
+                    });
+                }
+                continue;
+            }
+            by_trial.insert(record_key(&r), r);
+        }
+    }
+    if by_trial.is_empty() {
+        return Err(Error::InvalidArgument {
+            name: "merge".into(),
+            message: "no trials found in the given folders".into(),
+        });
+    }
+    std::fs::create_dir_all(out).map_err(|source| Error::Io {
+        path: out.to_path_buf(),
+        source,
+    })?;
+    let records: Vec<TrialRecord> = by_trial.into_values().collect();
+    write_atomic(&out.join("trials.jsonl"), jsonl(&records).as_bytes())?;
+    let wall: f64 = records.iter().map(|r| r.wall_s).sum();
+    let summary = write_summary(out, &records, wall)?;
+    write_plots(out, &records, scene)?;
+    Ok(summary)
+}

@@ -1,0 +1,211 @@
+//! Precision studies: many trials of the whole method on the twin, each with its own fixture
+//! placement and noise realisation drawn from its own seed, run in parallel and written as
+//! they finish, so that a study can be interrupted, resumed, split into shards on a cluster
+//! and merged.
+//!
+//! A trial is a rehearsal without the operator's fixture move: preplan → detection → teach →
+//! repeat (and the same path with straight moves for the drawn-path comparison). Its seed is
+//! `trial_seed(study_seed, index)`, so any trial can be re-run alone (`teachless rehearse
+//! --seed`) and the result does not depend on which shard or thread ran it.
+
+mod merge;
+mod summary;
+mod sweep;
+mod trial;
+
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use crate::atomic_file::write_atomic;
+use crate::error::{Error, Result};
+use crate::sim::SensorMode;
+pub use merge::merge_studies;
+pub use summary::{
+    summarise, summary_csv, write_plots, write_summary, StudySummary, TargetSummary,
+};
+pub use sweep::{sweep_points, Sweep, SweepPoint};
+use trial::jsonl;
+pub use trial::{read_trials, run_trial, trial_seed, TrialRecord, TrialTarget, VaryValue};
+
+/// What a study runs.
+#[derive(Debug, Clone)]
+pub struct StudyOptions {
+    /// The scene.
+    pub scene: PathBuf,
+    /// Trials in the whole study.
+    pub trials: usize,
+    /// Worker threads (0: one per core).
+    pub jobs: usize,
+    /// The study's seed.
+    pub seed: u64,
+    /// Rendered or analytic.
+    pub sensor: SensorMode,
+    /// This run's shard `(k, n)`: trials with `index % n == k - 1` (1-based k).
+    pub shard: (usize, usize),
+    /// Skip trials already in the output's `trials.jsonl`.
+    pub resume: bool,
+    /// Scene values to sweep, one at a time, each over `vary_steps` values.
+    pub vary: Vec<Sweep>,
+    /// Values per sweep.
+    pub vary_steps: usize,
+    /// Also run every trial without refinement during the approach (the ablation; the
+    /// calibrated-once baseline is in every trial already).
+    pub ablation: bool,
+    /// The output folder.
+    pub out: PathBuf,
+    /// When set (by Ctrl-C, see [`crate::interrupt`]), no further trial starts; the running
+    /// ones finish and are kept, and the study ends with [`Error::Interrupted`]. None: never.
+    pub interrupt: Option<Arc<AtomicBool>>,
+}
+
+/// Runs a study (or this run's shard of it): the trials not yet in `trials.jsonl` (with
+/// `resume`) in parallel, each appended to it as it finishes; then the summary of every trial
+/// in the file. `progress(done, total)` is called after each trial.
+pub fn run_study(
+    options: &StudyOptions,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<StudySummary> {
+    let (k, n) = options.shard;
+    if n == 0 || k == 0 || k > n {
+        return Err(Error::InvalidArgument {
+            name: "shard".into(),
+            message: format!("{k}/{n}: needs 1 ≤ K ≤ N"),
+        });
+    }
+    if options.trials == 0 {
+        return Err(Error::InvalidArgument {
+            name: "trials".into(),
+            message: "must be at least 1".into(),
+        });
+    }
+    let io = |source, path: &Path| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    std::fs::create_dir_all(&options.out).map_err(|e| io(e, &options.out))?;
+    let path = options.out.join("trials.jsonl");
+    let existing = read_trials(&path)?;
+    if !existing.is_empty() && !options.resume {
+        return Err(Error::InvalidArgument {
+            name: "out".into(),
+            message: format!(
+                "{} already holds {} trials: pass --resume to add to them, or another --out",
+                path.display(),
+                existing.len()
+            ),
+        });
+    }
+    let seed_of = |g: usize| trial_seed(options.seed, g % options.trials);
+    let vary_of = |g: usize| -> Option<VaryValue> {
+        let j = g.checked_sub(options.trials)? / options.trials;
+        let sweep = options.vary.get(j / options.vary_steps.max(1))?;
+        Some(VaryValue {
+            key: sweep.key.clone(),
+            value: sweep.value(j % options.vary_steps.max(1), options.vary_steps),
+        })
+    };
+    let swept = options.trials * (1 + options.vary.len() * options.vary_steps);
+    let total = swept + if options.ablation { options.trials } else { 0 };
+    let variant_of = |g: usize| (g >= swept).then(|| "no_refit".to_string());
+    if let Some(r) = existing.iter().find(|r| {
+        r.seed != seed_of(r.trial) || r.vary != vary_of(r.trial) || r.variant != variant_of(r.trial)
+    }) {
+        return Err(Error::InvalidArgument {
+            name: "seed".into(),
+            message: format!(
+                "trial {} in {} was run with another study seed or sweep",
+                r.trial,
+                path.display()
+            ),
+        });
+    }
+    // Rewrite the file without a cut-short last line before appending.
+    write_atomic(&path, jsonl(&existing).as_bytes())?;
+    let done: std::collections::HashSet<usize> = existing.iter().map(|r| r.trial).collect();
+    let todo: Vec<usize> = (0..total)
+        .filter(|i| i % n == k - 1 && !done.contains(i))
+        .collect();
+    // Every swept value must make a valid scene before any trial runs.
+    for sweep in &options.vary {
+        for j in 0..options.vary_steps {
+            crate::sim::Scene::load_with(
+                &options.scene,
+                &[(sweep.key.clone(), sweep.value(j, options.vary_steps))],
+            )?;
+        }
+    }
+    let file = std::sync::Mutex::new(
+        std::fs::OpenOptions::new()
+            .append(true)
+            .open(&path)
+            .map_err(|e| io(e, &path))?,
+    );
+    let count = std::sync::atomic::AtomicUsize::new(0);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(options.jobs)
+        .build()
+        .map_err(|e| Error::Output {
+            what: format!("starting {} worker threads", options.jobs),
+            message: e.to_string(),
+        })?;
+    let started = Instant::now();
+    let stopped = || {
+        options
+            .interrupt
+            .as_ref()
+            .is_some_and(|f| f.load(Ordering::SeqCst))
+    };
+    let results: Vec<Result<Option<TrialRecord>>> = pool.install(|| {
+        todo.par_iter()
+            .map(|&i| {
+                if stopped() {
+                    return Ok(None);
+                }
+                let r = run_trial(
+                    &options.scene,
+                    options.sensor,
+                    i,
+                    seed_of(i),
+                    vary_of(i),
+                    variant_of(i),
+                )?;
+                let mut line = serde_json::to_string(&r).expect("record serialises");
+                line.push('\n');
+                {
+                    // A worker that panicked holding the file leaves it whole line by line.
+                    let mut f = file.lock().unwrap_or_else(|e| e.into_inner());
+                    f.write_all(line.as_bytes())
+                        .and_then(|_| f.flush())
+                        .map_err(|e| io(e, &path))?;
+                }
+                let c = count.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
+                progress(c, todo.len());
+                Ok(Some(r))
+            })
+            .collect()
+    });
+    let ran = results.into_iter().collect::<Result<Vec<_>>>()?;
+    let mut all = read_trials(&path)?;
+    all.sort_by_key(|r| r.trial);
+    let wall = started.elapsed().as_secs_f64();
+    if ran.iter().any(Option::is_none) {
+        return Err(Error::Interrupted {
+            what: "study".into(),
+            message: format!(
+                "{} trials of {} are in {} (this run finished {}); run again with --resume for the rest",
+                all.len(),
+                (0..total).filter(|i| i % n == k - 1).count(),
+                path.display(),
+                ran.iter().flatten().count()
+            ),
+        });
+    }
+    let summary = write_summary(&options.out, &all, wall)?;
+    write_plots(&options.out, &all, &options.scene)?;
+    Ok(summary)
+}
