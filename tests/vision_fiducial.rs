@@ -87,7 +87,8 @@ fn cue_centres_within_0_1_px_rms_and_at_least_as_exact_as_opencv() {
         "fiducial centre error: {ours_rms:.4} px RMS over {} cues",
         ours.len()
     );
-    assert!(ours_rms < 0.1, "{ours_rms} px RMS");
+    // Measured 0.020 px RMS (seeded frames).
+    assert!(ours_rms < 0.03, "{ours_rms} px RMS");
 
     // OpenCV's SimpleBlobDetector on the same frames (white blobs, default filters otherwise).
     let python = common::PYTHON;
@@ -134,8 +135,9 @@ fn cue_centres_within_0_1_px_rms_and_at_least_as_exact_as_opencv() {
     }
     let theirs_rms = rms(&theirs);
     eprintln!("OpenCV SimpleBlobDetector on the same frames: {theirs_rms:.4} px RMS");
+    // Measured: ours 0.020 px, OpenCV's 0.069 px — a gap of more than 3×; asserted 2×.
     assert!(
-        ours_rms <= theirs_rms,
+        2.0 * ours_rms <= theirs_rms,
         "ours {ours_rms} vs OpenCV {theirs_rms}"
     );
 }
