@@ -362,3 +362,99 @@ const P95_MM: f64 = 1.063;
 const BASELINE_P95_MM: f64 = 1.691;
 const NO_REFIT_P95_MM: f64 = 1.692;
 const SPREAD_MM: f64 = 2.100;
+
+/// Bad study input, each a reproduction from the hostile-input review: a clear error naming
+/// what is wrong, and nothing left behind.
+#[test]
+fn bad_study_input_is_refused_before_anything_is_written() {
+    use teachless::study::{effective_jobs, Sweep};
+    // --jobs beyond the machine is capped at its parallelism (100 000 threads once exhausted
+    // it), 0 is one per core.
+    let cores = std::thread::available_parallelism().unwrap().get();
+    assert_eq!(effective_jobs(100_000), cores);
+    assert_eq!(effective_jobs(0), cores);
+    assert_eq!(effective_jobs(1), 1);
+    let sweep = Sweep::parse("teach.alpha=0.3..0.6").unwrap();
+    let cases: Vec<(&str, Box<dyn Fn(&mut StudyOptions)>, &str)> = vec![
+        (
+            "steps0",
+            Box::new(|o| {
+                o.vary = vec![Sweep::parse("teach.alpha=0.3..0.6").unwrap()];
+                o.vary_steps = 0;
+            }),
+            "vary-steps",
+        ),
+        (
+            "twice",
+            Box::new(move |o| o.vary = vec![sweep.clone(), sweep.clone()]),
+            "swept twice",
+        ),
+        (
+            "shard",
+            Box::new(|o| {
+                o.trials = 2;
+                o.shard = (5, 5);
+            }),
+            "holds no trial",
+        ),
+        (
+            "scene",
+            Box::new(|o| o.scene = PathBuf::from("/nonexistent/scene.toml")),
+            "scene.toml",
+        ),
+        (
+            "bogus",
+            Box::new(|o| o.vary = vec![Sweep::parse("cameras.0.bogus=1..2").unwrap()]),
+            "bogus",
+        ),
+    ];
+    for (name, change, want) in cases {
+        let d = out(&format!("bad-{name}"));
+        let mut o = options(d.clone(), 2, 1);
+        change(&mut o);
+        let e = run_study(&o, &|_, _| {}).unwrap_err().to_string();
+        assert!(e.contains(want), "{name}: expected `{want}` in: {e}");
+        assert!(
+            !d.join("trials.jsonl").exists(),
+            "{name}: a failed study left trials.jsonl"
+        );
+    }
+    // A swept key the scene leaves to its default: its default's shape (an array) is kept.
+    let s = teachless::sim::Scene::load_with(&scene(), &[("teach.preplan_grid.0".into(), 3.0)])
+        .unwrap();
+    assert_eq!(s.teach.preplan_grid[0], 3);
+    // Merging a folder that holds no study is an error naming it.
+    let d = out("merge-missing");
+    let e = merge_studies(&[d.join("nothing")], &d.join("all"), &scene())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("no trials.jsonl"), "{e}");
+}
+
+/// A trial line duplicated in `trials.jsonl` counts once on resume; two different records of
+/// one trial are an error naming it.
+#[test]
+fn a_duplicated_trial_line_counts_once() {
+    let d = out("dup");
+    let o = options(d.clone(), 2, 2);
+    run_study(&o, &|_, _| {}).unwrap();
+    let path = d.join("trials.jsonl");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let first = text.lines().next().unwrap().to_string();
+    std::fs::write(&path, format!("{text}{first}\n")).unwrap();
+    let mut resume = options(d.clone(), 2, 2);
+    resume.resume = true;
+    let s = run_study(&resume, &|_, _| {}).unwrap();
+    assert_eq!(s.trials, 2);
+    assert_eq!(
+        read_trials(&path).unwrap().len(),
+        2,
+        "the file is rewritten once each"
+    );
+    // The same trial with another result.
+    let changed = first.replacen("\"error_mm\":", "\"error_mm\":9", 1);
+    std::fs::write(&path, format!("{text}{changed}\n")).unwrap();
+    let e = run_study(&resume, &|_, _| {}).unwrap_err().to_string();
+    assert!(e.contains("appears twice"), "{e}");
+    let _ = std::fs::remove_dir_all(d);
+}

@@ -37,7 +37,7 @@ pub struct StudyArgs {
     /// Trials in the whole study.
     #[arg(long, default_value_t = 20)]
     pub trials: usize,
-    /// Worker threads (0: one per core).
+    /// Worker threads (0: one per core; capped at the cores, as trials are CPU-bound).
     #[arg(long, default_value_t = 0)]
     pub jobs: usize,
     /// The study's seed (each trial's seed follows from it and the trial's index).
@@ -120,10 +120,17 @@ pub fn run(args: StudyArgs) -> anyhow::Result<()> {
         return Ok(());
     }
     let out = args.out.context("--out is required")?;
+    let jobs = crate::study::effective_jobs(args.jobs);
+    if args.jobs > jobs {
+        eprintln!(
+            "note: --jobs {} capped at {jobs}, the threads this machine runs at once (trials are CPU-bound)",
+            args.jobs
+        );
+    }
     let options = StudyOptions {
         scene: args.scene,
         trials: args.trials,
-        jobs: args.jobs,
+        jobs,
         seed: args.seed,
         sensor: match args.sensor {
             StudySensor::Rendered => SensorMode::Rendered,

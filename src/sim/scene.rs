@@ -281,6 +281,9 @@ impl Scene {
             })?);
             doc = merged_with_design(path, &rel, doc)?;
         }
+        if !overrides.is_empty() {
+            with_teach_defaults(&mut doc)?;
+        }
         let added = apply_overrides(&mut doc, overrides)?;
         let parse = |doc: toml::Value| -> Result<Scene> {
             doc.try_into().map_err(|e: toml::de::Error| Error::Parse {
@@ -675,4 +678,26 @@ fn apply_overrides(doc: &mut toml::Value, overrides: &[(String, f64)]) -> Result
         };
     }
     Ok(added)
+}
+
+/// Fills the document's `[teach]` with the defaults of every key it leaves out, so that a
+/// swept key the file does not give (`teach.preplan_grid.0`) has its default's shape to
+/// change.
+fn with_teach_defaults(doc: &mut toml::Value) -> Result<()> {
+    let defaults = toml::Value::try_from(TeachConfig::default()).map_err(|e| Error::Output {
+        what: "the [teach] defaults".into(),
+        message: e.to_string(),
+    })?;
+    let toml::Value::Table(root) = doc else {
+        return Ok(());
+    };
+    let teach = root
+        .entry("teach")
+        .or_insert_with(|| toml::Value::Table(Default::default()));
+    if let (toml::Value::Table(t), toml::Value::Table(d)) = (teach, defaults) {
+        for (k, v) in d {
+            t.entry(k).or_insert(v);
+        }
+    }
+    Ok(())
 }

@@ -9,9 +9,9 @@ mod rehearsal;
 mod stats;
 
 pub use monte_carlo::{
-    merge_studies, read_trials, run_study, run_trial, summarise, summary_csv, sweep_points,
-    trial_seed, write_summary, StudyOptions, StudySummary, Sweep, SweepPoint, TargetSummary,
-    TrialRecord, TrialTarget, VaryValue,
+    effective_jobs, merge_studies, read_trials, run_study, run_trial, summarise, summary_csv,
+    sweep_points, trial_seed, write_summary, StudyOptions, StudySummary, Sweep, SweepPoint,
+    TargetSummary, TrialRecord, TrialTarget, VaryValue,
 };
 pub use path_deviation::{deviation_on_curved, ideal_tip_path, Deviation, IdealPath};
 pub use plots::{error_histograms, error_vs_step, fig5_top_view, sweep_plot};

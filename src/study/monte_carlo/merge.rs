@@ -25,7 +25,14 @@ fn record_key(r: &TrialRecord) -> RecordKey {
 pub fn merge_studies(dirs: &[PathBuf], out: &Path, scene: &Path) -> Result<StudySummary> {
     let mut by_trial: BTreeMap<RecordKey, TrialRecord> = BTreeMap::new();
     for d in dirs {
-        for r in read_trials(&d.join("trials.jsonl"))? {
+        let file = d.join("trials.jsonl");
+        if !file.is_file() {
+            return Err(Error::InvalidArgument {
+                name: "merge".into(),
+                message: format!("{} has no trials.jsonl: not a study folder", d.display()),
+            });
+        }
+        for r in read_trials(&file)? {
             if let Some(prev) = by_trial.get(&record_key(&r)) {
                 if prev.seed != r.seed {
                     return Err(Error::InvalidArgument {

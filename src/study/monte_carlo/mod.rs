@@ -83,13 +83,47 @@ pub fn run_study(
             message: "must be at least 1".into(),
         });
     }
+    if !options.vary.is_empty() && options.vary_steps == 0 {
+        return Err(Error::InvalidArgument {
+            name: "vary-steps".into(),
+            message: "is 0: a sweep needs at least one value".into(),
+        });
+    }
+    for (i, sweep) in options.vary.iter().enumerate() {
+        if options.vary[..i].iter().any(|o| o.key == sweep.key) {
+            return Err(Error::InvalidArgument {
+                name: "vary".into(),
+                message: format!("`{}` is swept twice: give each key once", sweep.key),
+            });
+        }
+    }
+    let in_shard = (0..options.trials).filter(|i| i % n == k - 1).count();
+    if in_shard == 0 {
+        return Err(Error::InvalidArgument {
+            name: "shard".into(),
+            message: format!(
+                "{k}/{n} holds no trial of {}: use at most {} shards",
+                options.trials, options.trials
+            ),
+        });
+    }
+    // The scene and every swept value must make a valid scene before anything is written.
+    crate::sim::Scene::load(&options.scene)?;
+    for sweep in &options.vary {
+        for j in 0..options.vary_steps {
+            crate::sim::Scene::load_with(
+                &options.scene,
+                &[(sweep.key.clone(), sweep.value(j, options.vary_steps))],
+            )?;
+        }
+    }
     let io = |source, path: &Path| Error::Io {
         path: path.to_path_buf(),
         source,
     };
     std::fs::create_dir_all(&options.out).map_err(|e| io(e, &options.out))?;
     let path = options.out.join("trials.jsonl");
-    let existing = read_trials(&path)?;
+    let existing = unique_records(read_trials(&path)?, &path)?;
     if !existing.is_empty() && !options.resume {
         return Err(Error::InvalidArgument {
             name: "out".into(),
@@ -130,15 +164,6 @@ pub fn run_study(
     let todo: Vec<usize> = (0..total)
         .filter(|i| i % n == k - 1 && !done.contains(i))
         .collect();
-    // Every swept value must make a valid scene before any trial runs.
-    for sweep in &options.vary {
-        for j in 0..options.vary_steps {
-            crate::sim::Scene::load_with(
-                &options.scene,
-                &[(sweep.key.clone(), sweep.value(j, options.vary_steps))],
-            )?;
-        }
-    }
     let file = std::sync::Mutex::new(
         std::fs::OpenOptions::new()
             .append(true)
@@ -146,11 +171,14 @@ pub fn run_study(
             .map_err(|e| io(e, &path))?,
     );
     let count = std::sync::atomic::AtomicUsize::new(0);
+    // Trials are CPU-bound: more threads than cores add only memory and contention (100 000
+    // threads once exhausted the machine before the first trial ran), so --jobs is capped at
+    // the machine's parallelism.
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(options.jobs)
+        .num_threads(effective_jobs(options.jobs))
         .build()
         .map_err(|e| Error::Output {
-            what: format!("starting {} worker threads", options.jobs),
+            what: format!("starting {} worker threads", effective_jobs(options.jobs)),
             message: e.to_string(),
         })?;
     let started = Instant::now();
@@ -208,4 +236,38 @@ pub fn run_study(
     let summary = write_summary(&options.out, &all, wall)?;
     write_plots(&options.out, &all, &options.scene)?;
     Ok(summary)
+}
+
+/// The worker threads a study uses for `jobs` (0: one per core): never more than the machine
+/// runs at once (`std::thread::available_parallelism`).
+pub fn effective_jobs(jobs: usize) -> usize {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if jobs == 0 {
+        cores
+    } else {
+        jobs.min(cores)
+    }
+}
+
+/// The records of `trials.jsonl` with a record repeated word for word kept once (a line
+/// duplicated by hand or by a tool); two different records of one trial, sweep value and
+/// variant are an error naming the trial.
+fn unique_records(records: Vec<TrialRecord>, path: &Path) -> Result<Vec<TrialRecord>> {
+    let mut out: Vec<TrialRecord> = Vec::with_capacity(records.len());
+    for r in records {
+        let same =
+            |o: &TrialRecord| o.trial == r.trial && o.vary == r.vary && o.variant == r.variant;
+        match out.iter().find(|o| same(o)) {
+            None => out.push(r),
+            Some(o) if o.seed == r.seed && o.targets == r.targets => {}
+            Some(_) => {
+                return Err(Error::Parse {
+                    path: path.to_path_buf(),
+                    line: 0,
+                    message: format!("trial {} appears twice with different results", r.trial),
+                })
+            }
+        }
+    }
+    Ok(out)
 }
