@@ -324,3 +324,61 @@ fn a_module_name_that_rapid_would_refuse_is_an_error() {
     assert!(err.contains("2fast") && err.contains("identifier"), "{err}");
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// A damaged or hand-edited program is refused before anything is exported, naming what is
+/// wrong (reproductions from the hostile-input review): a fixture quaternion of norm 2 (it was
+/// copied into `wobjdata`), joints beyond the arm's limits (10 rad became `cfx=4`), an unknown
+/// key, and `--out` naming the program itself (it overwrote the taught program).
+#[test]
+fn a_damaged_program_is_refused_and_never_overwritten() {
+    let (_, out) = rehearsed();
+    let program_path = out.join("program/program.json");
+    let good = std::fs::read_to_string(&program_path).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&good).unwrap();
+    let export = |path: &std::path::Path, to: &std::path::Path| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_teachless"))
+            .args(["export", "rapid", "--program"])
+            .arg(path)
+            .arg("--out")
+            .arg(to)
+            .arg("--scene")
+            .arg(root().join("scenes/glue_cell.toml"))
+            .output()
+            .unwrap()
+    };
+    // --out = --program: refused, and the program is untouched.
+    let o = export(&program_path, &program_path);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("overwrite the taught program"));
+    assert_eq!(std::fs::read_to_string(&program_path).unwrap(), good);
+    let cases: Vec<(Box<dyn Fn(&mut serde_json::Value)>, &str)> = vec![
+        (
+            Box::new(|v| {
+                let q = &mut v["fixture"]["bf_from_pf"]["rotation"];
+                for k in 0..4 {
+                    q[k] = serde_json::json!(q[k].as_f64().unwrap() * 2.0);
+                }
+            }),
+            "fixture.bf_from_pf",
+        ),
+        (
+            Box::new(|v| v["targets"][3]["joints_rad"][2] = serde_json::json!(10.0)),
+            "bead04",
+        ),
+        (
+            Box::new(|v| v["targets"][0]["note"] = serde_json::json!("hand-edited")),
+            "unknown field `note`",
+        ),
+    ];
+    for (k, (spoil, want)) in cases.iter().enumerate() {
+        let mut bad = v.clone();
+        spoil(&mut bad);
+        let p = out.join(format!("bad{k}.json"));
+        std::fs::write(&p, serde_json::to_string(&bad).unwrap()).unwrap();
+        let o = export(&p, &out.join(format!("bad{k}.mod")));
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(want), "case {k}: {err}");
+        assert!(!out.join(format!("bad{k}.mod")).exists());
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}

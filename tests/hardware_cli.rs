@@ -276,3 +276,33 @@ fn recorded_bursts_replay_in_order_and_the_end_is_a_clear_error() {
         .to_string();
     assert!(e.contains("middle"), "{e}");
 }
+
+/// A live cell with one camera is refused before anything moves, even in a dry run (it passed).
+#[test]
+fn a_cell_with_one_camera_is_refused() {
+    let dir = tmp("onecam");
+    let design = std::fs::read_to_string(root().join("scenes/glue_cell_design.toml")).unwrap();
+    let a = design.find("[[cameras]]\nname = \"right\"").unwrap();
+    let b = design.find("[table]").unwrap();
+    let one = format!("{}{}", &design[..a], &design[b..])
+        .replace("\"../", &format!("\"{}/", root().display()));
+    let design_path = dir.join("one_camera_design.toml");
+    std::fs::write(&design_path, one).unwrap();
+    let cell = cell_file(&dir, &dir.join("no-robot-here"), true);
+    let text = std::fs::read_to_string(&cell).unwrap().replace(
+        &format!("{:?}", root().join("scenes/glue_cell_design.toml")),
+        &format!("{design_path:?}"),
+    );
+    std::fs::write(&cell, text).unwrap();
+    let out = bin()
+        .args(["run", "--hardware", "--dry-run", "--cell"])
+        .arg(&cell)
+        .arg("--out")
+        .arg(dir.join("out"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("stereo needs at least two"), "{err}");
+    assert!(!dir.join("out").exists());
+}

@@ -26,6 +26,7 @@ pub const CAHVOR_PARAMS: usize = 18;
 /// A CAHVOR camera model. `C` in m (world frame, BF in teachless); `A` and `O` unit vectors;
 /// `H`, `V` in px; `R = (r0, r1, r2)` dimensionless.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Cahvor {
     /// Entrance pupil (m).
     pub c: Vector3<f64>,

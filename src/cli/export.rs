@@ -43,11 +43,26 @@ pub struct ExportArgs {
 
 /// Runs `teachless export`.
 pub fn run(args: ExportArgs) -> anyhow::Result<()> {
+    let same = |a: &std::path::Path, b: &std::path::Path| {
+        a == b
+            || matches!((std::fs::canonicalize(a), std::fs::canonicalize(b)), (Ok(x), Ok(y)) if x == y)
+    };
+    anyhow::ensure!(
+        !same(&args.out, &args.program),
+        "--out {} is the program itself: the export would overwrite the taught program",
+        args.out.display()
+    );
     let program = TaughtProgram::load(&args.program)?;
     let scene = Scene::load(&args.scene)?;
     let arm = OpwArm::new(SerialChain::from_urdf_file(
         &scene.resolve(&scene.robot.urdf),
     )?)?;
+    // The controller would refuse joints outside the arm's limits; say which target first.
+    for t in &program.targets {
+        arm.chain
+            .check_limits(&t.joints_rad)
+            .map_err(|e| anyhow::anyhow!("{}: target {:?}: {e}", args.program.display(), t.id))?;
+    }
     let text = match args.format {
         ExportFormat::Rapid => {
             let options = RapidOptions {

@@ -29,6 +29,7 @@ const MAX_SHAPE_ERROR_M: f64 = 0.008;
 
 /// The fixture as the cameras see it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct FixtureEstimate {
     /// The paper's `H_p`: PF → BF.
     pub bf_from_pf: Isometry3<f64>,

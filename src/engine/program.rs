@@ -20,6 +20,7 @@ pub const PROGRAM_VERSION: u32 = 1;
 
 /// One taught target.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct TaughtTarget {
     /// The target's id.
     pub id: String,
@@ -42,6 +43,7 @@ pub struct TaughtTarget {
 
 /// A target that could not be taught, and why.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SkippedTarget {
     /// The target's id.
     pub id: String,
@@ -51,6 +53,7 @@ pub struct SkippedTarget {
 
 /// One camera's model in the program.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ProgramCamera {
     /// The camera's name.
     pub name: String,
@@ -64,6 +67,7 @@ pub struct ProgramCamera {
 
 /// The taught program.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct TaughtProgram {
     /// Format version ([`PROGRAM_VERSION`]).
     pub version: u32,
@@ -118,16 +122,29 @@ impl TaughtProgram {
                 .validate()
                 .map_err(|e| bad(format!("camera {:?}: {e}", c.name)))?;
         }
-        for t in &self.targets {
-            let p = &t.bf_from_tool;
-            let finite = p.translation.vector.iter().all(|v| v.is_finite())
+        // A pose read from the file: finite, its quaternion of unit length (serde takes any).
+        let pose_ok = |p: &nalgebra::Isometry3<f64>| {
+            p.translation.vector.iter().all(|v| v.is_finite())
                 && p.rotation.coords.iter().all(|v| v.is_finite())
-                && t.joints_rad.iter().all(|v| v.is_finite());
-            if !finite || (p.rotation.coords.norm() - 1.0).abs() > 1e-6 {
+                && (p.rotation.coords.norm() - 1.0).abs() <= 1e-6
+        };
+        if !pose_ok(&self.fixture.bf_from_pf) {
+            return Err(bad(
+                "fixture.bf_from_pf: not finite, or its quaternion is not of unit length".into(),
+            ));
+        }
+        for (k, t) in self.targets.iter().enumerate() {
+            if !pose_ok(&t.bf_from_tool)
+                || !pose_ok(&t.pf_from_tool)
+                || !t.joints_rad.iter().all(|v| v.is_finite())
+            {
                 return Err(bad(format!(
                     "target {:?}: pose or joints not finite, or quaternion not unit",
                     t.id
                 )));
+            }
+            if self.targets[..k].iter().any(|o| o.id == t.id) {
+                return Err(bad(format!("target {:?} appears twice", t.id)));
             }
         }
         Ok(())

@@ -24,6 +24,7 @@ pub enum SampleStage {
 
 /// One LED sample.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Sample {
     /// The LED centre as the controller reports it (nominal kinematics), BF (m).
     pub led_bf_m: Vector3<f64>,
