@@ -1,17 +1,26 @@
 //! Numeric CSV tables, as the CLI reads and writes them.
 //!
-//! Rows of comma-separated numbers; blank lines and `#` comment lines are skipped, and a
-//! first line that is not all numbers is taken as a header and skipped. Every row must have
-//! one of the allowed column counts; errors name the file and line.
+//! Rows of comma-separated numbers; blank lines and `#` comment lines are skipped. The first
+//! row may be a header: every field a name, the expected column names in order (case aside,
+//! e.g. `x,y,z,u,v`). Any other row that is not all numbers is an error naming its line and
+//! field — a typo in the first data row is never taken for a header. Every row must have one
+//! of the allowed column counts, and there must be at least one; errors name the file and
+//! line.
 
 use std::path::Path;
 
 use crate::error::{read_text, Error, Result};
 
-/// Reads a numeric CSV file whose rows have between `min_cols` and `max_cols` columns.
-pub fn read_table(path: &Path, min_cols: usize, max_cols: usize) -> Result<Vec<Vec<f64>>> {
+/// Reads a numeric CSV file whose rows have between `min_cols` and `max_cols` columns, named
+/// `columns` (at least `max_cols` names) for its optional header.
+pub fn read_table(
+    path: &Path,
+    min_cols: usize,
+    max_cols: usize,
+    columns: &[&str],
+) -> Result<Vec<Vec<f64>>> {
     let text = read_text(path)?;
-    parse_table(&text, path, min_cols, max_cols)
+    parse_table(&text, path, min_cols, max_cols, columns)
 }
 
 /// Parses CSV text (see the module docs); `path` names it in errors.
@@ -20,6 +29,7 @@ pub fn parse_table(
     path: &Path,
     min_cols: usize,
     max_cols: usize,
+    columns: &[&str],
 ) -> Result<Vec<Vec<f64>>> {
     let mut rows = Vec::new();
     let mut seen_first = false;
@@ -33,18 +43,39 @@ pub fn parse_table(
             fields.iter().map(|f| f.parse::<f64>()).collect();
         let first = !seen_first;
         seen_first = true;
+        let is_header = || {
+            (min_cols..=max_cols).contains(&fields.len())
+                && fields.len() <= columns.len()
+                && fields
+                    .iter()
+                    .zip(columns)
+                    .all(|(f, c)| f.eq_ignore_ascii_case(c))
+        };
         let values = match parsed {
             Ok(v) => v,
-            Err(_) if first => continue, // header
+            Err(_) if first && is_header() => continue,
             Err(_) => {
                 let bad = fields
                     .iter()
                     .find(|f| f.parse::<f64>().is_err())
                     .unwrap_or(&"");
+                let hint = if first {
+                    format!(
+                        " (a header would be `{}`)",
+                        columns[..max_cols.min(columns.len())].join(",")
+                    )
+                } else {
+                    String::new()
+                };
+                let bad = if bad.is_empty() {
+                    "an empty field (a trailing comma?)".to_string()
+                } else {
+                    format!("`{bad}`")
+                };
                 return Err(Error::Parse {
                     path: path.to_path_buf(),
                     line: i + 1,
-                    message: format!("`{bad}` is not a number"),
+                    message: format!("{bad} is not a number; fields are separated by commas{hint}"),
                 });
             }
         };
@@ -68,6 +99,13 @@ pub fn parse_table(
             });
         }
         rows.push(values);
+    }
+    if rows.is_empty() {
+        return Err(Error::Parse {
+            path: path.to_path_buf(),
+            line: 0,
+            message: "no data rows (only blank lines, comments or a header)".into(),
+        });
     }
     Ok(rows)
 }

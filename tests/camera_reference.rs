@@ -69,8 +69,17 @@ fn mrcal_test_projections_vectors() {
 #[test]
 fn recorded_mrcal_projections() {
     let text = include_str!("reference/mrcal_cahvor_vectors.csv");
-    let rows =
-        teachless::table::parse_table(text, "mrcal_cahvor_vectors.csv".as_ref(), 20, 20).unwrap();
+    let rows = teachless::table::parse_table(
+        text,
+        "mrcal_cahvor_vectors.csv".as_ref(),
+        20,
+        20,
+        &[
+            "fx", "fy", "cx", "cy", "alpha", "beta", "r0", "r1", "r2", "rx", "ry", "rz", "tx",
+            "ty", "tz", "x", "y", "z", "u", "v",
+        ],
+    )
+    .unwrap();
     assert_eq!(rows.len(), 90);
     let mut worst = 0.0f64;
     for r in &rows {

@@ -95,7 +95,9 @@ fn fit_then_project_then_triangulate() {
         .arg(example("stereo_pixels.csv")));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let got = rows(&String::from_utf8(o.stdout).unwrap());
-    let want = teachless::table::read_table(&example("stereo_points_true.csv"), 3, 3).unwrap();
+    let want =
+        teachless::table::read_table(&example("stereo_points_true.csv"), 3, 3, &["x", "y", "z"])
+            .unwrap();
     assert_eq!(got.len(), want.len());
     for (g, w) in got.iter().zip(&want) {
         for k in 0..3 {
@@ -172,7 +174,25 @@ fn errors_name_the_file_and_line_and_exit_non_zero() {
         .arg(example("right_true.cahvor"))
         .arg("--points")
         .arg(&bad));
-    common::assert_fails_with(&o, "expected 4 columns");
+    // Another command's header is not this one's.
+    common::assert_fails_with(&o, "bad.csv:1: `x` is not a number");
+    common::assert_fails_with(&o, "a header would be `u1,v1,u2,v2`");
+    let rows3 = tmp("rows3.csv");
+    std::fs::write(
+        &rows3,
+        "u1,v1,u2,v2
+0.5,0.0,0.3
+",
+    )
+    .unwrap();
+    let o = run(bin()
+        .args(["camera", "triangulate", "--model"])
+        .arg(example("left_true.cahvor"))
+        .arg("--model")
+        .arg(example("right_true.cahvor"))
+        .arg("--points")
+        .arg(&rows3));
+    common::assert_fails_with(&o, "rows3.csv:2: expected 4 columns");
 }
 
 #[test]
@@ -241,4 +261,59 @@ fn robot_fk_and_ik_formats_and_errors() {
         "/nonexistent.urdf",
     ]));
     common::assert_fails_with(&o, "/nonexistent.urdf");
+}
+
+/// CSV that is not what it looks like is an error naming the row (reproductions from the
+/// hostile-input review): a typo in the first row was taken for a header and the row dropped;
+/// a single row with `;`, a trailing comma or quotes gave exit 0 and no output.
+#[test]
+fn csv_rows_that_are_not_numbers_are_errors_never_headers() {
+    for (name, text, want) in [
+        (
+            "typo",
+            "0.6,O.02,0.33\n0.5,0.0,0.3\n",
+            "typo.csv:1: `O.02` is not a number",
+        ),
+        (
+            "semicolons",
+            "0.6;0.02;0.33\n",
+            "semicolons.csv:1: `0.6;0.02;0.33` is not a number",
+        ),
+        (
+            "trailing",
+            "0.6,0.02,0.33,\n",
+            "trailing.csv:1: an empty field",
+        ),
+        (
+            "quotes",
+            "\"0.6\",\"0.02\",\"0.33\"\n",
+            "quotes.csv:1: `\"0.6\"` is not a number",
+        ),
+        (
+            "wrongheader",
+            "a,b,c\n0.5,0.0,0.3\n",
+            "a header would be `x,y,z`",
+        ),
+        ("onlyheader", "x,y,z\n", "no data rows"),
+    ] {
+        let p = tmp(&format!("{name}.csv"));
+        std::fs::write(&p, text).unwrap();
+        let o = run(bin()
+            .args(["camera", "project", "--model"])
+            .arg(example("left_true.cahvor"))
+            .arg("--points")
+            .arg(&p));
+        common::assert_fails_with(&o, want);
+        assert!(o.stdout.is_empty(), "{name}: printed {:?}", o.stdout);
+    }
+    // The header is the expected names, in any case.
+    let p = tmp("header.csv");
+    std::fs::write(&p, "X,Y,Z\n0.5,0.0,0.3\n").unwrap();
+    let o = run(bin()
+        .args(["camera", "project", "--model"])
+        .arg(example("left_true.cahvor"))
+        .arg("--points")
+        .arg(&p));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(String::from_utf8_lossy(&o.stdout).lines().count(), 1);
 }

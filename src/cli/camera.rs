@@ -68,7 +68,7 @@ pub fn run(cmd: CameraCommand) -> anyhow::Result<()> {
     match cmd {
         CameraCommand::Project { model, points } => {
             let m = CameraModelFile::read(&model)?.model;
-            let rows = read_table(&points, 3, 3)?;
+            let rows = read_table(&points, 3, 3, &["x", "y", "z"])?;
             for (i, r) in rows.iter().enumerate() {
                 let uv = m
                     .project_checked(&Vector3::new(r[0], r[1], r[2]), i)
@@ -84,7 +84,7 @@ pub fn run(cmd: CameraCommand) -> anyhow::Result<()> {
             fit_r0,
             max_rms_px,
         } => {
-            let rows = read_table(&points, 5, 6)?;
+            let rows = read_table(&points, 5, 6, &["x", "y", "z", "u", "v", "w"])?;
             let obs: Vec<Observation> = rows
                 .iter()
                 .map(|r| Observation {
@@ -143,7 +143,11 @@ pub fn run(cmd: CameraCommand) -> anyhow::Result<()> {
                 .map(|p| CameraModelFile::read(p).map(|f| f.model))
                 .collect::<Result<Vec<_>, _>>()?;
             let n = 2 * ms.len();
-            let rows = read_table(&points, n, n)?;
+            let names: Vec<String> = (1..=ms.len())
+                .flat_map(|k| [format!("u{k}"), format!("v{k}")])
+                .collect();
+            let names: Vec<&str> = names.iter().map(String::as_str).collect();
+            let rows = read_table(&points, n, n, &names)?;
             for (i, r) in rows.iter().enumerate() {
                 let uvs: Vec<Vector2<f64>> = (0..ms.len())
                     .map(|k| Vector2::new(r[2 * k], r[2 * k + 1]))
