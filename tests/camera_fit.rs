@@ -215,7 +215,7 @@ fn bad_input_is_a_clear_error() {
 
     match fit_cahvor_from_dlt(&obs[..5], &opts) {
         Err(Error::TooFewPoints {
-            needed: 6, got: 5, ..
+            needed: 8, got: 5, ..
         }) => {}
         other => panic!("{other:?}"),
     }
@@ -317,4 +317,47 @@ fn r0_can_be_fitted_and_cahv_alone_can_be_fitted() {
     assert_eq!(fit.free_parameters, 11);
     assert!(fit.rms_px < 1e-6, "rms {}", fit.rms_px);
     assert_eq!(fit.model.r, Vector3::zeros());
+}
+
+/// An under-determined fit is refused with the count it needs (6 points gave "Converged",
+/// RMS 0 and a covariance of 1e-25, and 2.1 px against all 200 points), and a NaN RMS limit is
+/// an error — reproductions from the hostile-input review.
+#[test]
+fn an_under_determined_fit_is_refused_with_the_count_needed() {
+    let truth = common::scene_camera();
+    let pts = common::points_in_view(&truth, 200, 3, (0.8, 1.6));
+    let obs = common::observe(&truth, &pts, 0.2, 4);
+    // Two equations per point, more than the free parameters: 15 (CAHVOR, r0 held) need 8
+    // points, 16 (r0 free) 9, 11 (CAHV) 6.
+    for (options, needed) in [
+        (FitOptions::default(), 8),
+        (
+            FitOptions {
+                hold_r0: false,
+                ..FitOptions::default()
+            },
+            9,
+        ),
+        (
+            FitOptions {
+                distortion: false,
+                ..FitOptions::default()
+            },
+            6,
+        ),
+    ] {
+        match fit_cahvor(&obs[..needed - 1], &truth, &options) {
+            Err(Error::TooFewPoints { needed: n, got, .. }) => {
+                assert_eq!((n, got), (needed, needed - 1))
+            }
+            other => panic!("expected too few points, got {other:?}"),
+        }
+        assert!(fit_cahvor(&obs[..needed], &truth, &options).is_ok());
+    }
+    let nan = FitOptions {
+        max_rms_px: f64::NAN,
+        ..FitOptions::default()
+    };
+    let e = fit_cahvor(&obs, &truth, &nan).unwrap_err().to_string();
+    assert!(e.contains("max_rms_px"), "{e}");
 }

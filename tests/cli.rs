@@ -153,7 +153,7 @@ fn errors_name_the_file_and_line_and_exit_non_zero() {
         .arg(&few)
         .arg("--out")
         .arg(tmp("x.cahvor")));
-    common::assert_fails_with(&o, "at least 6 points");
+    common::assert_fails_with(&o, "needs at least 8 points, got 2");
     assert!(!tmp("x.cahvor").exists(), "no output file on failure");
 
     // Missing model file; wrong column count for two cameras.
@@ -316,4 +316,26 @@ fn csv_rows_that_are_not_numbers_are_errors_never_headers() {
         .arg(&p));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(String::from_utf8_lossy(&o.stdout).lines().count(), 1);
+}
+
+/// `camera fit --dimensions 0 0` is an error, and nothing is written.
+#[test]
+fn a_fit_with_zero_dimensions_is_refused() {
+    let out = tmp("zero.cahvor");
+    let o = run(bin()
+        .args(["camera", "fit", "--points"])
+        .arg(example("left_preplan.csv"))
+        .arg("--out")
+        .arg(&out)
+        .args(["--dimensions", "0", "0"]));
+    common::assert_fails_with(&o, "--dimensions 0 0");
+    assert!(!out.exists());
+    let o = run(bin()
+        .args(["camera", "fit", "--points"])
+        .arg(example("left_preplan.csv"))
+        .arg("--out")
+        .arg(&out)
+        .args(["--max-rms-px", "nan"]));
+    common::assert_fails_with(&o, "max_rms_px");
+    assert!(!out.exists());
 }

@@ -129,7 +129,7 @@ pub fn fit_cahvor(
     initial: &Cahvor,
     options: &FitOptions,
 ) -> Result<FitReport> {
-    check_observations(obs)?;
+    check_observations(obs, options)?;
     let mut start = *initial;
     start.a = start.a.normalize();
     start.o = start.o.normalize();
@@ -216,22 +216,42 @@ pub fn fit_cahvor(
 /// Fits a CAHVOR model with no prior model: DLT on all points (unweighted), converted to a
 /// CAHVOR start with `O = A`, `R = 0`, then [`fit_cahvor`].
 pub fn fit_cahvor_from_dlt(obs: &[Observation], options: &FitOptions) -> Result<FitReport> {
-    check_observations(obs)?;
+    check_observations(obs, options)?;
     let points: Vec<Vector3<f64>> = obs.iter().map(|o| o.point).collect();
     let pixels: Vec<Vector2<f64>> = obs.iter().map(|o| o.uv).collect();
     let start = Cahvor::from(dlt(&points, &pixels)?);
     fit_cahvor(obs, &start, options)
 }
 
-fn check_observations(obs: &[Observation]) -> Result<()> {
+/// The observations and options can make a fit: finite observations, a usable RMS limit, and
+/// more equations (two per point of positive weight) than the fit has free parameters — an
+/// under-determined fit "converges" to a zero residual and any model (6 points for 15
+/// parameters once reported RMS 0 and a covariance of 1e-25).
+fn check_observations(obs: &[Observation], options: &FitOptions) -> Result<()> {
     for (i, o) in obs.iter().enumerate() {
         o.validate(i)?;
     }
+    if !(options.max_rms_px.is_finite() && options.max_rms_px > 0.0) {
+        return Err(Error::InvalidArgument {
+            name: "max_rms_px".into(),
+            message: format!("{} must be a positive number of pixels", options.max_rms_px),
+        });
+    }
+    let free = Layout {
+        distortion: options.distortion,
+        hold_r0: options.hold_r0,
+    }
+    .len();
+    let needed = free / 2 + 1;
     let used = obs.iter().filter(|o| o.weight > 0.0).count();
-    if used < 6 {
+    if used < needed {
         return Err(Error::TooFewPoints {
-            what: "CAHVOR fit",
-            needed: 6,
+            what: if options.distortion {
+                "CAHVOR fit (two equations per point, more than its free parameters)"
+            } else {
+                "CAHV fit (two equations per point, more than its free parameters)"
+            },
+            needed,
             got: used,
         });
     }

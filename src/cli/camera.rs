@@ -110,6 +110,12 @@ pub fn run(cmd: CameraCommand) -> anyhow::Result<()> {
                 Some([w, h]) => Some((*w, *h)),
                 _ => dims_in,
             };
+            if let Some((w, h)) = dims {
+                anyhow::ensure!(
+                    w > 0 && h > 0,
+                    "--dimensions {w} {h}: an image is at least one pixel wide and high"
+                );
+            }
             let mut file = CameraModelFile::new(report.model, dims);
             file.covariance = Some(report.covariance);
             file.write(
