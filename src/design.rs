@@ -299,6 +299,7 @@ impl CellDesign {
                 return bad("targets", format!("target id {:?} appears twice", t.id));
             }
         }
+        check_arcs(&self.targets)?;
         Ok(())
     }
 
@@ -352,4 +353,36 @@ impl CellDesign {
             clear_joints: self.robot.home_joints_deg.map(f64::to_radians),
         })
     }
+}
+
+/// A circular move is a target marked `arc_via` followed at once by one marked `arc_end`;
+/// either alone would silently become a straight move, so it is an error naming the target.
+pub fn check_arcs(targets: &[Target]) -> Result<()> {
+    use crate::engine::Motion;
+    for (k, t) in targets.iter().enumerate() {
+        let next = targets.get(k + 1).map(|n| n.motion);
+        let prev = k.checked_sub(1).map(|p| targets[p].motion);
+        match t.motion {
+            Motion::ArcVia if next != Some(Motion::ArcEnd) => {
+                return bad(
+                    "targets",
+                    format!(
+                        "target {:?} is an arc's via point (motion = \"arc_via\") but the next target does not end the arc (motion = \"arc_end\")",
+                        t.id
+                    ),
+                )
+            }
+            Motion::ArcEnd if prev != Some(Motion::ArcVia) => {
+                return bad(
+                    "targets",
+                    format!(
+                        "target {:?} ends an arc (motion = \"arc_end\") but the target before it is not its via point (motion = \"arc_via\")",
+                        t.id
+                    ),
+                )
+            }
+            _ => {}
+        }
+    }
+    Ok(())
 }

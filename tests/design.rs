@@ -122,3 +122,43 @@ fn the_nominal_twin_of_a_design_is_the_cell_as_designed() {
         design.cell_setup().unwrap()
     );
 }
+
+/// An arc's via point without its end, or an end without its via, is an error naming the
+/// target (both silently became straight moves).
+#[test]
+fn a_half_arc_is_an_error_naming_the_target() {
+    let good = std::fs::read_to_string(scenes().join("glue_cell_design.toml")).unwrap();
+    let dir = std::env::temp_dir().join(format!("teachless-arcs-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let target = |id: &str, x: f64, motion: &str| {
+        format!(
+            "\n[[targets]]\nid = \"{id}\"\nposition_pf_m = [{x}, 0.01, 0.05]\nmotion = \"{motion}\"\n"
+        )
+    };
+    for (targets, want) in [
+        (
+            target("a", 0.10, "line") + &target("b", 0.12, "arc_via"),
+            "\"b\" is an arc's via point",
+        ),
+        (
+            target("a", 0.10, "arc_end") + &target("b", 0.12, "line"),
+            "\"a\" ends an arc",
+        ),
+        (
+            target("a", 0.10, "arc_via") + &target("b", 0.12, "line"),
+            "\"a\" is an arc's via point",
+        ),
+    ] {
+        let p = dir.join("d.toml");
+        std::fs::write(&p, format!("{good}{targets}")).unwrap();
+        let e = CellDesign::load(&p).unwrap_err().to_string();
+        assert!(e.contains(want), "expected `{want}` in: {e}");
+    }
+    // A whole arc is fine.
+    let p = dir.join("d.toml");
+    let whole =
+        target("a", 0.10, "line") + &target("b", 0.12, "arc_via") + &target("c", 0.14, "arc_end");
+    std::fs::write(&p, format!("{good}{whole}")).unwrap();
+    assert_eq!(CellDesign::load(&p).unwrap().targets.len(), 3);
+    let _ = std::fs::remove_dir_all(&dir);
+}
