@@ -42,3 +42,47 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     }
     Ok(())
 }
+
+/// Fills the output folder `dir` whole or not at all: `fill` writes into a fresh temporary
+/// folder beside it; on success an earlier `dir` is removed and the temporary folder renamed
+/// into its place, on failure the temporary folder is removed and an earlier `dir` is left as
+/// it was — never a mix of two runs, never half of one.
+pub fn fill_dir_atomically<T>(dir: &Path, fill: impl FnOnce(&Path) -> Result<T>) -> Result<T> {
+    let io = |path: &Path, source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let name = dir
+        .file_name()
+        .ok_or_else(|| Error::InvalidArgument {
+            name: "output folder".into(),
+            message: format!("`{}` has no folder name", dir.display()),
+        })?
+        .to_string_lossy()
+        .into_owned();
+    let parent = match dir.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => std::path::PathBuf::from("."),
+    };
+    std::fs::create_dir_all(&parent).map_err(|e| io(&parent, e))?;
+    let tmp = parent.join(format!(".{name}.partial{}", std::process::id()));
+    if tmp.exists() {
+        std::fs::remove_dir_all(&tmp).map_err(|e| io(&tmp, e))?;
+    }
+    std::fs::create_dir_all(&tmp).map_err(|e| io(&tmp, e))?;
+    let value = match fill(&tmp) {
+        Ok(v) => v,
+        Err(e) => {
+            let _ = std::fs::remove_dir_all(&tmp);
+            return Err(e);
+        }
+    };
+    if dir.exists() {
+        if let Err(e) = std::fs::remove_dir_all(dir) {
+            let _ = std::fs::remove_dir_all(&tmp);
+            return Err(io(dir, e));
+        }
+    }
+    std::fs::rename(&tmp, dir).map_err(|e| io(dir, e))?;
+    Ok(value)
+}

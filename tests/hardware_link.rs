@@ -257,3 +257,50 @@ fn a_recorded_run_repeats_offline_from_its_recording() {
     assert!(stats.executed > 100, "{stats:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A rehearsal that fails after it has taught (the controller gone during the repeat) leaves
+/// its output folder as the last good run left it — no program of the failed run beside that
+/// run's report, no half-written folder (it left program/ and its camera files before).
+#[test]
+fn a_failed_rehearsal_leaves_the_earlier_output_whole() {
+    let out = std::env::temp_dir().join(format!("teachless-whole-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let mut good = RehearsalOptions::new(scene());
+    good.sensor = SensorMode::Analytic;
+    good.seed = Some(5);
+    good.out = Some(out.clone());
+    rehearse(&good, Box::new(|_| {})).unwrap();
+    let report = std::fs::read(out.join("report.json")).unwrap();
+    let program = std::fs::read(out.join("program/program.json")).unwrap();
+    // The same rehearsal over the link, the controller gone after 500 messages: past the
+    // teach and the first repeat (473 requests), in the re-teach.
+    // Another seed, so that a program it wrote would differ from the one there.
+    let mut failing = good.clone();
+    failing.seed = Some(6);
+    failing.link = RehearsalLink::Serial {
+        faults: FaultSpec::parse("gone_after=500").unwrap(),
+        reply_timeout_ms: 20,
+        controller_timeout_s: 1.0,
+    };
+    let e = rehearse(&failing, Box::new(|_| {}))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("gone") || e.contains("no valid reply"), "{e}");
+    assert_eq!(std::fs::read(out.join("report.json")).unwrap(), report);
+    assert_eq!(
+        std::fs::read(out.join("program/program.json")).unwrap(),
+        program
+    );
+    let parent = out.parent().unwrap();
+    let name = out.file_name().unwrap().to_string_lossy().into_owned();
+    let leftovers: Vec<_> = std::fs::read_dir(parent)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| {
+            let n = e.file_name().to_string_lossy().into_owned();
+            n.starts_with(&format!(".{name}.partial"))
+        })
+        .collect();
+    assert!(leftovers.is_empty(), "a partial folder was left");
+    let _ = std::fs::remove_dir_all(&out);
+}

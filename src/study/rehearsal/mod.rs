@@ -23,6 +23,7 @@ pub use report::{ArcReport, RehearsalReport, ReteachReport, Summary, TargetRepor
 use super::path_deviation::{deviation_on_curved, ideal_tip_path, IdealPath};
 use super::recorder::Recorder;
 use super::stats::percentile;
+use crate::atomic_file::fill_dir_atomically;
 use crate::engine::{path_moves, Engine, PathMove, Progress, RepeatOutcome, Target, TaughtProgram};
 use crate::error::{Error, Result};
 use crate::export::{write_program_exports, RapidOptions};
@@ -34,8 +35,21 @@ use report::{summary_of, write_report};
 use serial_rig::serial_rehearsal_cell;
 use truth::{add_repeat_errors, add_step_errors, measure};
 
-/// Runs the rehearsal; `progress` receives a line per step of note.
+/// Runs the rehearsal; `progress` receives a line per step of note. Its output folder, if
+/// any, is written whole or not at all (an earlier run's folder stays as it was on failure).
 pub fn rehearse(options: &RehearsalOptions, progress: Progress) -> Result<RehearsalReport> {
+    match &options.out {
+        None => rehearse_into(options, progress),
+        Some(dir) => fill_dir_atomically(dir, |tmp| {
+            let mut into = options.clone();
+            into.out = Some(tmp.to_path_buf());
+            rehearse_into(&into, progress)
+        }),
+    }
+}
+
+/// [`rehearse`], writing straight into `options.out`.
+fn rehearse_into(options: &RehearsalOptions, progress: Progress) -> Result<RehearsalReport> {
     let started = Instant::now();
     let scene = Scene::load_with(&options.scene, &options.overrides)?;
     let targets = scene.teach_targets()?;
