@@ -351,7 +351,8 @@ fn a_damaged_program_is_refused_and_never_overwritten() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("overwrite the taught program"));
     assert_eq!(std::fs::read_to_string(&program_path).unwrap(), good);
-    let cases: Vec<(Box<dyn Fn(&mut serde_json::Value)>, &str)> = vec![
+    type Spoil = Box<dyn Fn(&mut serde_json::Value)>;
+    let cases: Vec<(Spoil, &str)> = vec![
         (
             Box::new(|v| {
                 let q = &mut v["fixture"]["bf_from_pf"]["rotation"];

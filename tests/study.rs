@@ -375,7 +375,8 @@ fn bad_study_input_is_refused_before_anything_is_written() {
     assert_eq!(effective_jobs(0), cores);
     assert_eq!(effective_jobs(1), 1);
     let sweep = Sweep::parse("teach.alpha=0.3..0.6").unwrap();
-    let cases: Vec<(&str, Box<dyn Fn(&mut StudyOptions)>, &str)> = vec![
+    type Change = Box<dyn Fn(&mut StudyOptions)>;
+    let cases: Vec<(&str, Change, &str)> = vec![
         (
             "steps0",
             Box::new(|o| {
