@@ -11,6 +11,7 @@ mod mesh;
 mod occlusion;
 mod physics;
 mod scene;
+mod scene_document;
 mod sensor;
 mod twin;
 #[cfg(unix)]

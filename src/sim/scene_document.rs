@@ -1,0 +1,161 @@
+//! The scene file as a TOML document before it becomes a [`super::Scene`]: merged over the
+//! design it names (tables key by key, `[[cameras]]` entry by entry, a value given twice an
+//! error), and with the numbers a study sweeps replaced by their dotted keys.
+
+use std::path::Path;
+
+use crate::design::CellDesign;
+use crate::engine::TeachConfig;
+use crate::error::{parse_toml, read_text, Error, Result};
+
+/// The scene document `scene` (read from `scene_path`) merged over its design file `rel`
+/// (relative to the scene): tables key by key, arrays of tables entry by entry; a value given
+/// in both, unless the same, is an error naming it. The design's paths are rewritten relative to the scene.
+pub(super) fn merged_with_design(
+    scene_path: &Path,
+    rel: &Path,
+    scene: toml::Value,
+) -> Result<toml::Value> {
+    let design_path = scene_path.parent().unwrap_or(Path::new(".")).join(rel);
+    // Loaded as a design first: its own errors name its file and line, and a TRUE key in it
+    // is refused there.
+    CellDesign::load(&design_path)?;
+    let text = read_text(&design_path)?;
+    let mut doc: toml::Value = parse_toml(&text, &design_path)?;
+    let base = rel.parent().unwrap_or(Path::new(""));
+    for key in [["robot", "urdf"], ["part", "mesh"], ["part", "glue_path"]] {
+        if let Some(toml::Value::String(p)) = doc.get_mut(key[0]).and_then(|t| t.get_mut(key[1])) {
+            *p = base.join(&*p).to_string_lossy().into_owned();
+        }
+    }
+    merge_into(&mut doc, scene, "", &design_path, scene_path)?;
+    Ok(doc)
+}
+
+/// Merges `over` into `base` (see [`merged_with_design`]); `at` is the dotted key so far.
+pub(super) fn merge_into(
+    base: &mut toml::Value,
+    over: toml::Value,
+    at: &str,
+    design_path: &Path,
+    scene_path: &Path,
+) -> Result<()> {
+    let clash = |message: String| Error::Parse {
+        path: scene_path.to_path_buf(),
+        line: 0,
+        message,
+    };
+    let key = |k: &str| {
+        if at.is_empty() {
+            k.to_string()
+        } else {
+            format!("{at}.{k}")
+        }
+    };
+    match (base, over) {
+        (toml::Value::Table(b), toml::Value::Table(o)) => {
+            for (k, v) in o {
+                match b.get_mut(&k) {
+                    None => {
+                        b.insert(k, v);
+                    }
+                    Some(existing) => merge_into(existing, v, &key(&k), design_path, scene_path)?,
+                }
+            }
+            Ok(())
+        }
+        (toml::Value::Array(b), toml::Value::Array(o))
+            if b.iter().chain(&o).all(toml::Value::is_table) =>
+        {
+            if b.len() != o.len() {
+                return Err(clash(format!(
+                    "`{at}` has {} entries here and {} in the design {}: give one per design entry, in its order",
+                    o.len(),
+                    b.len(),
+                    design_path.display()
+                )));
+            }
+            for (k, (be, oe)) in b.iter_mut().zip(o).enumerate() {
+                merge_into(be, oe, &key(&k.to_string()), design_path, scene_path)?;
+            }
+            Ok(())
+        }
+        // The same value in both (a camera's `name`, to say which entry this is) is fine.
+        (b, o) if *b == o => Ok(()),
+        _ => Err(clash(format!(
+            "`{at}` is given here and in the design {} with another value: the design is the one place for it",
+            design_path.display()
+        ))),
+    }
+}
+
+/// Sets each `(dotted key, value)` in `doc` (see [`super::Scene::load_with`]); returns the keys that
+/// were not in the document and were added.
+pub(super) fn apply_overrides(
+    doc: &mut toml::Value,
+    overrides: &[(String, f64)],
+) -> Result<Vec<Vec<String>>> {
+    let mut added: Vec<Vec<String>> = Vec::new();
+    for (key, value) in overrides {
+        let bad = |message: String| Error::InvalidArgument {
+            name: format!("scene key `{key}`"),
+            message,
+        };
+        let parts: Vec<&str> = key.split('.').collect();
+        let mut at = &mut *doc;
+        for (depth, part) in parts.iter().enumerate() {
+            let last = depth + 1 == parts.len();
+            at = match at {
+                toml::Value::Table(t) => {
+                    if !t.contains_key(*part) {
+                        let fresh = if last {
+                            added.push(parts.iter().map(|p| p.to_string()).collect());
+                            toml::Value::Float(*value)
+                        } else {
+                            toml::Value::Table(Default::default())
+                        };
+                        t.insert(part.to_string(), fresh);
+                    }
+                    t.get_mut(*part).expect("present")
+                }
+                toml::Value::Array(a) => {
+                    let i: usize = part
+                        .parse()
+                        .map_err(|_| bad(format!("`{part}` is not an index")))?;
+                    let n = a.len();
+                    a.get_mut(i)
+                        .ok_or_else(|| bad(format!("index {i} is past the {n} entries")))?
+                }
+                _ => return Err(bad(format!("`{part}` is inside a value"))),
+            };
+        }
+        *at = match at {
+            toml::Value::Integer(_) => toml::Value::Integer(value.round() as i64),
+            toml::Value::Float(_) => toml::Value::Float(*value),
+            other => return Err(bad(format!("is not a number (it is {})", other.type_str()))),
+        };
+    }
+    Ok(added)
+}
+
+/// Fills the document's `[teach]` with the defaults of every key it leaves out, so that a
+/// swept key the file does not give (`teach.preplan_grid.0`) has its default's shape to
+/// change.
+pub(super) fn with_teach_defaults(doc: &mut toml::Value) -> Result<()> {
+    let defaults = toml::Value::try_from(TeachConfig::default()).map_err(|e| Error::Output {
+        what: "the [teach] defaults".into(),
+        message: e.to_string(),
+    })?;
+    let toml::Value::Table(root) = doc else {
+        return Ok(());
+    };
+    let teach = root
+        .entry("teach")
+        .or_insert_with(|| toml::Value::Table(Default::default()));
+    if let (toml::Value::Table(t), toml::Value::Table(d)) = (teach, defaults) {
+        for (k, v) in d {
+            t.entry(k).or_insert(v);
+        }
+    }
+    Ok(())
+}
