@@ -167,31 +167,13 @@ fn errors_name_the_file_and_line_and_exit_non_zero() {
         ])
         .arg(&bad));
     common::assert_fails_with(&o, "/nonexistent.cahvor");
-    let o = run(bin()
-        .args(["camera", "triangulate", "--model"])
-        .arg(example("left_true.cahvor"))
-        .arg("--model")
-        .arg(example("right_true.cahvor"))
-        .arg("--points")
-        .arg(&bad));
+    let o = triangulate(&bad);
     // Another command's header is not this one's.
     common::assert_fails_with(&o, "bad.csv:1: `x` is not a number");
     common::assert_fails_with(&o, "a header would be `u1,v1,u2,v2`");
     let rows3 = tmp("rows3.csv");
-    std::fs::write(
-        &rows3,
-        "u1,v1,u2,v2
-0.5,0.0,0.3
-",
-    )
-    .unwrap();
-    let o = run(bin()
-        .args(["camera", "triangulate", "--model"])
-        .arg(example("left_true.cahvor"))
-        .arg("--model")
-        .arg(example("right_true.cahvor"))
-        .arg("--points")
-        .arg(&rows3));
+    std::fs::write(&rows3, "u1,v1,u2,v2\n0.5,0.0,0.3\n").unwrap();
+    let o = triangulate(&rows3);
     common::assert_fails_with(&o, "rows3.csv:2: expected 4 columns");
 }
 
@@ -298,22 +280,14 @@ fn csv_rows_that_are_not_numbers_are_errors_never_headers() {
     ] {
         let p = tmp(&format!("{name}.csv"));
         std::fs::write(&p, text).unwrap();
-        let o = run(bin()
-            .args(["camera", "project", "--model"])
-            .arg(example("left_true.cahvor"))
-            .arg("--points")
-            .arg(&p));
+        let o = project(&p);
         common::assert_fails_with(&o, want);
         assert!(o.stdout.is_empty(), "{name}: printed {:?}", o.stdout);
     }
     // The header is the expected names, in any case.
     let p = tmp("header.csv");
     std::fs::write(&p, "X,Y,Z\n0.5,0.0,0.3\n").unwrap();
-    let o = run(bin()
-        .args(["camera", "project", "--model"])
-        .arg(example("left_true.cahvor"))
-        .arg("--points")
-        .arg(&p));
+    let o = project(&p);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(String::from_utf8_lossy(&o.stdout).lines().count(), 1);
 }
@@ -338,4 +312,24 @@ fn a_fit_with_zero_dimensions_is_refused() {
         .args(["--max-rms-px", "nan"]));
     common::assert_fails_with(&o, "max_rms_px");
     assert!(!out.exists());
+}
+
+/// `camera project` of `points` through the example's left camera.
+fn project(points: &Path) -> Output {
+    run(bin()
+        .args(["camera", "project", "--model"])
+        .arg(example("left_true.cahvor"))
+        .arg("--points")
+        .arg(points))
+}
+
+/// `camera triangulate` of `points` through the example's two cameras.
+fn triangulate(points: &Path) -> Output {
+    run(bin()
+        .args(["camera", "triangulate", "--model"])
+        .arg(example("left_true.cahvor"))
+        .arg("--model")
+        .arg(example("right_true.cahvor"))
+        .arg("--points")
+        .arg(points))
 }
