@@ -407,3 +407,60 @@ fn package_paths_resolve_without_ros() {
         .unwrap_err();
     assert!(e.contains("nowhere_pkg"));
 }
+
+/// URDFs that loaded but said something wrong (reproductions from the hostile-input review):
+/// a NaN joint origin (FK printed NaN, the twin "did not settle: NaN µrad"), a duplicate link,
+/// a loop of links off the root (reported as "0 joints"), a joint without `<limit>` (reported
+/// as "limits [0°, 0°]"), and a prismatic joint in a six-axis arm (reported as "needs 6
+/// revolute joints, has 6").
+#[test]
+fn urdfs_that_say_something_wrong_are_errors_naming_it() {
+    let p = Path::new("test.urdf");
+    let load = |s: &str| {
+        SerialChain::from_urdf_str(s, p)
+            .map(|_| ())
+            .unwrap_err()
+            .to_string()
+    };
+    let fixed_bc = r#"<joint name="f" type="fixed"><parent link="b"/><child link="c"/></joint>"#;
+    let nan = urdf(
+        &format!(
+            r#"<joint name="j1" type="revolute"><origin xyz="0 NaN 0"/><parent link="a"/><child link="b"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>{fixed_bc}"#
+        ),
+        "",
+    );
+    let m = load(&nan);
+    assert!(m.contains("joint `j1` has a non-finite origin"), "{m}");
+    let twice = urdf(&format!("{J_AB}{fixed_bc}"), r#"<link name="b"/>"#);
+    let m = load(&twice);
+    assert!(m.contains("link `b` is defined twice"), "{m}");
+    let looped = urdf(
+        &format!(
+            r#"{J_AB}{fixed_bc}<joint name="l1" type="fixed"><parent link="d"/><child link="e"/></joint><joint name="l2" type="fixed"><parent link="e"/><child link="d"/></joint>"#
+        ),
+        r#"<link name="d"/><link name="e"/>"#,
+    );
+    let m = load(&looped);
+    assert!(
+        m.contains("links d, e are not connected to the root link `a`")
+            || m.contains("links e, d are not connected to the root link `a`"),
+        "{m}"
+    );
+    let no_limit = urdf(
+        &format!(
+            r#"<joint name="j1" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/></joint>{fixed_bc}"#
+        ),
+        "",
+    );
+    let m = load(&no_limit);
+    assert!(m.contains("joint `j1` cannot move"), "{m}");
+    // The shipped arm with its third joint made prismatic: the OPW check names it.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join(IRB140_URDF)).unwrap();
+    let j3 = text.find("name=\"joint_3\"").expect("joint_3 in the URDF");
+    let at = j3 + text[j3..].find("type=\"revolute\"").unwrap();
+    let prismatic = format!("{}type=\"prismatic\"{}", &text[..at], &text[at + 15..]);
+    let chain = SerialChain::from_urdf_str(&prismatic, &root.join(IRB140_URDF)).unwrap();
+    let m = OpwArm::new(chain).unwrap_err().to_string();
+    assert!(m.contains("joint `joint_3` is prismatic"), "{m}");
+}

@@ -155,14 +155,24 @@ impl SerialChain {
         if robot.links.is_empty() {
             return Err(err("the URDF has no links".into()));
         }
-        let link_names: HashMap<&str, usize> = robot
-            .links
-            .iter()
-            .enumerate()
-            .map(|(i, l)| (l.name.as_str(), i))
-            .collect();
+        let mut link_names: HashMap<&str, usize> = HashMap::new();
+        for (i, l) in robot.links.iter().enumerate() {
+            if link_names.insert(l.name.as_str(), i).is_some() {
+                return Err(err(format!("link `{}` is defined twice", l.name)));
+            }
+        }
         let mut parent_joint: HashMap<&str, usize> = HashMap::new();
         for (j, joint) in robot.joints.iter().enumerate() {
+            let o = &joint.origin;
+            if !o.xyz.0.iter().chain(&o.rpy.0).all(|v| v.is_finite()) {
+                return Err(err(format!(
+                    "joint `{}` has a non-finite origin (xyz {:?}, rpy {:?})",
+                    joint.name, o.xyz.0, o.rpy.0
+                )));
+            }
+            if robot.joints[..j].iter().any(|p| p.name == joint.name) {
+                return Err(err(format!("joint `{}` is defined twice", joint.name)));
+            }
             for end in [&joint.parent.link, &joint.child.link] {
                 if !link_names.contains_key(end.as_str()) {
                     return Err(err(format!(
@@ -237,6 +247,20 @@ impl SerialChain {
             }
             order.push(v);
         }
+        // Every link hangs from the root: links left over form a loop among themselves.
+        if order.len() < robot.links.len() {
+            let seen: std::collections::HashSet<&str> = order.iter().map(|v| v.link).collect();
+            let loose: Vec<&str> = robot
+                .links
+                .iter()
+                .map(|l| l.name.as_str())
+                .filter(|n| !seen.contains(n))
+                .collect();
+            return Err(err(format!(
+                "links {} are not connected to the root link `{root}` (their joints form a loop)",
+                loose.join(", ")
+            )));
+        }
         // The chain is the longest actuated path; every actuated joint must lie on it.
         let chain_ids: Vec<usize> = order
             .iter()
@@ -291,6 +315,12 @@ impl SerialChain {
             if lower.is_nan() || upper.is_nan() || lower > upper {
                 return Err(err(format!(
                     "joint `{}` has invalid limits [{lower}, {upper}]",
+                    joint.name
+                )));
+            }
+            if lower == upper {
+                return Err(err(format!(
+                    "joint `{}` cannot move: lower = upper = {lower} (no <limit lower=… upper=…>?)",
                     joint.name
                 )));
             }

@@ -59,8 +59,17 @@ impl OpwArm {
             name: format!("robot `{}`", chain.name),
             message: format!("not an ortho-parallel arm with a spherical wrist: {m}"),
         };
-        if chain.dof() != 6 || chain.joints.iter().any(|j| j.kind != JointKind::Revolute) {
-            return Err(bad(format!("needs 6 revolute joints, has {}", chain.dof())));
+        if chain.dof() != 6 {
+            return Err(bad(format!(
+                "needs 6 revolute joints in its chain, has {} actuated",
+                chain.dof()
+            )));
+        }
+        if let Some(j) = chain.joints.iter().find(|j| j.kind != JointKind::Revolute) {
+            return Err(bad(format!(
+                "needs 6 revolute joints; joint `{}` is prismatic",
+                j.name
+            )));
         }
         let expected = [
             nalgebra::Vector3::z(),
