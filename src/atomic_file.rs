@@ -13,18 +13,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         path: path.to_path_buf(),
         source,
     };
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => std::path::PathBuf::from("."),
-    };
-    let name = path
-        .file_name()
-        .ok_or_else(|| Error::InvalidArgument {
-            name: "output path".into(),
-            message: format!("`{}` has no file name", path.display()),
-        })?
-        .to_string_lossy()
-        .into_owned();
+    let (dir, name) = folder_and_name(path, "output path")?;
     let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
     std::fs::create_dir_all(&dir).map_err(|source| Error::Io {
         path: dir.clone(),
@@ -52,18 +41,7 @@ pub fn fill_dir_atomically<T>(dir: &Path, fill: impl FnOnce(&Path) -> Result<T>)
         path: path.to_path_buf(),
         source,
     };
-    let name = dir
-        .file_name()
-        .ok_or_else(|| Error::InvalidArgument {
-            name: "output folder".into(),
-            message: format!("`{}` has no folder name", dir.display()),
-        })?
-        .to_string_lossy()
-        .into_owned();
-    let parent = match dir.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => std::path::PathBuf::from("."),
-    };
+    let (parent, name) = folder_and_name(dir, "output folder")?;
     std::fs::create_dir_all(&parent).map_err(|e| io(&parent, e))?;
     let tmp = parent.join(format!(".{name}.partial{}", std::process::id()));
     if tmp.exists() {
@@ -85,4 +63,22 @@ pub fn fill_dir_atomically<T>(dir: &Path, fill: impl FnOnce(&Path) -> Result<T>)
     }
     std::fs::rename(&tmp, dir).map_err(|e| io(dir, e))?;
     Ok(value)
+}
+
+/// The folder `path` is in (`.` for a bare name) and its last component; `what` names it in
+/// the error when it has none (`/`, `..`).
+fn folder_and_name(path: &Path, what: &str) -> Result<(std::path::PathBuf, String)> {
+    let name = path
+        .file_name()
+        .ok_or_else(|| Error::InvalidArgument {
+            name: what.into(),
+            message: format!("`{}` has no name to write to", path.display()),
+        })?
+        .to_string_lossy()
+        .into_owned();
+    let folder = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => std::path::PathBuf::from("."),
+    };
+    Ok((folder, name))
 }

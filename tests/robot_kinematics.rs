@@ -324,6 +324,14 @@ fn move_time_follows_the_slowest_joint() {
     assert!((t - 0.45).abs() < 1e-9, "{t}");
 }
 
+/// The error loading URDF text `s` gives (it must fail).
+fn urdf_error(s: &str) -> String {
+    SerialChain::from_urdf_str(s, Path::new("test.urdf"))
+        .map(|_| ())
+        .unwrap_err()
+        .to_string()
+}
+
 fn urdf(joints: &str, extra_links: &str) -> String {
     format!(
         r#"<robot name="r"><link name="a"/><link name="b"/><link name="c"/>{extra_links}{joints}</robot>"#
@@ -334,13 +342,7 @@ const J_AB: &str = r#"<joint name="j1" type="revolute"><parent link="a"/><child 
 
 #[test]
 fn malformed_or_non_serial_urdfs_are_clear_errors() {
-    let p = Path::new("test.urdf");
-    let load = |s: &str| {
-        SerialChain::from_urdf_str(s, p)
-            .map(|_| ())
-            .unwrap_err()
-            .to_string()
-    };
+    let load = urdf_error;
     assert!(load("<robot name=").contains("not a valid URDF"));
     // Two actuated branches from the same link.
     let branch = urdf(
@@ -379,7 +381,7 @@ fn malformed_or_non_serial_urdfs_are_clear_errors() {
         ),
         "",
     );
-    let chain = SerialChain::from_urdf_str(&ok, p).unwrap();
+    let chain = SerialChain::from_urdf_str(&ok, Path::new("test.urdf")).unwrap();
     assert_eq!(chain.dof(), 1);
     // A chain that is not an OPW arm is refused by the analytic IK.
     assert!(OpwArm::new(chain)
@@ -415,13 +417,7 @@ fn package_paths_resolve_without_ros() {
 /// revolute joints, has 6").
 #[test]
 fn urdfs_that_say_something_wrong_are_errors_naming_it() {
-    let p = Path::new("test.urdf");
-    let load = |s: &str| {
-        SerialChain::from_urdf_str(s, p)
-            .map(|_| ())
-            .unwrap_err()
-            .to_string()
-    };
+    let load = urdf_error;
     let fixed_bc = r#"<joint name="f" type="fixed"><parent link="b"/><child link="c"/></joint>"#;
     let nan = urdf(
         &format!(
