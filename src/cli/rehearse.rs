@@ -114,7 +114,7 @@ pub fn print_report(r: &RehearsalReport) {
     #[cfg(unix)]
     if let Some(l) = &r.link {
         println!(
-            "serial link: {} moves commanded, {} motions executed by the controller; {} requests in {} lines sent ({} NAKs, {} bad replies, {} timeouts, {} reconnects); the line corrupted {} bytes, dropped {} messages, {} disconnects",
+            "serial link: {} moves commanded, {} motions executed by the controller; {} requests in {} lines sent ({} NAKs, {} bad replies, {} timeouts, {} reconnects; replies up to {} ms, the wait for one up to {} ms); the line corrupted {} bytes, dropped {} messages, {} disconnects",
             l.moves_commanded,
             l.controller.motions.len(),
             l.client.requests,
@@ -123,6 +123,8 @@ pub fn print_report(r: &RehearsalReport) {
             l.client.bad_replies,
             l.client.timeouts,
             l.client.reconnects,
+            l.client.slowest_reply_ms,
+            l.client.longest_wait_ms,
             l.controller.corrupted_bytes,
             l.controller.dropped_messages,
             l.controller.disconnects

@@ -8,6 +8,21 @@
 //! with [`Error::Link`] naming the port. (A popular open driver hung here: after a reconnect
 //! its server waited for a message the client never sent, and the client waited for an
 //! acknowledgement that never came.)
+//!
+//! A slow controller cannot start a retry storm. The controller answers every line it reads,
+//! the retries too, one after another; if the client sent again every `reply_timeout_ms` while
+//! replies took longer, the controller would fall further behind with every request. So the
+//! wait for a reply adapts to what the line shows. A reply answers the request's last try
+//! or an earlier one, so the time since its last try is a lower bound on the reply time; the
+//! wait grows to twice the largest such bound (up to half the controller timeout), from the
+//! first reply to each request and from late replies to earlier requests (a retry answered
+//! after its request was done). Only a reply to a request sent once, whose delay is exact,
+//! brings the wait back down: to twice the smoothed reply time (RFC 6298's gain of 1/8), never
+//! below `reply_timeout_ms`. A timeout alone does not lengthen the wait (unlike TCP's
+//! back-off: on this line a lost reply is more common than a slow one). A late reply to an
+//! earlier try of the same request is its answer (the sequence number is the same). If a
+//! controller keeps answering only earlier requests, the request fails after
+//! `controller_timeout_s`, saying so.
 
 use std::io::{ErrorKind, Read, Write};
 use std::time::{Duration, Instant};
@@ -31,6 +46,12 @@ pub struct LinkStats {
     pub timeouts: usize,
     /// Times the port was reopened.
     pub reconnects: usize,
+    /// The longest wait for a reply the client used (ms; not counting the polls of a running
+    /// motion): `reply_timeout_ms` unless replies came slower and the wait grew.
+    pub longest_wait_ms: u64,
+    /// The slowest reply seen (ms): the longest time from a request's last try to a reply to
+    /// it (a lower bound on that reply's delay).
+    pub slowest_reply_ms: u64,
 }
 
 /// The link's statistics, shared (see [`ControllerClient::stats_handle`]).
@@ -41,12 +62,44 @@ const GARBAGE_QUIET: Duration = Duration::from_millis(3);
 /// How long one read blocks.
 const READ_SLICE: Duration = Duration::from_millis(2);
 
+/// What one request has heard so far.
+struct Progress {
+    /// When anything valid last came back (replies to earlier requests count: the controller
+    /// is alive).
+    last_life: Instant,
+    /// When the controller accepted this motion (`AK`).
+    accepted: Option<Instant>,
+    /// When the first reply to this request came.
+    first_reply: Option<Instant>,
+    /// The same, if that reply was not a motion's DN (so that it timed the line).
+    line_reply: Option<Instant>,
+    /// Replies to earlier requests read meanwhile.
+    stale_replies: usize,
+}
+
+/// How a wait for a reply ended.
+enum Awaited {
+    /// The request is done: its values (none for a motion).
+    Done(Vec<i64>),
+    /// Send it again at once (a NAK, garbage, an unreadable reply, a broken port).
+    Again,
+    /// Nothing for this request within the wait.
+    TimedOut,
+}
+
 /// The client of one controller.
 pub struct ControllerClient {
     config: LinkConfig,
     port: Option<Box<dyn serialport::SerialPort>>,
     lines: LineAssembler,
     seq: u8,
+    /// The current wait for a reply (adapts; see the module's doc).
+    wait: Duration,
+    /// The smoothed reply time of requests sent once.
+    smoothed_reply: Option<Duration>,
+    /// When each sequence number was last sent, and whether it was a motion (whose later
+    /// replies wait for the move, not for the line).
+    sent_at: [Option<(Instant, bool)>; SEQ_MODULUS as usize],
     stats: LinkStats,
     shared: SharedLinkStats,
 }
@@ -69,6 +122,9 @@ impl ControllerClient {
             port: None,
             lines: LineAssembler::default(),
             seq: 0,
+            wait: config.reply_timeout(),
+            smoothed_reply: None,
+            sent_at: [None; SEQ_MODULUS as usize],
             stats: LinkStats::default(),
             shared: Default::default(),
             config,
@@ -122,14 +178,26 @@ impl ControllerClient {
         })?;
         let controller_timeout = Duration::from_secs_f64(self.config.controller_timeout_s);
         let move_timeout = Duration::from_secs_f64(self.config.move_timeout_s);
-        let mut last_life = Instant::now();
-        let mut accepted: Option<Instant> = None;
+        let started = Instant::now();
+        let mut progress = Progress {
+            last_life: started,
+            accepted: None,
+            first_reply: None,
+            line_reply: None,
+            stale_replies: 0,
+        };
+        let mut first_sent: Option<Instant> = None;
+        let mut tries = 0usize;
         let mut why = "no reply";
         loop {
-            if last_life.elapsed() > controller_timeout {
-                return Err(self.gone(request, last_life.elapsed(), why));
+            if progress.last_life.elapsed() > controller_timeout {
+                return Err(self.gone(request, progress.last_life.elapsed(), why));
             }
-            if let Some(t) = accepted {
+            if progress.first_reply.is_none() && started.elapsed() > controller_timeout {
+                // Alive (late replies to earlier requests keep coming) but never this one.
+                return Err(self.too_slow(request, started.elapsed(), &progress));
+            }
+            if let Some(t) = progress.accepted {
                 if t.elapsed() > move_timeout {
                     return Err(Error::Link {
                         port: self.port_name(),
@@ -167,18 +235,94 @@ impl ControllerClient {
                 continue;
             }
             self.stats.lines_sent += 1;
-            let wait = if accepted.is_some() {
-                Duration::from_millis(self.config.motion_poll_ms).max(self.config.reply_timeout())
+            self.sent_at[seq as usize] = Some((Instant::now(), request.is_motion()));
+            tries += 1;
+            first_sent.get_or_insert_with(Instant::now);
+            let wait = if progress.accepted.is_some() {
+                Duration::from_millis(self.config.motion_poll_ms).max(self.wait)
             } else {
-                self.config.reply_timeout()
+                // Not past the controller timeout: the request ends on time, whatever the wait.
+                let left = controller_timeout.saturating_sub(started.elapsed());
+                self.wait.min(left + READ_SLICE)
             };
-            match self.await_reply(seq, request, wait, &mut last_life, &mut accepted)? {
-                Some(values) => {
+            if progress.accepted.is_none() {
+                self.stats.longest_wait_ms =
+                    self.stats.longest_wait_ms.max(wait.as_millis() as u64);
+            }
+            let had_reply = progress.line_reply.is_some();
+            let outcome = self.await_reply(seq, request, wait, &mut progress)?;
+            if let (false, Some(at), Some(sent)) = (had_reply, progress.line_reply, first_sent) {
+                if tries == 1 {
+                    self.learn_reply_time(at.saturating_duration_since(sent));
+                }
+            }
+            match outcome {
+                Awaited::Done(values) => {
                     self.stats.requests += 1;
                     return Ok(values);
                 }
-                None => continue,
+                Awaited::TimedOut | Awaited::Again => {}
             }
+        }
+    }
+
+    /// The longest the wait for a reply may grow to: half the controller timeout (so a
+    /// request is tried at least twice before the controller counts as gone), and never
+    /// below `reply_timeout_ms`.
+    fn longest_wait(&self) -> Duration {
+        Duration::from_secs_f64(self.config.controller_timeout_s / 2.0)
+            .max(self.config.reply_timeout())
+    }
+
+    /// A reply to `seq` came now: the reply time is at least the time since `seq` was last
+    /// sent, and the wait becomes at least twice that.
+    fn note_reply(&mut self, seq: u8) {
+        let Some((sent, _)) = self.sent_at[seq as usize % self.sent_at.len()] else {
+            return;
+        };
+        let at_least = sent.elapsed();
+        self.stats.slowest_reply_ms = self.stats.slowest_reply_ms.max(at_least.as_millis() as u64);
+        self.wait = self.wait.max(at_least * 2).min(self.longest_wait());
+    }
+
+    /// A reply to a request sent once came after `reply`: the wait becomes twice the
+    /// smoothed reply time (gain 1/8, as RFC 6298's SRTT), never below `reply_timeout_ms`.
+    fn learn_reply_time(&mut self, reply: Duration) {
+        self.stats.slowest_reply_ms = self.stats.slowest_reply_ms.max(reply.as_millis() as u64);
+        let smoothed = match self.smoothed_reply {
+            None => reply,
+            Some(s) => s.mul_f64(7.0 / 8.0) + reply.mul_f64(1.0 / 8.0),
+        };
+        self.smoothed_reply = Some(smoothed);
+        self.wait = (smoothed * 2)
+            .max(self.config.reply_timeout())
+            .min(self.longest_wait());
+    }
+
+    fn too_slow(&self, request: &Request, since: Duration, progress: &Progress) -> Error {
+        let message = if progress.stale_replies > 0 {
+            format!(
+                "no reply to {} for {:.1} s, though the controller answered earlier requests {} \
+                 time(s) meanwhile: its replies come later than the client waits (last wait \
+                 {} ms); raise reply_timeout_ms or check the line",
+                request.code(),
+                since.as_secs_f64(),
+                progress.stale_replies,
+                self.wait.as_millis()
+            )
+        } else {
+            format!(
+                "no reply to {} for {:.1} s, only NAKs and unreadable lines ({} NAK(s), {} bad \
+                 line(s) so far): the line is too noisy",
+                request.code(),
+                since.as_secs_f64(),
+                self.stats.naks,
+                self.stats.bad_replies
+            )
+        };
+        Error::Link {
+            port: self.port_name(),
+            message,
         }
     }
 
@@ -189,39 +333,37 @@ impl ControllerClient {
         self.lines.reset();
     }
 
-    /// Reads replies for up to `wait`. Some(values): the request is done. None: send it
-    /// again (timeout, NAK, garbage, or a broken port).
+    /// Reads replies for up to `wait`: whether the request is done, or is to be sent again.
     fn await_reply(
         &mut self,
         seq: u8,
         request: &Request,
         wait: Duration,
-        last_life: &mut Instant,
-        accepted: &mut Option<Instant>,
-    ) -> Result<Option<Vec<i64>>> {
+        progress: &mut Progress,
+    ) -> Result<Awaited> {
         let deadline = Instant::now() + wait;
         let mut buf = [0u8; 256];
         let mut garbage_since: Option<Instant> = None;
         while Instant::now() < deadline {
             let Some(port) = self.port.as_mut() else {
-                return Ok(None);
+                return Ok(Awaited::Again);
             };
             let n = match port.read(&mut buf) {
                 Ok(0) => {
                     self.drop_port();
-                    return Ok(None);
+                    return Ok(Awaited::Again);
                 }
                 Ok(n) => n,
                 Err(e) if e.kind() == ErrorKind::TimedOut || e.kind() == ErrorKind::WouldBlock => {
                     if garbage_since.is_some_and(|t| t.elapsed() > GARBAGE_QUIET) {
                         self.stats.bad_replies += 1;
-                        return Ok(None);
+                        return Ok(Awaited::Again);
                     }
                     continue;
                 }
                 Err(_) => {
                     self.drop_port();
-                    return Ok(None);
+                    return Ok(Awaited::Again);
                 }
             };
             let garbage_before = self.lines.garbage;
@@ -233,26 +375,42 @@ impl ControllerClient {
                 match decode_reply(&l) {
                     Err(_) => {
                         self.stats.bad_replies += 1;
-                        return Ok(None);
+                        return Ok(Awaited::Again);
                     }
                     Ok((None, _)) => {
-                        *last_life = Instant::now();
+                        progress.last_life = Instant::now();
                         self.stats.naks += 1;
-                        return Ok(None);
+                        return Ok(Awaited::Again);
                     }
                     Ok((Some(s), _)) if s != seq => {
                         // A late answer to an earlier request (its retries): alive, not ours.
-                        *last_life = Instant::now();
+                        progress.last_life = Instant::now();
+                        progress.stale_replies += 1;
+                        if self.sent_at[s as usize % self.sent_at.len()].is_some_and(|(_, m)| !m) {
+                            self.note_reply(s);
+                        }
                     }
                     Ok((Some(_), reply)) => {
-                        *last_life = Instant::now();
+                        progress.last_life = Instant::now();
+                        if progress.first_reply.is_none() {
+                            progress.first_reply = Some(progress.last_life);
+                            // A motion's DN comes after the move: it times the arm, not the line.
+                            if !matches!(reply, Reply::Done) {
+                                progress.line_reply = Some(progress.last_life);
+                                self.note_reply(seq);
+                            }
+                        }
                         garbage_since = None;
                         match reply {
                             Reply::Ack if request.is_motion() => {
-                                accepted.get_or_insert_with(Instant::now);
+                                progress.accepted.get_or_insert_with(Instant::now);
                             }
-                            Reply::Done if request.is_motion() => return Ok(Some(Vec::new())),
-                            Reply::Ok(values) if !request.is_motion() => return Ok(Some(values)),
+                            Reply::Done if request.is_motion() => {
+                                return Ok(Awaited::Done(Vec::new()))
+                            }
+                            Reply::Ok(values) if !request.is_motion() => {
+                                return Ok(Awaited::Done(values))
+                            }
                             Reply::Error(code) => {
                                 return Err(Error::Controller {
                                     command: request.code().to_string(),
@@ -263,7 +421,7 @@ impl ControllerClient {
                             // An answer of the wrong kind for this request: read as garbage.
                             _ => {
                                 self.stats.bad_replies += 1;
-                                return Ok(None);
+                                return Ok(Awaited::Again);
                             }
                         }
                     }
@@ -271,6 +429,6 @@ impl ControllerClient {
             }
         }
         self.stats.timeouts += 1;
-        Ok(None)
+        Ok(Awaited::TimedOut)
     }
 }
