@@ -176,7 +176,10 @@ fn moves_outside_the_work_zone_or_above_the_caps_are_refused_before_sending() {
         .to_string();
     assert!(e.contains("outside the work zone"), "{e}");
     let e = cell.move_linear(&here, &tip, 0.2).unwrap_err().to_string();
-    assert!(e.contains("above the cap"), "{e}");
+    assert!(
+        e.contains("TCP speed 200 mm/s is above the cap of 100 mm/s"),
+        "{e}"
+    );
     let q = cell.joints().unwrap();
     let e = cell.move_joints(&q, 0.5).unwrap_err().to_string();
     assert!(e.contains("above the cap"), "{e}");
@@ -193,6 +196,35 @@ fn moves_outside_the_work_zone_or_above_the_caps_are_refused_before_sending() {
     cell.move_linear(&up, &tip, 0.05).unwrap();
     let now = cell.reported_pose(&tip).unwrap();
     assert!((now.translation.vector - up.translation.vector).norm() < 1e-5);
+}
+
+/// A cap below the protocol's resolution (0.1 mm/s, 0.1 %) refuses every move: it is refused
+/// itself, naming the key and its value (a cap of 0.001 mm/s was shown as "0.0 mm/s").
+#[test]
+fn caps_below_the_protocol_resolution_are_refused_showing_their_value() {
+    let safety = |tcp: f64, joint: f64| Safety {
+        work_zone_min_mm: [300.0, -300.0, 150.0],
+        work_zone_max_mm: [800.0, 300.0, 900.0],
+        max_tcp_speed_mm_s: tcp,
+        max_joint_speed_fraction: joint,
+    };
+    let e = safety(0.001, 0.3).validate().unwrap_err().to_string();
+    assert!(
+        e.contains("max_tcp_speed_mm_s") && e.contains("0.001 must be"),
+        "{e}"
+    );
+    let e = safety(100.0, 0.0001).validate().unwrap_err().to_string();
+    assert!(
+        e.contains("max_joint_speed_fraction") && e.contains("0.0001"),
+        "{e}"
+    );
+    let ok = safety(0.15, 0.3);
+    ok.validate().unwrap();
+    let e = ok.check_speed(0.0002).unwrap_err().to_string();
+    assert!(
+        e.contains("TCP speed 0.2 mm/s is above the cap of 0.15 mm/s"),
+        "{e}"
+    );
 }
 
 /// A cell run recorded (`record_to`: frames and controller exchanges) repeats offline: the
@@ -303,4 +335,104 @@ fn a_failed_rehearsal_leaves_the_earlier_output_whole() {
         .collect();
     assert!(leftovers.is_empty(), "a partial folder was left");
     let _ = std::fs::remove_dir_all(&out);
+}
+
+/// An executor that answers at once: what is left is the line's own delay.
+struct AnswersAtOnce;
+impl Executor for AnswersAtOnce {
+    fn execute(
+        &mut self,
+        r: &teachless::hardware::message::Request,
+    ) -> Result<Vec<i64>, teachless::hardware::message::ControllerError> {
+        use teachless::hardware::message::Request;
+        Ok(match r {
+            Request::GetJoints => vec![0; 6],
+            _ => Vec::new(),
+        })
+    }
+}
+
+/// A controller whose every reply comes `delay_ms` late, and a client of it.
+fn slow_controller(
+    name: &str,
+    delay_ms: u64,
+    reply_timeout_ms: u64,
+    controller_timeout_s: f64,
+) -> (teachless::Result<ControllerClient>, ControllerThread) {
+    let link = std::env::temp_dir().join(format!("teachless-{name}-{}", std::process::id()));
+    let faults = FaultSpec::parse(&format!("delay_ms={delay_ms}")).unwrap();
+    let vc = VirtualController::with_executor(Box::new(AnswersAtOnce), &link, faults);
+    let thread = ControllerThread::spawn(vc).unwrap();
+    let mut config = LinkConfig::new(&link);
+    config.reply_timeout_ms = reply_timeout_ms;
+    config.controller_timeout_s = controller_timeout_s;
+    (ControllerClient::connect(config), thread)
+}
+
+#[test]
+fn a_controller_slower_than_the_reply_timeout_is_waited_for_not_flooded() {
+    use teachless::hardware::message::Request;
+    // Replies 50 ms late, the client's first wait 20 ms (the reproduction, which
+    // never finished: every retry queued one more 50 ms reply ahead of the next request).
+    // The wait backs off and the late reply to an earlier try is the answer; after the first
+    // few requests every request goes once.
+    let (client, mut thread) = slow_controller("slow-50", 50, 20, 10.0);
+    let mut client = client.unwrap();
+    let started = Instant::now();
+    let n = 40;
+    for k in 0..n {
+        let r = if k % 2 == 0 {
+            Request::GetJoints
+        } else {
+            Request::MoveJoints([0; 6])
+        };
+        client.request(&r).unwrap();
+        assert!(started.elapsed() < Duration::from_secs(30), "a retry storm");
+    }
+    let took = started.elapsed().as_secs_f64();
+    let stats = client.stats();
+    let controller = thread.finish().unwrap();
+    // Each request costs its delay (a motion two: AK and DN): 20 × 50 + 20 × 100 ms = 3 s.
+    // Measured: 3.3 s, 47 lines for 41 requests (connect's ping included), the wait grown
+    // to 400 ms at most.
+    assert!(took < 5.0, "{took:.1} s; {stats:?}");
+    assert!(stats.lines_sent <= stats.requests + 12, "{stats:?}");
+    assert_eq!(controller.executed, n + 1, "each request executed once");
+    assert!(
+        stats.longest_wait_ms >= 50 && stats.slowest_reply_ms >= 50,
+        "{stats:?}"
+    );
+
+    // Half a second late at the default 300 ms wait, 3 s controller timeout (the issue's
+    // second case, which failed after 56 s with "writing to the port failed").
+    let (client, mut thread) = slow_controller("slow-500", 500, 300, 3.0);
+    let mut client = client.unwrap();
+    let started = Instant::now();
+    for _ in 0..6 {
+        client.request(&Request::MoveJoints([0; 6])).unwrap();
+    }
+    // 6 motions × 2 replies × 0.5 s = 6 s; measured 9.0 s (13 lines for 7 requests: the
+    // first motions' retries queue ahead until the wait has grown).
+    let took = started.elapsed().as_secs_f64();
+    assert!(took < 13.5, "{took:.1} s; {:?}", client.stats());
+    assert_eq!(thread.finish().unwrap().executed, 7);
+}
+
+#[test]
+fn a_controller_that_only_answers_earlier_requests_ends_within_its_timeout_naming_why() {
+    use teachless::hardware::message::Request;
+    // Replies 1.5 s late and a 2 s controller timeout: the client's wait backs off to 1 s at
+    // most, so the first request's tries queue ahead of the second, whose reply would come
+    // after 10 s. The controller is alive (its late replies keep coming), but the request
+    // must still end within the controller timeout.
+    let (client, _thread) = slow_controller("slow-1500", 1500, 20, 2.0);
+    let mut client = client.unwrap();
+    let started = Instant::now();
+    let err = client.request(&Request::GetJoints).unwrap_err().to_string();
+    let waited = started.elapsed();
+    assert!(
+        err.contains("later than the client waits") && err.contains("reply_timeout_ms"),
+        "{err}"
+    );
+    assert!(waited < Duration::from_secs(3), "took {waited:?}");
 }

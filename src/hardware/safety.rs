@@ -23,8 +23,21 @@ pub struct Safety {
     pub max_joint_speed_fraction: f64,
 }
 
+/// A number for a message: four decimals at most, no trailing zeros (0.001 stays 0.001, not
+/// the 0.0 a fixed one decimal showed).
+fn shown(x: f64) -> String {
+    let t = format!("{x:.4}");
+    let t = t.trim_end_matches('0').trim_end_matches('.');
+    if t.is_empty() || t == "-" {
+        "0".into()
+    } else {
+        t.to_string()
+    }
+}
+
 impl Safety {
-    /// Checks that the zone is a box and the caps are positive, naming the key.
+    /// Checks that the zone is a box and the caps are at least the protocol's resolution
+    /// (0.1 mm/s, 0.1 %), naming the key.
     pub fn validate(&self) -> Result<()> {
         let bad = |key: &str, message: String| Error::InvalidArgument {
             name: format!("safety.{key}"),
@@ -39,12 +52,23 @@ impl Safety {
                 ));
             }
         }
-        if !(self.max_tcp_speed_mm_s.is_finite() && self.max_tcp_speed_mm_s > 0.0) {
-            return Err(bad("max_tcp_speed_mm_s", "must be positive".into()));
+        // The protocol's `SP` carries 0.1 mm/s and 0.1 % of the limits: a cap below that
+        // would refuse every move.
+        if !(self.max_tcp_speed_mm_s.is_finite() && self.max_tcp_speed_mm_s >= 0.1) {
+            return Err(bad(
+                "max_tcp_speed_mm_s",
+                format!(
+                    "{} must be at least 0.1 mm/s (the protocol's resolution)",
+                    self.max_tcp_speed_mm_s
+                ),
+            ));
         }
         let f = self.max_joint_speed_fraction;
-        if !(f.is_finite() && f > 0.0 && f <= 1.0) {
-            return Err(bad("max_joint_speed_fraction", "must be in (0, 1]".into()));
+        if !(f.is_finite() && (0.001..=1.0).contains(&f)) {
+            return Err(bad(
+                "max_joint_speed_fraction",
+                format!("{f} must be in [0.001, 1] (the protocol's resolution is 0.1 %)"),
+            ));
         }
         Ok(())
     }
@@ -83,9 +107,9 @@ impl Safety {
         if !(speed_m_s.is_finite() && speed_m_s > 0.0) || speed_m_s * 1e3 > self.max_tcp_speed_mm_s
         {
             return Err(Error::Unsafe(format!(
-                "TCP speed {:.1} mm/s is above the cap of {:.1} mm/s (or not a positive number)",
-                speed_m_s * 1e3,
-                self.max_tcp_speed_mm_s
+                "TCP speed {} mm/s is above the cap of {} mm/s (or not a positive number)",
+                shown(speed_m_s * 1e3),
+                shown(self.max_tcp_speed_mm_s)
             )));
         }
         Ok(())
@@ -105,9 +129,9 @@ impl Safety {
             || speed_fraction > self.max_joint_speed_fraction
         {
             return Err(Error::Unsafe(format!(
-                "joint speed {:.0} % of the limits is above the cap of {:.0} %",
-                speed_fraction * 100.0,
-                self.max_joint_speed_fraction * 100.0
+                "joint speed {} % of the limits is above the cap of {} %",
+                shown(speed_fraction * 100.0),
+                shown(self.max_joint_speed_fraction * 100.0)
             )));
         }
         let span = (0..6).map(|k| (to[k] - from[k]).abs()).fold(0.0, f64::max);
