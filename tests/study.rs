@@ -459,3 +459,68 @@ fn a_duplicated_trial_line_counts_once() {
     assert!(e.contains("appears twice"), "{e}");
     let _ = std::fs::remove_dir_all(d);
 }
+
+/// `--resume` into a folder of another study is refused, saying what differs: another scene
+/// (its digest covers the design and the files they name), another sensor, fewer trials.
+#[test]
+fn resume_refuses_the_trials_of_another_study_naming_what_differs() {
+    let d = out("other-scene");
+    run_study(&options(d.clone(), 2, 2), &|_, _| {}).unwrap();
+    // The same cell with the LED 0.1 mm elsewhere, as a scene beside the test's folder.
+    let scenes = scene().parent().unwrap().to_path_buf();
+    let text = std::fs::read_to_string(scene())
+        .unwrap()
+        .replace(
+            "design = \"glue_cell_design.toml\"",
+            &format!("design = {:?}", scenes.join("glue_cell_design.toml")),
+        )
+        .replace(
+            "\"../robots/",
+            &format!("\"{}/../robots/", scenes.display()),
+        )
+        .replace("led_true_m = [-0.0763", "led_true_m = [-0.0764");
+    let other = std::env::temp_dir().join(format!("teachless-other-{}.toml", std::process::id()));
+    std::fs::write(&other, text).unwrap();
+    let mut o = options(d.clone(), 3, 2);
+    o.resume = true;
+    o.scene = other.clone();
+    let e = run_study(&o, &|_, _| {}).unwrap_err().to_string();
+    assert!(e.contains("another scene") && e.contains("digest"), "{e}");
+    // Before the digest the two scenes' trials were mixed: the rest ran on the other scene.
+    assert_eq!(read_trials(&d.join("trials.jsonl")).unwrap().len(), 2);
+    let mut o = options(d.clone(), 3, 2);
+    o.resume = true;
+    o.sensor = SensorMode::Rendered;
+    let e = run_study(&o, &|_, _| {}).unwrap_err().to_string();
+    assert!(e.contains("--sensor analytic"), "{e}");
+    // Fewer trials than recorded: said so (it read "another study seed or sweep").
+    let mut o = options(d.clone(), 1, 2);
+    o.resume = true;
+    let e = run_study(&o, &|_, _| {}).unwrap_err().to_string();
+    assert!(e.contains("beyond this study's 1 runs"), "{e}");
+    // Shards of two scenes do not merge.
+    let d2 = out("other-scene-2");
+    let mut o = options(d2.clone(), 2, 2);
+    o.scene = other.clone();
+    run_study(&o, &|_, _| {}).unwrap();
+    let mut a = read_trials(&d.join("trials.jsonl")).unwrap();
+    a.retain(|r| r.trial == 0);
+    let mut b = read_trials(&d2.join("trials.jsonl")).unwrap();
+    b.retain(|r| r.trial == 1);
+    for (dir, keep) in [(&d, &a), (&d2, &b)] {
+        let lines: String = keep
+            .iter()
+            .map(|r| serde_json::to_string(r).unwrap() + "\n")
+            .collect();
+        std::fs::write(dir.join("trials.jsonl"), lines).unwrap();
+    }
+    let merged = out("other-scene-merged");
+    let e = merge_studies(&[d.clone(), d2.clone()], &merged, &scene())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("another scene"), "{e}");
+    for p in [d, d2, merged] {
+        let _ = std::fs::remove_dir_all(p);
+    }
+    let _ = std::fs::remove_file(other);
+}

@@ -18,7 +18,9 @@ use nalgebra::{UnitQuaternion, Vector3};
 use serde::Deserialize;
 
 use super::arm_dynamics::ServoSpec;
-use super::scene_document::{apply_overrides, merged_with_design, with_teach_defaults};
+use super::scene_document::{
+    apply_overrides, merged_with_design, scene_digest, with_teach_defaults,
+};
 use crate::camera::Cahvor;
 pub use crate::design::CameraPose;
 use crate::design::{
@@ -254,6 +256,13 @@ impl CameraSpec {
 }
 
 impl Scene {
+    /// A digest of the scene file at `path`, its design and the files they name (16 hex
+    /// digits): equal digests, the same cell. Studies record it so that trials of two scenes
+    /// are never mixed.
+    pub fn digest(path: &Path) -> Result<String> {
+        scene_digest(path)
+    }
+
     /// Reads and validates a scene file (merged with its design, if it names one).
     pub fn load(path: &Path) -> Result<Self> {
         Self::load_with(path, &[])

@@ -159,3 +159,46 @@ pub(super) fn with_teach_defaults(doc: &mut toml::Value) -> Result<()> {
     }
     Ok(())
 }
+
+/// A digest of the scene file `path` as a study sees it: the document merged over its design,
+/// and the bytes of the files they name (the URDF, the arm's error model, the part's mesh and
+/// glue path). Two studies'
+/// trials can be mixed only if their digests agree; any edit to any of these changes it. 16 hex
+/// digits of FNV-1a (64 bit), written here because it is ten lines, stable across Rust
+/// releases (std's `DefaultHasher` is not) and only has to tell edits apart, not resist them.
+pub(super) fn scene_digest(path: &Path) -> Result<String> {
+    let text = read_text(path)?;
+    let mut doc: toml::Value = parse_toml(&text, path)?;
+    if let Some(design) = doc.get("design").and_then(toml::Value::as_str) {
+        let rel = std::path::PathBuf::from(design);
+        doc = merged_with_design(path, &rel, doc)?;
+    }
+    if let Some(t) = doc.as_table_mut() {
+        // Where the design is does not matter, only what it says (merged in above).
+        t.remove("design");
+    }
+    // toml's tables are ordered by key, so the same document renders the same text.
+    let mut bytes = doc.to_string().into_bytes();
+    let dir = path.parent().unwrap_or(Path::new("."));
+    for key in [
+        ["robot", "urdf"],
+        ["robot", "errors"],
+        ["part", "mesh"],
+        ["part", "glue_path"],
+    ] {
+        if let Some(p) = doc
+            .get(key[0])
+            .and_then(|t| t.get(key[1]))
+            .and_then(|v| v.as_str())
+        {
+            // A file that cannot be read is the scene's error, reported when it loads.
+            bytes.extend(std::fs::read(dir.join(p)).unwrap_or_default());
+        }
+    }
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in bytes {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    Ok(format!("{h:016x}"))
+}

@@ -40,6 +40,16 @@ pub enum SensorMode {
     Analytic,
 }
 
+impl SensorMode {
+    /// Its name on the command line and in reports: `rendered` or `analytic`.
+    pub fn name(self) -> &'static str {
+        match self {
+            SensorMode::Rendered => "rendered",
+            SensorMode::Analytic => "analytic",
+        }
+    }
+}
+
 /// The twin world.
 pub struct TwinWorld {
     cell: CellRenderer,

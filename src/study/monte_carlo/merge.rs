@@ -54,11 +54,30 @@ pub fn merge_studies(dirs: &[PathBuf], out: &Path, scene: &Path) -> Result<Study
             message: "no trials found in the given folders".into(),
         });
     }
+    let records: Vec<TrialRecord> = by_trial.into_values().collect();
+    for (what, of) in [
+        (
+            "scene (digest)",
+            (|r: &TrialRecord| r.scene_digest.clone()) as fn(&TrialRecord) -> Option<String>,
+        ),
+        ("sensor", |r: &TrialRecord| r.sensor.clone()),
+    ] {
+        let mut seen = records.iter().filter_map(|r| of(r).map(|v| (r.trial, v)));
+        if let Some((t0, first)) = seen.next() {
+            if let Some((t, other)) = seen.find(|(_, v)| *v != first) {
+                return Err(Error::InvalidArgument {
+                    name: "merge".into(),
+                    message: format!(
+                        "trials {t0} and {t} were run with another {what} ({first} and {other}): shards of different studies"
+                    ),
+                });
+            }
+        }
+    }
     std::fs::create_dir_all(out).map_err(|source| Error::Io {
         path: out.to_path_buf(),
         source,
     })?;
-    let records: Vec<TrialRecord> = by_trial.into_values().collect();
     write_atomic(&out.join("trials.jsonl"), jsonl(&records).as_bytes())?;
     let wall: f64 = records.iter().map(|r| r.wall_s).sum();
     let summary = write_summary(out, &records, wall)?;

@@ -146,18 +146,15 @@ pub fn run_study(
     let swept = options.trials * (1 + options.vary.len() * options.vary_steps);
     let total = swept + if options.ablation { options.trials } else { 0 };
     let variant_of = |g: usize| (g >= swept).then(|| "no_refit".to_string());
-    if let Some(r) = existing.iter().find(|r| {
-        r.seed != seed_of(r.trial) || r.vary != vary_of(r.trial) || r.variant != variant_of(r.trial)
-    }) {
-        return Err(Error::InvalidArgument {
-            name: "seed".into(),
-            message: format!(
-                "trial {} in {} was run with another study seed or sweep",
-                r.trial,
-                path.display()
-            ),
-        });
-    }
+    check_same_study(
+        &existing,
+        &path,
+        options,
+        total,
+        &seed_of,
+        &vary_of,
+        &variant_of,
+    )?;
     // Rewrite the file without a cut-short last line before appending.
     write_atomic(&path, jsonl(&existing).as_bytes())?;
     let done: std::collections::HashSet<usize> = existing.iter().map(|r| r.trial).collect();
@@ -236,6 +233,80 @@ pub fn run_study(
     let summary = write_summary(&options.out, &all, wall)?;
     write_plots(&options.out, &all, &options.scene)?;
     Ok(summary)
+}
+
+/// Refuses to resume into `path` if any of its records is of another study: another scene (its
+/// digest), sensor, seed, trial count, sweep or ablation, saying which.
+fn check_same_study(
+    existing: &[TrialRecord],
+    path: &Path,
+    options: &StudyOptions,
+    total: usize,
+    seed_of: &dyn Fn(usize) -> u64,
+    vary_of: &dyn Fn(usize) -> Option<VaryValue>,
+    variant_of: &dyn Fn(usize) -> Option<String>,
+) -> Result<()> {
+    let digest = crate::sim::Scene::digest(&options.scene)?;
+    let refuse = |r: &TrialRecord, why: String| Error::InvalidArgument {
+        name: "resume".into(),
+        message: format!(
+            "trial {} in {} {why}: it is of another study; use another --out",
+            r.trial,
+            path.display()
+        ),
+    };
+    for r in existing {
+        if let Some(d) = r.scene_digest.as_ref().filter(|d| **d != digest) {
+            return Err(refuse(
+                r,
+                format!(
+                    "was run on another scene (digest {d}; {} is {digest}, counting its design and the files they name)",
+                    options.scene.display()
+                ),
+            ));
+        }
+        if let Some(s) = r.sensor.as_ref().filter(|s| *s != options.sensor.name()) {
+            return Err(refuse(
+                r,
+                format!("was run with --sensor {s}, not {}", options.sensor.name()),
+            ));
+        }
+        if r.trial >= total {
+            return Err(refuse(
+                r,
+                format!(
+                    "is beyond this study's {total} runs (--trials {} with its sweeps and ablation): it was run with more --trials or another sweep",
+                    options.trials
+                ),
+            ));
+        }
+        if r.seed != seed_of(r.trial) {
+            return Err(refuse(
+                r,
+                format!(
+                    "has seed {}, not {} (another --seed or --trials)",
+                    r.seed,
+                    seed_of(r.trial)
+                ),
+            ));
+        }
+        if r.vary != vary_of(r.trial) || r.variant != variant_of(r.trial) {
+            let show = |v: &Option<VaryValue>, a: &Option<String>| match (v, a) {
+                (Some(v), _) => format!("{} = {}", v.key, v.value),
+                (None, Some(a)) => format!("the {a} ablation"),
+                (None, None) => "the scene as it is".to_string(),
+            };
+            return Err(refuse(
+                r,
+                format!(
+                    "ran {}, where this study runs {} (another --vary, --vary-steps, --trials or --ablation)",
+                    show(&r.vary, &r.variant),
+                    show(&vary_of(r.trial), &variant_of(r.trial))
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// The worker threads a study uses for `jobs` (0: one per core): never more than the machine

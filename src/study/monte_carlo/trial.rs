@@ -69,6 +69,14 @@ pub struct TrialRecord {
     /// An ablation this trial ran (`no_refit`: no refinement during the approach), if any.
     #[serde(default)]
     pub variant: Option<String>,
+    /// The scene's digest ([`crate::sim::Scene::digest`]: the scene, its design and the files
+    /// they name), so that trials of two scenes are never mixed (None in records written
+    /// before it was kept).
+    #[serde(default)]
+    pub scene_digest: Option<String>,
+    /// The sensor it ran with (`rendered`, `analytic`; None in older records).
+    #[serde(default)]
+    pub sensor: Option<String>,
     /// Per target.
     pub targets: Vec<TrialTarget>,
     /// Targets that could not be taught, and why.
@@ -97,6 +105,7 @@ pub fn run_trial(
     variant: Option<String>,
 ) -> Result<TrialRecord> {
     let started = Instant::now();
+    let scene_digest = crate::sim::Scene::digest(scene)?;
     let mut options = RehearsalOptions::new(scene);
     if variant.as_deref() == Some("no_refit") {
         options.local_model = Some(crate::engine::LocalModel::None);
@@ -127,6 +136,8 @@ pub fn run_trial(
         seed,
         vary,
         variant,
+        scene_digest: Some(scene_digest),
+        sensor: Some(sensor.name().into()),
         targets,
         skipped: r
             .skipped

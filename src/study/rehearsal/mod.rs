@@ -169,10 +169,7 @@ fn rehearse_into(options: &RehearsalOptions, progress: Progress) -> Result<Rehea
     let report = RehearsalReport {
         scene: options.scene.display().to_string(),
         seed,
-        sensor: match options.sensor {
-            SensorMode::Rendered => "rendered".into(),
-            SensorMode::Analytic => "analytic".into(),
-        },
+        sensor: options.sensor.name().into(),
         preplan,
         targets: reports,
         skipped: program.skipped.clone(),
