@@ -371,3 +371,73 @@ fn lines_and_arcs_are_told_apart() {
         other => panic!("{other:?}"),
     }
 }
+
+/// Consecutive segments must meet: a 10 mm gap between two was bridged by a straight move,
+/// gluing over it, without a word. 0.05 mm is within the joint tolerance (0.1 mm).
+#[test]
+fn a_gap_between_segments_is_named() {
+    let text = std::fs::read_to_string(root().join("cad/bracket.path.toml")).unwrap();
+    let file = root()
+        .join("cad")
+        .join(format!(".test-gap-{}.toml", std::process::id()));
+    let gapped = text.replacen(
+        "from_pf_m = [0.250229, 0.031000, 0.090000]",
+        "from_pf_m = [0.250229, 0.041000, 0.090000]",
+        1,
+    );
+    assert_ne!(gapped, text);
+    std::fs::write(&file, gapped).unwrap();
+    let err = GluePath::load(&file).unwrap_err().to_string();
+    assert!(
+        err.contains("segments[3]") && err.contains("10.00 mm") && err.contains("segments[2]"),
+        "{err}"
+    );
+    let close = text.replacen(
+        "from_pf_m = [0.250229, 0.031000, 0.090000]",
+        "from_pf_m = [0.250229, 0.031050, 0.090000]",
+        1,
+    );
+    std::fs::write(&file, close).unwrap();
+    let ok = GluePath::load(&file);
+    let _ = std::fs::remove_file(&file);
+    ok.unwrap();
+}
+
+/// A part with one face missing, and an ASCII STL cut between two facets (whole facet by
+/// facet, only its `endsolid` missing), were accepted: the error came later and blamed the
+/// path file. Both are named errors now.
+#[test]
+fn an_open_mesh_and_an_stl_cut_between_facets_are_named() {
+    let (_, path) = bracket();
+    let obj = std::fs::read_to_string(path.part_path()).unwrap();
+    let first_face = obj.lines().position(|l| l.starts_with("f ")).unwrap();
+    let open: String = obj
+        .lines()
+        .enumerate()
+        .filter(|(i, _)| *i != first_face)
+        .map(|(_, l)| format!("{l}\n"))
+        .collect();
+    let file = tmp("open.obj");
+    std::fs::write(&file, open).unwrap();
+    let err = PartMesh::load(&file, LengthUnit::Metre)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("not closed") && err.contains("3 such edges"),
+        "{err}"
+    );
+    let stl = tmp("whole.stl");
+    write_stl(&stl, &path.part_path(), false);
+    let text = std::fs::read_to_string(&stl).unwrap();
+    PartMesh::load(&stl, LengthUnit::Millimetre).unwrap();
+    let cut_at = text.find("endfacet\n").unwrap() + "endfacet\n".len();
+    let cut = tmp("cut-between.stl");
+    std::fs::write(&cut, &text[..cut_at]).unwrap();
+    let err = PartMesh::load(&cut, LengthUnit::Millimetre)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("cut-between.stl:") && err.contains("without `endsolid`"),
+        "{err}"
+    );
+}

@@ -95,6 +95,26 @@ fn default_on_surface() -> f64 {
     1e-3
 }
 
+/// How far apart (m) the end of one segment and the start of the next may be: they must meet,
+/// since the bead runs straight on from one to the next (a gap would be glued over).
+pub const JOINT_TOLERANCE_M: f64 = 1e-4;
+
+impl PathSegmentSpec {
+    /// Where the segment starts and ends (PF, m), in travel order as given.
+    pub fn ends(&self) -> ([f64; 3], [f64; 3]) {
+        match self {
+            PathSegmentSpec::Line { from_pf_m, to_pf_m }
+            | PathSegmentSpec::Arc {
+                from_pf_m, to_pf_m, ..
+            } => (*from_pf_m, *to_pf_m),
+            PathSegmentSpec::Curve { points_pf_m } => (
+                points_pf_m.first().copied().unwrap_or_default(),
+                points_pf_m.last().copied().unwrap_or_default(),
+            ),
+        }
+    }
+}
+
 fn v3(a: &[f64; 3]) -> Vector3<f64> {
     Vector3::new(a[0], a[1], a[2])
 }
@@ -195,6 +215,23 @@ impl GluePath {
                         );
                     }
                 }
+            }
+        }
+        for (i, w) in self.segments.windows(2).enumerate() {
+            let (end, start) = (v3(&w[0].ends().1), v3(&w[1].ends().0));
+            let gap = (start - end).norm();
+            if gap > JOINT_TOLERANCE_M {
+                return Err(self.bad(
+                    &format!("segments[{}]", i + 2),
+                    format!(
+                        "starts {:.2} mm from where segments[{}] ends (at most {} mm): \
+                         consecutive segments must meet, or the gap is glued over; give two \
+                         beads as two paths",
+                        gap * 1e3,
+                        i + 1,
+                        JOINT_TOLERANCE_M * 1e3
+                    ),
+                ));
             }
         }
         Ok(())

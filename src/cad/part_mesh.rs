@@ -1,5 +1,5 @@
 //! The part's surface from its CAD mesh: loaded (OBJ or STL) in its declared unit, welded,
-//! checked (not empty, a manifold with consistently wound faces, a plausible size for the
+//! checked (not empty, a closed manifold with consistently wound faces, a plausible size for the
 //! unit), with smooth normals for projecting bead points onto it.
 
 use std::collections::HashMap;
@@ -138,7 +138,7 @@ impl PartMesh {
                 unit.symbol()
             )));
         }
-        // Manifold: every edge on at most two faces, run once each way.
+        // A closed manifold: every edge on exactly two faces, run once each way.
         let mut edges: HashMap<(u32, u32), Vec<(usize, bool)>> = HashMap::new();
         for (f, t) in triangles.iter().enumerate() {
             for k in 0..3 {
@@ -160,6 +160,17 @@ impl PartMesh {
                     at(*b).as_slice(),
                     unit.symbol(),
                     uses.len()
+                )));
+            }
+            if uses.len() == 1 {
+                let open = edges.values().filter(|u| u.len() == 1).count();
+                return Err(err(format!(
+                    "not closed: the edge from {:?} to {:?} ({}) is on one face only ({open} such \
+                     edges): a part is a solid, its surface without holes (a face missing, or \
+                     the file cut short?)",
+                    at(*a).as_slice(),
+                    at(*b).as_slice(),
+                    unit.symbol(),
                 )));
             }
             if uses.len() == 2 && uses[0].1 == uses[1].1 {

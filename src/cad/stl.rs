@@ -86,5 +86,24 @@ pub fn read_stl(path: &Path) -> Result<Vec<[Vector3<f64>; 3]>> {
     if !corners.is_empty() {
         return Err(err(0, "the file ends inside a facet".into()));
     }
+    // A file cut between two facets is whole facet by facet: only the missing `endsolid`
+    // tells (the rest of the part would be missing without a word).
+    let lines: Vec<&str> = text.lines().collect();
+    let last = lines
+        .iter()
+        .rposition(|l| !l.trim().is_empty())
+        .unwrap_or(0);
+    let closed = lines
+        .get(last)
+        .is_some_and(|l| l.trim_start().starts_with("endsolid"));
+    if !closed {
+        return Err(err(
+            last + 1,
+            format!(
+                "the file ends after {} facet(s) without `endsolid`: cut short?",
+                tris.len()
+            ),
+        ));
+    }
     Ok(tris)
 }
