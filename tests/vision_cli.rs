@@ -158,3 +158,54 @@ fn detect_fiducials_prints_u_v_radius_confidence_for_three_cues() {
         .unwrap();
     assert!(!o.status.success());
 }
+
+/// The twin's two cameras rendered (`teachless render`), their bursts interleaved: the LED
+/// detector reported three LEDs, the edges between the two views. A burst that is not of one
+/// camera is an error; each camera's own burst still gives its one LED, and a burst whose
+/// every other frame is 25 % darker (a lamp's flicker) is still one view.
+#[test]
+fn detect_led_refuses_a_burst_of_two_cameras() {
+    let dir = tmp("two-cameras");
+    let o = bin().args(["render", "--out"]).arg(&dir).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    if !o.status.success() && err.contains("no usable graphics adapter") {
+        // Without any adapter (not on CI, where Mesa is installed) the twin cannot render.
+        assert!(std::env::var_os("CI").is_none(), "{err}");
+        eprintln!("note: {err}; skipping");
+        return;
+    }
+    assert!(o.status.success(), "{err}");
+    let frame = |cam: &str, k: usize| dir.join(format!("{cam}_{k:02}.png"));
+    let mixed: Vec<PathBuf> = (0..10)
+        .map(|k| frame(if k % 2 == 0 { "left" } else { "right" }, k))
+        .collect();
+    let o = bin()
+        .args(["detect", "led", "--frames"])
+        .args(&mixed)
+        .output()
+        .unwrap();
+    common::assert_fails_with(&o, "not of one");
+    common::assert_fails_with(&o, "frame 2 differs from frame 1 over");
+    for cam in ["left", "right"] {
+        let own: Vec<PathBuf> = (0..10).map(|k| frame(cam, k)).collect();
+        let o = bin()
+            .args(["detect", "led", "--frames"])
+            .args(&own)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(String::from_utf8(o.stdout).unwrap().lines().count(), 1);
+    }
+    let flicker: Vec<image::RgbImage> = (0..10)
+        .map(|k| {
+            let mut f = image::open(frame("left", k)).unwrap().to_rgb8();
+            if k % 2 == 1 {
+                f.pixels_mut()
+                    .for_each(|p| p.0 = p.0.map(|c| (c as f32 * 0.75) as u8));
+            }
+            f
+        })
+        .collect();
+    let refs: Vec<&image::RgbImage> = flicker.iter().collect();
+    teachless::vision::BurstStats::from_frames(&refs).unwrap();
+}

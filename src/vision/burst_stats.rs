@@ -94,6 +94,70 @@ fn above_portable(
     }
 }
 
+/// Grey levels of `G + B` by which a pixel of a frame may differ from the burst's first frame
+/// (after the frame's gain and offset are fitted to it) and still count as the same view.
+/// Sensor noise of a usable camera is far below (the twin's: 5 grey levels RMS frame to
+/// frame); another camera's view of the same cell differs by more over 40 % of the image.
+pub const VIEW_CHANGE_DN: f64 = 24.0;
+
+/// The fraction of the image over which a frame may differ from the first by more than
+/// [`VIEW_CHANGE_DN`]: a blinking LED, edges shaken by vibration, a small passer-by stay far
+/// below (the twin's frames: 0.2 %).
+pub const VIEW_CHANGE_FRACTION: f64 = 0.25;
+
+/// Checks that every frame of a burst shows the view of its first frame: the frames of two
+/// cameras interleaved, or a camera moved mid-burst, would make the whole image "blink".
+/// Each frame is compared with the first on every 4th pixel of every 4th row, after a
+/// least-squares gain and offset (so that a lamp's flicker or the camera's auto-exposure is
+/// not a change of view).
+fn check_one_view(frames: &[&RgbImage]) -> Result<()> {
+    let cyan = |f: &RgbImage| -> Vec<f64> {
+        let (w, h) = f.dimensions();
+        let raw = f.as_raw();
+        (0..h)
+            .step_by(4)
+            .flat_map(|v| (0..w).step_by(4).map(move |u| (v * w + u) as usize))
+            .map(|i| f64::from(raw[3 * i + 1]) + f64::from(raw[3 * i + 2]))
+            .collect()
+    };
+    let first = cyan(frames[0]);
+    let n = first.len() as f64;
+    let mean0 = first.iter().sum::<f64>() / n;
+    let var0 = first.iter().map(|a| (a - mean0).powi(2)).sum::<f64>();
+    for (k, f) in frames.iter().enumerate().skip(1) {
+        let c = cyan(f);
+        let mean = c.iter().sum::<f64>() / n;
+        let cov = first
+            .iter()
+            .zip(&c)
+            .map(|(a, b)| (a - mean0) * (b - mean))
+            .sum::<f64>();
+        // A flat first frame (no structure to compare): offset only.
+        let gain = if var0 > 1e-9 { cov / var0 } else { 0.0 };
+        let changed = first
+            .iter()
+            .zip(&c)
+            .filter(|(a, b)| (*b - (mean + gain * (*a - mean0))).abs() > VIEW_CHANGE_DN)
+            .count() as f64
+            / n;
+        if changed > VIEW_CHANGE_FRACTION {
+            return Err(Error::InvalidArgument {
+                name: "burst".into(),
+                message: format!(
+                    "frame {} differs from frame 1 over {:.0} % of the image (by more than {} \
+                     grey levels of G + B, after a gain and offset): the frames are not of one \
+                     still camera (two cameras' frames mixed, the camera moved, or something \
+                     covered the view)",
+                    k + 1,
+                    changed * 100.0,
+                    VIEW_CHANGE_DN
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
 /// Accumulated cyan statistics of a burst.
 #[derive(Debug, Clone)]
 pub struct BurstStats {
@@ -143,6 +207,7 @@ impl BurstStats {
                 ),
             });
         }
+        check_one_view(frames)?;
         let n = (w * h) as usize;
         let mut sum = vec![0u16; n];
         let mut sum_sq = vec![0u32; n];
