@@ -47,6 +47,21 @@ pub enum Error {
         /// z of the point (m).
         z: f64,
     },
+    /// A 3-D point in front of the camera that the model still gives no image of: its
+    /// distortion folds the ray back (`(P − C)·O ≤ 0`, or the distorted ray points behind).
+    #[error("point {index} ({x:.6}, {y:.6}, {z:.6}) m is in front of the camera but outside the model's field of view: {reason}")]
+    OutsideModel {
+        /// Index of the point in the input.
+        index: usize,
+        /// x of the point (m).
+        x: f64,
+        /// y of the point (m).
+        y: f64,
+        /// z of the point (m).
+        z: f64,
+        /// Why the model has no image of it.
+        reason: String,
+    },
     /// A camera model is not usable (e.g. a zero axis, a left-handed frame, NaN parameters).
     #[error("invalid camera model: {0}")]
     InvalidModel(String),

@@ -333,3 +333,97 @@ fn triangulate(points: &Path) -> Output {
         .arg("--points")
         .arg(points))
 }
+
+/// `camera project`: a point in front of the camera that the model has no image of (O 80°
+/// from A) was reported "behind the camera", after the rows before it were printed. Now the
+/// message says why, and a bad row prints no row at all.
+#[test]
+fn project_says_why_a_point_has_no_image_and_prints_nothing_then() {
+    let text = std::fs::read_to_string(example("left_true.cahvor")).unwrap();
+    let a = [-8.087360843031886e-1, 0.0, -5.881716976750461e-1];
+    let (c80, s80) = (80f64.to_radians().cos(), 80f64.to_radians().sin());
+    let o = [c80 * a[0], s80, c80 * a[2]];
+    let tilted: String = text
+        .lines()
+        .map(|l| {
+            if l.starts_with("O =") {
+                format!("O = {:e} {:e} {:e}\n", o[0], o[1], o[2])
+            } else {
+                format!("{l}\n")
+            }
+        })
+        .collect();
+    let model = tmp("tilted-o.cahvor");
+    std::fs::write(&model, tilted).unwrap();
+    // C + A − y: in front along A, behind along O.
+    let p = [1.6 + a[0], -1.0, 1.1 + a[2]];
+    let pts = tmp("in-front.csv");
+    let good = "0.6408602495183506,0.027658563812547568,0.3386185604705725";
+    std::fs::write(&pts, format!("x,y,z\n{good}\n{},{},{}\n", p[0], p[1], p[2])).unwrap();
+    let out = run(bin()
+        .args(["camera", "project", "--model"])
+        .arg(&model)
+        .arg("--points")
+        .arg(&pts));
+    common::assert_fails_with(&out, "data row 2");
+    common::assert_fails_with(&out, "in front of the camera but outside");
+    common::assert_fails_with(&out, "80.0° from A");
+    assert!(
+        out.stdout.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    // Behind the camera is still said so, and nothing printed either.
+    let behind = tmp("behind.csv");
+    std::fs::write(&behind, format!("x,y,z\n{good}\n1.6,0,1.1\n")).unwrap();
+    let out = project(&behind);
+    common::assert_fails_with(&out, "behind the camera");
+    assert!(out.stdout.is_empty());
+}
+
+/// `camera triangulate` with one model twice (a zero baseline) said "singular normal
+/// equations"; `camera fit` on pixels of points behind the camera (reflected through its
+/// centre) said "left-handed image frame".
+#[test]
+fn a_shared_centre_and_points_behind_the_camera_are_said_so() {
+    let pts = tmp("shared.csv");
+    std::fs::write(&pts, "u1,v1,u2,v2\n320,240,330,240\n").unwrap();
+    let out = run(bin()
+        .args(["camera", "triangulate", "--model"])
+        .arg(example("left_true.cahvor"))
+        .arg("--model")
+        .arg(example("left_true.cahvor"))
+        .arg("--points")
+        .arg(&pts));
+    common::assert_fails_with(&out, "share their centre");
+    let text = std::fs::read_to_string(example("left_preplan.csv")).unwrap();
+    let c = [1.6, 0.0, 1.1];
+    let reflected: String = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            if i == 0 {
+                return format!("{l}\n");
+            }
+            let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+            format!(
+                "{},{},{},{},{}\n",
+                2.0 * c[0] - v[0],
+                2.0 * c[1] - v[1],
+                2.0 * c[2] - v[2],
+                v[3],
+                v[4]
+            )
+        })
+        .collect();
+    let behind = tmp("reflected.csv");
+    std::fs::write(&behind, reflected).unwrap();
+    let out_model = tmp("reflected.cahvor");
+    let out = run(bin()
+        .args(["camera", "fit", "--points"])
+        .arg(&behind)
+        .arg("--out")
+        .arg(&out_model));
+    common::assert_fails_with(&out, "behind the camera");
+    assert!(!out_model.exists());
+}

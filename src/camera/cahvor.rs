@@ -136,14 +136,39 @@ impl Cahvor {
         Ok(())
     }
 
-    /// Projects a world point (m) to pixels, or an error if it is behind the camera.
+    /// Projects a world point (m) to pixels, or an error saying why it has no image: behind
+    /// the camera (`(P − C)·A ≤ 0`), or in front but outside what the distortion maps.
     /// `index` names the point in the error.
     pub fn project_checked(&self, p: &Vector3<f64>, index: usize) -> Result<Vector2<f64>> {
-        self.project(p).ok_or(Error::BehindCamera {
+        if let Some(uv) = self.project(p) {
+            return Ok(uv);
+        }
+        let d = p - self.c;
+        if d.dot(&self.a) <= 0.0 {
+            return Err(Error::BehindCamera {
+                index,
+                x: p.x,
+                y: p.y,
+                z: p.z,
+            });
+        }
+        let reason = if d.dot(&self.o) <= 0.0 {
+            format!(
+                "it is behind the distortion's axis O, {:.1}° from A ((P − C)·O ≤ 0)",
+                self.o.angle(&self.a).to_degrees()
+            )
+        } else {
+            format!(
+                "the radial distortion R = [{}, {}, {}] turns its ray behind the camera",
+                self.r[0], self.r[1], self.r[2]
+            )
+        };
+        Err(Error::OutsideModel {
             index,
             x: p.x,
             y: p.y,
             z: p.z,
+            reason,
         })
     }
 

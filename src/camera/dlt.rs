@@ -162,6 +162,18 @@ pub fn cahv_from_projection_matrix(p: &Matrix3x4<f64>, points: &[Vector3<f64>]) 
         h: s * m.row(0).transpose(),
         v: s * m.row(1).transpose(),
     };
+    // The sign that puts the points in front fixes the image frame's handedness too: if
+    // that frame is mirrored, the pixels were taken of the points from behind (or u or v
+    // runs the other way), and no camera sees them in front with u right and v down.
+    if cahv.v.cross(&cahv.h).dot(&cahv.a) >= 0.0 {
+        return Err(Error::InvalidArgument {
+            name: "calibration points".into(),
+            message: "the pixels fit only a camera with every point behind the camera, or a \
+                      mirrored image (u left or v up): check that the points and pixels belong \
+                      together and that v grows downwards"
+                .into(),
+        });
+    }
     if let Some(i) = points.iter().position(|x| cahv.a.dot(&(x - c)) <= 0.0) {
         let x = points[i];
         return Err(Error::BehindCamera {

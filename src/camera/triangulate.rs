@@ -13,6 +13,9 @@ use nalgebra::{Matrix3, Vector2, Vector3};
 use super::cahvor::Cahvor;
 use crate::error::{Error, Result};
 
+/// The smallest distance between two cameras' centres that triangulation accepts (m).
+pub const MIN_BASELINE_M: f64 = 1e-6;
+
 /// A triangulated point.
 #[derive(Debug, Clone)]
 pub struct Triangulation {
@@ -50,6 +53,18 @@ pub fn triangulate(models: &[Cahvor], uvs: &[Vector2<f64>]) -> Result<Triangulat
         }
     }
 
+    // Rays from one centre meet only there: no depth (a stereo pair needs its baseline).
+    let baseline = models
+        .iter()
+        .flat_map(|a| models.iter().map(move |b| (a.c - b.c).norm()))
+        .fold(0.0, f64::max);
+    if baseline < MIN_BASELINE_M {
+        return Err(Error::Triangulation(format!(
+            "the cameras share their centre (at most {:.3} mm apart): rays from one centre \
+             meet only there, so the depth is unknown; triangulation needs cameras apart",
+            baseline * 1e3
+        )));
+    }
     // Start: least-squares intersection of the rays.
     let mut lhs = Matrix3::zeros();
     let mut rhs = Vector3::zeros();

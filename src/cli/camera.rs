@@ -69,10 +69,16 @@ pub fn run(cmd: CameraCommand) -> anyhow::Result<()> {
         CameraCommand::Project { model, points } => {
             let m = CameraModelFile::read(&model)?.model;
             let rows = read_table(&points, 3, 3, &["x", "y", "z"])?;
-            for (i, r) in rows.iter().enumerate() {
-                let uv = m
-                    .project_checked(&Vector3::new(r[0], r[1], r[2]), i)
-                    .with_context(|| format!("{}: data row {}", points.display(), i + 1))?;
+            // Every point first: a bad row prints nothing (not the rows before it).
+            let uvs = rows
+                .iter()
+                .enumerate()
+                .map(|(i, r)| {
+                    m.project_checked(&Vector3::new(r[0], r[1], r[2]), i)
+                        .with_context(|| format!("{}: data row {}", points.display(), i + 1))
+                })
+                .collect::<anyhow::Result<Vec<_>>>()?;
+            for uv in uvs {
                 writeln!(out, "{},{}", uv.x, uv.y)?;
             }
         }
@@ -154,12 +160,19 @@ pub fn run(cmd: CameraCommand) -> anyhow::Result<()> {
                 .collect();
             let names: Vec<&str> = names.iter().map(String::as_str).collect();
             let rows = read_table(&points, n, n, &names)?;
-            for (i, r) in rows.iter().enumerate() {
-                let uvs: Vec<Vector2<f64>> = (0..ms.len())
-                    .map(|k| Vector2::new(r[2 * k], r[2 * k + 1]))
-                    .collect();
-                let t = triangulate(&ms, &uvs)
-                    .with_context(|| format!("{}: data row {}", points.display(), i + 1))?;
+            // Every row first: a bad row prints nothing (not the rows before it).
+            let xyz = rows
+                .iter()
+                .enumerate()
+                .map(|(i, r)| {
+                    let uvs: Vec<Vector2<f64>> = (0..ms.len())
+                        .map(|k| Vector2::new(r[2 * k], r[2 * k + 1]))
+                        .collect();
+                    triangulate(&ms, &uvs)
+                        .with_context(|| format!("{}: data row {}", points.display(), i + 1))
+                })
+                .collect::<anyhow::Result<Vec<_>>>()?;
+            for t in xyz {
                 writeln!(out, "{},{},{}", t.point.x, t.point.y, t.point.z)?;
             }
         }
