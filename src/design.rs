@@ -18,6 +18,11 @@ use crate::camera::{Intrinsics, Pinhole};
 use crate::engine::{CameraSetup, CellSetup, Target, TeachConfig};
 use crate::error::{parse_toml, read_text, Error, Result};
 
+/// The least distance between two cameras' centres (m): a stereo pair this close has
+/// almost no depth (at 1 m, 800 px focal length and 0.1 px of disparity noise, 10 mm of
+/// baseline gives 12 mm of depth noise).
+pub const MIN_BASELINE_M: f64 = 0.01;
+
 /// A cell as its user designed and measured it.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -265,6 +270,23 @@ impl CellDesign {
             c.nominal.validate(&key("nominal"))?;
             if self.cameras[..i].iter().any(|o| o.name == c.name) {
                 return bad(&key("name"), format!("{:?} names two cameras", c.name));
+            }
+            let at = Vector3::from(c.nominal.position_m);
+            if let Some(o) = self.cameras[..i]
+                .iter()
+                .find(|o| (Vector3::from(o.nominal.position_m) - at).norm() < MIN_BASELINE_M)
+            {
+                return bad(
+                    &key("nominal.position_m"),
+                    format!(
+                        "camera {:?} is {:.1} mm from camera {:?}: triangulation needs cameras at \
+                         least {} mm apart (the paper's baseline is 150 mm)",
+                        c.name,
+                        (Vector3::from(o.nominal.position_m) - at).norm() * 1e3,
+                        o.name,
+                        MIN_BASELINE_M * 1e3
+                    ),
+                );
             }
         }
         finite("table.top_centre_m", &self.table.top_centre_m)?;

@@ -162,3 +162,26 @@ fn a_half_arc_is_an_error_naming_the_target() {
     assert_eq!(CellDesign::load(&p).unwrap().targets.len(), 3);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Two cameras at one place (a zero baseline) were accepted, and the engine failed later with
+/// a message about singular equations: the design names the two cameras.
+#[test]
+fn cameras_without_a_baseline_are_refused_naming_them() {
+    let good = std::fs::read_to_string(scenes().join("glue_cell_design.toml")).unwrap();
+    let same = good.replacen(
+        "position_m = [1.1552, -0.8501, 0.958]",
+        "position_m = [1.0458, -0.9361, 0.944]",
+        1,
+    );
+    assert_ne!(same, good);
+    let dir = std::env::temp_dir().join(format!("teachless-baseline-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("d.toml");
+    std::fs::write(&p, same).unwrap();
+    let e = CellDesign::load(&p).unwrap_err().to_string();
+    assert!(
+        e.contains("cameras[1].nominal.position_m") && e.contains("0.0 mm from camera"),
+        "{e}"
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}

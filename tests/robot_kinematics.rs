@@ -459,4 +459,26 @@ fn urdfs_that_say_something_wrong_are_errors_naming_it() {
     let chain = SerialChain::from_urdf_str(&prismatic, &root.join(IRB140_URDF)).unwrap();
     let m = OpwArm::new(chain).unwrap_err().to_string();
     assert!(m.contains("joint `joint_3` is prismatic"), "{m}");
+    // The shipped arm with a NaN mass, inertia or shape size: the twin's dynamics turned the
+    // mass into "joint 6 did not settle: NaN µrad"; now the URDF names the link.
+    for (from, to, says) in [
+        (
+            "<mass value=\"28.0\"/>",
+            "<mass value=\"NaN\"/>",
+            "mass NaN kg",
+        ),
+        ("ixx=\"0.4\"", "ixx=\"nan\"", "inertia (ixx NaN"),
+        (
+            "<box size=\"0.40 0.36 0.09\"/>",
+            "<box size=\"0.40 NaN 0.09\"/>",
+            "size or scale",
+        ),
+    ] {
+        assert!(text.contains(from), "{from}");
+        let bad = text.replacen(from, to, 1);
+        let m = SerialChain::from_urdf_str(&bad, &root.join(IRB140_URDF))
+            .unwrap_err()
+            .to_string();
+        assert!(m.contains("link `") && m.contains(says), "{to}: {m}");
+    }
 }

@@ -378,6 +378,7 @@ impl SerialChain {
                     .map(|x| (&x.origin, &x.geometry, None))
                     .collect(),
             )?;
+            check_link_numbers(l).map_err(|m| err(format!("link `{}`: {m}", l.name)))?;
             frame_index.insert(l.name.clone(), links.len());
             let [cx, cy, cz] = l.inertial.origin.xyz.0;
             let i = &l.inertial.inertia;
@@ -484,6 +485,64 @@ pub(crate) fn motion(j: &ChainJoint, q: f64) -> Isometry3<f64> {
             UnitQuaternion::identity(),
         ),
     }
+}
+
+/// Checks a link's numbers: its inertial (a NaN there reached the twin's dynamics and came
+/// out as "joint 6 did not settle: NaN µrad"), and its shapes' origins and sizes.
+fn check_link_numbers(l: &urdf_rs::Link) -> std::result::Result<(), String> {
+    let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+    let pose_ok = |p: &urdf_rs::Pose| finite(&p.xyz.0) && finite(&p.rpy.0);
+    let i = &l.inertial;
+    if !pose_ok(&i.origin) {
+        return Err(format!(
+            "the inertial origin is not finite (xyz {:?}, rpy {:?})",
+            i.origin.xyz.0, i.origin.rpy.0
+        ));
+    }
+    if !(i.mass.value.is_finite() && i.mass.value >= 0.0) {
+        return Err(format!("mass {} kg must be a number ≥ 0", i.mass.value));
+    }
+    let t = &i.inertia;
+    if !finite(&[t.ixx, t.ixy, t.ixz, t.iyy, t.iyz, t.izz])
+        || t.ixx < 0.0
+        || t.iyy < 0.0
+        || t.izz < 0.0
+    {
+        return Err(format!(
+            "inertia (ixx {}, iyy {}, izz {}, ixy {}, ixz {}, iyz {}) kg·m² must be finite with \
+             a non-negative diagonal",
+            t.ixx, t.iyy, t.izz, t.ixy, t.ixz, t.iyz
+        ));
+    }
+    let shapes = l
+        .visual
+        .iter()
+        .map(|v| ("visual", &v.origin, &v.geometry))
+        .chain(
+            l.collision
+                .iter()
+                .map(|c| ("collision", &c.origin, &c.geometry)),
+        );
+    for (what, origin, g) in shapes {
+        if !pose_ok(origin) {
+            return Err(format!("a {what} origin is not finite"));
+        }
+        let sizes: Vec<f64> = match g {
+            urdf_rs::Geometry::Box { size } => size.0.to_vec(),
+            urdf_rs::Geometry::Cylinder { radius, length }
+            | urdf_rs::Geometry::Capsule { radius, length } => vec![*radius, *length],
+            urdf_rs::Geometry::Sphere { radius } => vec![*radius],
+            urdf_rs::Geometry::Mesh { scale, .. } => {
+                scale.map(|s| s.0.to_vec()).unwrap_or_default()
+            }
+        };
+        if !sizes.iter().all(|x| x.is_finite() && *x > 0.0) {
+            return Err(format!(
+                "a {what} shape's size or scale {sizes:?} must be positive numbers"
+            ));
+        }
+    }
+    Ok(())
 }
 
 fn shape(g: &urdf_rs::Geometry, base_dir: &Path) -> std::result::Result<Shape, String> {
