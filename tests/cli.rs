@@ -427,3 +427,57 @@ fn a_shared_centre_and_points_behind_the_camera_are_said_so() {
     common::assert_fails_with(&out, "behind the camera");
     assert!(!out_model.exists());
 }
+
+/// `camera fit` on points 2 mm thick over a metre (nearly coplanar) "Converged" at 0.27 px
+/// RMS and was 5.7 px off over the volume; 0.5 mm thick it stopped at its evaluation limit,
+/// 194 px off, and still exited 0. Both are refused; the example's full volume still fits.
+#[test]
+fn a_fit_on_nearly_coplanar_points_is_refused() {
+    let text = std::fs::read_to_string(example("left_preplan.csv")).unwrap();
+    for (thickness_m, refused) in [(0.002, true), (0.0005, true), (0.2, false)] {
+        // The example's points squashed onto z = 0.4 m ± thickness, seen by its true camera.
+        let xyz: String = text
+            .lines()
+            .skip(1)
+            .enumerate()
+            .map(|(i, l)| {
+                let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+                let z = 0.4 + thickness_m * ((i * 7919 % 200) as f64 / 100.0 - 1.0);
+                format!("{},{},{z}\n", v[0], v[1])
+            })
+            .collect();
+        let pts = tmp("squashed-xyz.csv");
+        std::fs::write(&pts, format!("x,y,z\n{xyz}")).unwrap();
+        let uv = project(&pts);
+        assert!(
+            uv.status.success(),
+            "{}",
+            String::from_utf8_lossy(&uv.stderr)
+        );
+        let rows: String = xyz
+            .lines()
+            .zip(String::from_utf8(uv.stdout).unwrap().lines())
+            .map(|(p, q)| format!("{p},{q}\n"))
+            .collect();
+        let obs = tmp("squashed.csv");
+        std::fs::write(&obs, format!("x,y,z,u,v\n{rows}")).unwrap();
+        let model = tmp("squashed.cahvor");
+        let _ = std::fs::remove_file(&model);
+        let out = run(bin()
+            .args(["camera", "fit", "--points"])
+            .arg(&obs)
+            .arg("--out")
+            .arg(&model));
+        if refused {
+            common::assert_fails_with(&out, "nearly coplanar");
+            common::assert_fails_with(&out, "at least 5 % needed");
+            assert!(!model.exists());
+        } else {
+            assert!(
+                out.status.success(),
+                "{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+    }
+}

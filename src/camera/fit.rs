@@ -258,6 +258,30 @@ fn check_observations(obs: &[Observation], options: &FitOptions) -> Result<()> {
     Ok(())
 }
 
+/// The thinnest spread of the 3-D points over their widest (the square root of the smallest
+/// over the largest eigenvalue of their scatter; 0 for coplanar or collinear points, about
+/// 0.7 for the example's calibration volume). Points much thinner than they are wide do not
+/// determine a camera model off their plane: on the example's camera, a set 2 % as thick as
+/// it is wide gave a fit of 0.29 px RMS that was 0.84 px off at points of the full volume,
+/// 10 % thick 0.12 px (docs/findings.md).
+pub fn point_spread_ratio(points: &[Vector3<f64>]) -> f64 {
+    if points.len() < 2 {
+        return 0.0;
+    }
+    let mean = points.iter().sum::<Vector3<f64>>() / points.len() as f64;
+    let scatter = points
+        .iter()
+        .map(|p| (p - mean) * (p - mean).transpose())
+        .sum::<nalgebra::Matrix3<f64>>();
+    let e = scatter.symmetric_eigen().eigenvalues;
+    let (lo, hi) = (e.min().max(0.0), e.max());
+    if hi > 0.0 && hi.is_finite() {
+        (lo / hi).sqrt()
+    } else {
+        0.0
+    }
+}
+
 /// Which parameters are free, and where they sit in the minimiser's vector.
 #[derive(Debug, Clone, Copy)]
 struct Layout {

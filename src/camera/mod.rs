@@ -23,7 +23,9 @@ pub use cahvor_file::{read_cahvor, CameraModelFile, ModelKind};
 pub use disc_image::disc_image_centre;
 pub use dlt::{cahv_from_projection_matrix, dlt};
 pub use extrinsic::{fit_extrinsics, initial_cahvor_from_nominal, ExtrinsicFit};
-pub use fit::{fit_cahvor, fit_cahvor_from_dlt, FitOptions, FitReport, FitStatus};
+pub use fit::{
+    fit_cahvor, fit_cahvor_from_dlt, point_spread_ratio, FitOptions, FitReport, FitStatus,
+};
 pub use internal::Internal;
 pub use observation::Observation;
 pub use pinhole::{Intrinsics, Pinhole};

@@ -12,9 +12,14 @@ use clap::Subcommand;
 use nalgebra::{Vector2, Vector3};
 
 use crate::camera::{
-    fit_cahvor, fit_cahvor_from_dlt, triangulate, CameraModelFile, FitOptions, Observation,
+    fit_cahvor, fit_cahvor_from_dlt, point_spread_ratio, triangulate, CameraModelFile, FitOptions,
+    FitStatus, Observation,
 };
 use crate::table::read_table;
+
+/// The thinnest spread of a fit's 3-D points over their widest that `camera fit` accepts
+/// (see [`point_spread_ratio`]): 5 %.
+pub const MIN_SPREAD_RATIO: f64 = 0.05;
 
 /// `teachless camera` subcommands.
 #[derive(Debug, Subcommand)]
@@ -104,6 +109,18 @@ pub fn run(cmd: CameraCommand) -> anyhow::Result<()> {
                 max_rms_px,
                 ..FitOptions::default()
             };
+            // Points that do not span a volume do not determine the model off their plane
+            // (checked first: the DLT start would fail on them with a less telling message).
+            let spread = point_spread_ratio(&obs.iter().map(|o| o.point).collect::<Vec<_>>());
+            anyhow::ensure!(
+                spread >= MIN_SPREAD_RATIO,
+                "{}: the 3-D points are nearly coplanar or collinear: their thinnest spread is \
+                 {:.1} % of their widest (at least {:.0} % needed), so the model is not \
+                 determined off their plane; add points at other depths",
+                points.display(),
+                spread * 100.0,
+                MIN_SPREAD_RATIO * 100.0
+            );
             let (report, dims_in) = match &initial {
                 Some(path) => {
                     let f = CameraModelFile::read(path)?;
@@ -112,6 +129,17 @@ pub fn run(cmd: CameraCommand) -> anyhow::Result<()> {
                 None => (fit_cahvor_from_dlt(&obs, &options), None),
             };
             let report = report.with_context(|| format!("fitting {}", points.display()))?;
+            // A model written from a fit that did not converge looks like any other file and
+            // misleads whoever reads it.
+            anyhow::ensure!(
+                report.status == FitStatus::Converged,
+                "{}: the fit did not converge ({:?} after {} evaluations, RMS {:.3} px): the \
+                 points may not determine the model",
+                points.display(),
+                report.status,
+                report.evaluations,
+                report.rms_px
+            );
             let dims = match dimensions.as_deref() {
                 Some([w, h]) => Some((*w, *h)),
                 _ => dims_in,
