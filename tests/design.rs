@@ -183,5 +183,28 @@ fn cameras_without_a_baseline_are_refused_naming_them() {
         e.contains("cameras[1].nominal.position_m") && e.contains("0.0 mm from camera"),
         "{e}"
     );
+    // The twin's real cameras likewise (a scene beside its design, in the test's folder).
+    let scene = std::fs::read_to_string(scenes().join("glue_cell.toml"))
+        .unwrap()
+        .replace(
+            "design = \"glue_cell_design.toml\"",
+            &format!("design = {:?}", scenes().join("glue_cell_design.toml")),
+        )
+        .replace(
+            "\"../robots/",
+            &format!("\"{}/../robots/", scenes().display()),
+        )
+        .replacen(
+            "position_m = [1.1622, -0.8581, 0.95]",
+            "position_m = [1.0378, -0.9419, 0.95]",
+            1,
+        );
+    let p = dir.join("s.toml");
+    std::fs::write(&p, scene).unwrap();
+    let e = teachless::sim::Scene::load(&p).unwrap_err().to_string();
+    assert!(
+        e.contains("cameras[1].true.position_m") && e.contains("0.0 mm from camera"),
+        "{e}"
+    );
     let _ = std::fs::remove_dir_all(dir);
 }
