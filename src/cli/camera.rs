@@ -109,18 +109,6 @@ pub fn run(cmd: CameraCommand) -> anyhow::Result<()> {
                 max_rms_px,
                 ..FitOptions::default()
             };
-            // Points that do not span a volume do not determine the model off their plane
-            // (checked first: the DLT start would fail on them with a less telling message).
-            let spread = point_spread_ratio(&obs.iter().map(|o| o.point).collect::<Vec<_>>());
-            anyhow::ensure!(
-                spread >= MIN_SPREAD_RATIO,
-                "{}: the 3-D points are nearly coplanar or collinear: their thinnest spread is \
-                 {:.1} % of their widest (at least {:.0} % needed), so the model is not \
-                 determined off their plane; add points at other depths",
-                points.display(),
-                spread * 100.0,
-                MIN_SPREAD_RATIO * 100.0
-            );
             let (report, dims_in) = match &initial {
                 Some(path) => {
                     let f = CameraModelFile::read(path)?;
@@ -128,6 +116,21 @@ pub fn run(cmd: CameraCommand) -> anyhow::Result<()> {
                 }
                 None => (fit_cahvor_from_dlt(&obs, &options), None),
             };
+            // Points that do not span a volume do not determine the model off their plane: said
+            // so whether the fit failed on them (the DLT start would blame something else) or
+            // converged (to a model right only on their plane); too few points first.
+            if !matches!(report, Err(crate::Error::TooFewPoints { .. })) {
+                let spread = point_spread_ratio(&obs.iter().map(|o| o.point).collect::<Vec<_>>());
+                anyhow::ensure!(
+                    spread >= MIN_SPREAD_RATIO,
+                    "{}: the 3-D points are nearly coplanar or collinear: their thinnest spread \
+                     is {:.1} % of their widest (at least {:.0} % needed), so the model is not \
+                     determined off their plane; add points at other depths",
+                    points.display(),
+                    spread * 100.0,
+                    MIN_SPREAD_RATIO * 100.0
+                );
+            }
             let report = report.with_context(|| format!("fitting {}", points.display()))?;
             // A model written from a fit that did not converge looks like any other file and
             // misleads whoever reads it.
