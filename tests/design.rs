@@ -1,6 +1,8 @@
 //! The cell's design file: what a live cell reads, with no TRUE value in it. The twin's
 //! scene names a design and adds the truth; the design alone refuses any twin key.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use teachless::design::CellDesign;
@@ -184,21 +186,11 @@ fn cameras_without_a_baseline_are_refused_naming_them() {
         "{e}"
     );
     // The twin's real cameras likewise (a scene beside its design, in the test's folder).
-    let scene = std::fs::read_to_string(scenes().join("glue_cell.toml"))
-        .unwrap()
-        .replace(
-            "design = \"glue_cell_design.toml\"",
-            &format!("design = {:?}", scenes().join("glue_cell_design.toml")),
-        )
-        .replace(
-            "\"../robots/",
-            &format!("\"{}/../robots/", scenes().display()),
-        )
-        .replacen(
-            "position_m = [1.1622, -0.8581, 0.95]",
-            "position_m = [1.0378, -0.9419, 0.95]",
-            1,
-        );
+    let scene = common::default_scene_text_anywhere().replacen(
+        "position_m = [1.1622, -0.8581, 0.95]",
+        "position_m = [1.0378, -0.9419, 0.95]",
+        1,
+    );
     let p = dir.join("s.toml");
     std::fs::write(&p, scene).unwrap();
     let e = teachless::sim::Scene::load(&p).unwrap_err().to_string();

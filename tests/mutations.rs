@@ -10,6 +10,8 @@
 //! so that the case can be replayed. The seed is fixed: the same cases every run. (The
 //! protocol's lines have their own such test, in tests/hardware_protocol.rs.)
 
+mod common;
+
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 
@@ -213,16 +215,7 @@ fn cahvor_files() {
 #[test]
 fn scene_and_design_files() {
     let scenes = root().join("scenes");
-    let scene = std::fs::read_to_string(scenes.join("glue_cell.toml"))
-        .unwrap()
-        .replace(
-            "design = \"glue_cell_design.toml\"",
-            &format!("design = {:?}", scenes.join("glue_cell_design.toml")),
-        )
-        .replace(
-            "\"../robots/",
-            &format!("\"{}/../robots/", scenes.display()),
-        );
+    let scene = common::default_scene_text_anywhere();
     let (ok, refused) = fuzz("scene.toml", scene.as_bytes(), 2000, 3, |p| {
         judged(teachless::sim::Scene::load(p))
     });

@@ -2,6 +2,8 @@
 //! study resumed after an interruption equals one run straight through, shards merge into the
 //! whole, and a trial can be re-run alone with `rehearse --seed`.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use teachless::sim::SensorMode;
@@ -467,17 +469,7 @@ fn resume_refuses_the_trials_of_another_study_naming_what_differs() {
     let d = out("other-scene");
     run_study(&options(d.clone(), 2, 2), &|_, _| {}).unwrap();
     // The same cell with the LED 0.1 mm elsewhere, as a scene beside the test's folder.
-    let scenes = scene().parent().unwrap().to_path_buf();
-    let text = std::fs::read_to_string(scene())
-        .unwrap()
-        .replace(
-            "design = \"glue_cell_design.toml\"",
-            &format!("design = {:?}", scenes.join("glue_cell_design.toml")),
-        )
-        .replace(
-            "\"../robots/",
-            &format!("\"{}/../robots/", scenes.display()),
-        )
+    let text = common::default_scene_text_anywhere()
         .replace("led_true_m = [-0.0763", "led_true_m = [-0.0764");
     let other = std::env::temp_dir().join(format!("teachless-other-{}.toml", std::process::id()));
     std::fs::write(&other, text).unwrap();

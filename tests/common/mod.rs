@@ -149,3 +149,19 @@ pub fn check_shipped(dir: &std::path::Path, files: &[(String, String)]) {
 }
 
 pub mod synthetic;
+
+/// The default scene's text (`scenes/glue_cell.toml`) with the paths it gives made absolute
+/// (its design, the arm's error model), so that a copy of it can be written anywhere.
+pub fn default_scene_text_anywhere() -> String {
+    let scenes = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    std::fs::read_to_string(scenes.join("glue_cell.toml"))
+        .unwrap()
+        .replace(
+            "design = \"glue_cell_design.toml\"",
+            &format!("design = {:?}", scenes.join("glue_cell_design.toml")),
+        )
+        .replace(
+            "\"../robots/",
+            &format!("\"{}/../robots/", scenes.display()),
+        )
+}
