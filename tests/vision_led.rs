@@ -4,11 +4,11 @@
 
 mod common;
 
-use common::synthetic::{Ellipse, Led, Scene2d};
+use common::synthetic::{Ellipse, Flicker, Led, Scene2d};
 use image::RgbImage;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use teachless::vision::{detect_leds, LedOptions};
+use teachless::vision::{detect_leds, BurstStats, LedOptions};
 
 fn scene(rng: &mut ChaCha8Rng, seed: u64) -> (Scene2d, (f64, f64)) {
     let mut s = Scene2d::new(640, 480, seed);
@@ -115,4 +115,51 @@ fn bad_bursts_are_clear_errors() {
     );
     let empty = RgbImage::new(0, 0);
     assert!(detect_leds(&[&empty, &empty], &LedOptions::default()).is_err());
+}
+
+/// Room light flickering at 100 Hz (50 Hz mains), seen at 15 FPS with a 2 ms exposure: aliased
+/// to a 3-frame period, the LED's own blink. At 25 % depth `detect led` found nothing in any
+/// burst (the measurement; 10 % still worked). With a large glare patch that flickers
+/// with the light, the LED is found within 0.15 px in every burst and nothing else is
+/// reported; the gains divided out are the room light's, within 0.5 %.
+#[test]
+fn room_light_flicker_aliased_onto_the_blink_is_divided_out() {
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    for depth in [0.25, 0.10, 0.40] {
+        let mut worst: f64 = 0.0;
+        for t in 0..20 {
+            let (mut s, (u, v)) = scene(&mut rng, 300 + t);
+            let (gu, gv) = ((u + 320.0) % 560.0 + 40.0, (v + 240.0) % 400.0 + 40.0);
+            // Bright, but below saturation at the flicker's peak.
+            s.discs
+                .push(Ellipse::circle(gu, gv, 30.0, [170.0, 175.0, 180.0]));
+            let flicker = Flicker {
+                depth,
+                mains_hz: 50.0,
+                fps: 15.0,
+                exposure_s: 0.002,
+                phase_rad: rng.random_range(0.0..std::f64::consts::TAU),
+            };
+            s.flicker = Some(flicker);
+            let frames = s.burst(10, 2.0, 400 + t);
+            let d = detect_leds(&refs(&frames), &LedOptions::default()).unwrap();
+            assert_eq!(d.len(), 1, "depth {depth}, burst {t}: {d:?}; LED at ({u:.1}, {v:.1}), glare at ({gu:.1}, {gv:.1})");
+            let e = ((d[0].uv.x - u).powi(2) + (d[0].uv.y - v).powi(2)).sqrt();
+            worst = worst.max(e);
+            // The gains, relative to their mean, are the room light's.
+            let stats = BurstStats::from_frames(&refs(&frames)).unwrap();
+            let truth: Vec<f64> = (0..10).map(|k| flicker.gain(k)).collect();
+            let mean = truth.iter().sum::<f64>() / 10.0;
+            let got_mean = stats.gains.iter().sum::<f64>() / 10.0;
+            for (g, want) in stats.gains.iter().zip(&truth) {
+                assert!(
+                    (g / got_mean - want / mean).abs() < 0.005,
+                    "depth {depth}: gains {:?}, truth {truth:?}",
+                    stats.gains
+                );
+            }
+        }
+        eprintln!("flicker depth {depth}: LED within {worst:.3} px in 20 bursts");
+        assert!(worst < 0.15, "depth {depth}: {worst} px");
+    }
 }

@@ -5,6 +5,17 @@
 //! `Σc²` (u32) per pixel — integer sums of at most 128 frames cannot overflow, and the loop is
 //! simple enough for the compiler to vectorise. Mean and standard deviation are in grey levels
 //! of `c`, i.e. of G + B.
+//!
+//! Room light that flickers (lamps on 50 Hz mains flicker at 100 Hz; at 15 FPS that aliases to
+//! 5 Hz, a 3-frame period: exactly the LED's blink) scales every lit pixel of a frame by the
+//! same factor, while the LED switches a few pixels on and off in its own pattern. So before
+//! accumulating, each frame's gain is estimated from the still scene — the median over every
+//! 4th pixel of every 4th row (those brighter than [`GAIN_MIN_LEVEL`]) of the frame's value over
+//! the burst's mean there; the median ignores the LED, edges shaken by vibration and anything
+//! crossing less than half the view — and divided out (but for saturated pixels, whose light
+//! is unknown: a still highlight that clips in the bright frames would seem to blink). Where
+//! no frame's gain is off by
+//! [`GAIN_TOLERANCE`] (steady light) the frames are summed as they are.
 
 use image::RgbImage;
 use rayon::prelude::*;
@@ -65,6 +76,34 @@ fn accumulate_portable(rgb: &[u8], sum: &mut [u16], sum_sq: &mut [u32]) {
 }
 
 multiversion! {
+    /// Adds one frame's `G + B` times `scale` (rounded, at most 510; a pixel with G or B
+    /// saturated as it is) to the sums.
+    fn accumulate_scaled(rgb: &[u8], scale: f32, sum: &mut [u16], sum_sq: &mut [u32]) = accumulate_scaled_portable
+}
+
+#[inline(always)]
+fn accumulate_scaled_portable(rgb: &[u8], scale: f32, sum: &mut [u16], sum_sq: &mut [u32]) {
+    for ((px, s), q) in rgb
+        .chunks_exact(3)
+        .zip(sum.iter_mut())
+        .zip(sum_sq.iter_mut())
+    {
+        // A saturated pixel's light is unknown: dividing it would invent a change where a
+        // still highlight clips in the bright frames, so it is kept as it is. Clamped at 510
+        // so that 128 frames' sums still fit a u16.
+        let raw = px[1] as u16 + px[2] as u16;
+        let scaled = ((px[1] as f32 + px[2] as f32) * scale + 0.5).min(510.0) as u16;
+        let c = if px[1] == 255 || px[2] == 255 {
+            raw
+        } else {
+            scaled
+        };
+        *s += c;
+        *q += c as u32 * c as u32;
+    }
+}
+
+multiversion! {
     /// Appends to `out` the indices (plus `offset`) of the pixels whose
     /// `n² · variance = n Σc² − (Σc)²` exceeds `limit` (integer arithmetic, so it vectorises).
     fn above(sum: &[u16], sum_sq: &[u32], n: u32, limit: u32, offset: usize, out: &mut Vec<usize>) = above_portable
@@ -105,38 +144,69 @@ pub const VIEW_CHANGE_DN: f64 = 24.0;
 /// below (the twin's frames: 0.2 %).
 pub const VIEW_CHANGE_FRACTION: f64 = 0.25;
 
+/// A frame's gain counts as steady light within this of 1 (the median's own scatter over a
+/// 640 × 480 frame of the twin is about 0.0003).
+pub const GAIN_TOLERANCE: f64 = 0.005;
+
+/// Pixels darker than this (grey levels of G + B, in the burst's mean) do not vote on a
+/// frame's gain: their ratio is mostly noise.
+pub const GAIN_MIN_LEVEL: f64 = 40.0;
+
+/// `G + B` of every 4th pixel of every 4th row of a frame.
+fn cyan_samples(f: &RgbImage) -> Vec<f64> {
+    let (w, h) = f.dimensions();
+    let raw = f.as_raw();
+    (0..h)
+        .step_by(4)
+        .flat_map(|v| (0..w).step_by(4).map(move |u| (v * w + u) as usize))
+        .map(|i| f64::from(raw[3 * i + 1]) + f64::from(raw[3 * i + 2]))
+        .collect()
+}
+
+/// Each frame's gain against the burst's mean (see the module docs): the median ratio over
+/// the samples brighter than [`GAIN_MIN_LEVEL`]; 1 where too few are.
+fn frame_gains(samples: &[Vec<f64>]) -> Vec<f64> {
+    let n = samples.len() as f64;
+    let len = samples[0].len();
+    let mean: Vec<f64> = (0..len)
+        .map(|i| samples.iter().map(|s| s[i]).sum::<f64>() / n)
+        .collect();
+    let lit: Vec<usize> = (0..len).filter(|&i| mean[i] >= GAIN_MIN_LEVEL).collect();
+    if lit.len() < 100 {
+        return vec![1.0; samples.len()];
+    }
+    samples
+        .iter()
+        .map(|s| {
+            let mut r: Vec<f64> = lit.iter().map(|&i| s[i] / mean[i]).collect();
+            let mid = r.len() / 2;
+            *r.select_nth_unstable_by(mid, f64::total_cmp).1
+        })
+        .collect()
+}
+
 /// Checks that every frame of a burst shows the view of its first frame: the frames of two
 /// cameras interleaved, or a camera moved mid-burst, would make the whole image "blink".
 /// Each frame is compared with the first on every 4th pixel of every 4th row, after a
 /// least-squares gain and offset (so that a lamp's flicker or the camera's auto-exposure is
 /// not a change of view).
-fn check_one_view(frames: &[&RgbImage]) -> Result<()> {
-    let cyan = |f: &RgbImage| -> Vec<f64> {
-        let (w, h) = f.dimensions();
-        let raw = f.as_raw();
-        (0..h)
-            .step_by(4)
-            .flat_map(|v| (0..w).step_by(4).map(move |u| (v * w + u) as usize))
-            .map(|i| f64::from(raw[3 * i + 1]) + f64::from(raw[3 * i + 2]))
-            .collect()
-    };
-    let first = cyan(frames[0]);
+fn check_one_view(samples: &[Vec<f64>]) -> Result<()> {
+    let first = &samples[0];
     let n = first.len() as f64;
     let mean0 = first.iter().sum::<f64>() / n;
     let var0 = first.iter().map(|a| (a - mean0).powi(2)).sum::<f64>();
-    for (k, f) in frames.iter().enumerate().skip(1) {
-        let c = cyan(f);
+    for (k, c) in samples.iter().enumerate().skip(1) {
         let mean = c.iter().sum::<f64>() / n;
         let cov = first
             .iter()
-            .zip(&c)
+            .zip(c)
             .map(|(a, b)| (a - mean0) * (b - mean))
             .sum::<f64>();
         // A flat first frame (no structure to compare): offset only.
         let gain = if var0 > 1e-9 { cov / var0 } else { 0.0 };
         let changed = first
             .iter()
-            .zip(&c)
+            .zip(c)
             .filter(|(a, b)| (*b - (mean + gain * (*a - mean0))).abs() > VIEW_CHANGE_DN)
             .count() as f64
             / n;
@@ -167,6 +237,9 @@ pub struct BurstStats {
     pub height: u32,
     /// Number of frames accumulated.
     pub frames: usize,
+    /// Each frame's room-light gain that was divided out (1 for steady light; see the module
+    /// docs).
+    pub gains: Vec<f64>,
     sum: Vec<u16>,
     sum_sq: Vec<u32>,
 }
@@ -207,7 +280,10 @@ impl BurstStats {
                 ),
             });
         }
-        check_one_view(frames)?;
+        let samples: Vec<Vec<f64>> = frames.iter().map(|f| cyan_samples(f)).collect();
+        check_one_view(&samples)?;
+        let gains = frame_gains(&samples);
+        let steady = gains.iter().all(|g| (g - 1.0).abs() < GAIN_TOLERANCE);
         let n = (w * h) as usize;
         let mut sum = vec![0u16; n];
         let mut sum_sq = vec![0u32; n];
@@ -220,14 +296,20 @@ impl BurstStats {
             .enumerate()
             .for_each(|(b, (s, q))| {
                 let start = b * band;
-                for f in frames {
-                    accumulate(&f.as_raw()[3 * start..3 * (start + s.len())], s, q);
+                for (f, g) in frames.iter().zip(&gains) {
+                    let rgb = &f.as_raw()[3 * start..3 * (start + s.len())];
+                    if steady {
+                        accumulate(rgb, s, q);
+                    } else {
+                        accumulate_scaled(rgb, (1.0 / g) as f32, s, q);
+                    }
                 }
             });
         Ok(BurstStats {
             width: w,
             height: h,
             frames: frames.len(),
+            gains,
             sum,
             sum_sq,
         })

@@ -1,6 +1,7 @@
 //! Blinking-LED detection in a burst of frames (paper IV-B).
 //!
-//! 1. Per-pixel mean and standard deviation of `G + B` over the burst ([`BurstStats`]).
+//! 1. Per-pixel mean and standard deviation of `G + B` over the burst ([`BurstStats`]), each
+//!    frame's room-light gain divided out (flickering lamps: see [`BurstStats`]'s module).
 //! 2. The threshold adapts to the burst: `k ×` the sensor's temporal noise (the median
 //!    standard deviation, where nothing blinks), never below a floor.
 //! 3. Pixels above it are labelled into connected components (8-connected,
@@ -10,8 +11,12 @@
 //!    median mean by the threshold (a blinking LED is bright while on; a flickering shadow is
 //!    not), and if motion cannot explain it: where a bright edge shakes by `A` px (vibration of
 //!    the camera support), a pixel's deviation is at most about `A |∇ mean|`, so a component
-//!    whose peak deviation is below `max_motion_px · |∇ mean|` there is a moving edge. An LED's
-//!    most varying pixel is at its centre, where the mean image is flat.
+//!    whose every pixel's deviation is below `max_motion_px · |∇ mean|` there is a moving
+//!    edge. An LED varies most where the mean image is flat, at its centre — or, when it
+//!    saturates while on or is on for part of a frame, on its rim, where the mean is steep but
+//!    its centre still varies more than motion explains.
+//!    And it must vary at least `min_peak_snr` thresholds at its peak (see
+//!    [`LedOptions::min_peak_snr`]).
 //! 5. Its centre is the centroid of the standard-deviation image over the component's box
 //!    grown by 2 px, weighted by `std − 2σ_noise` (clipped at 0). A pixel's deviation is
 //!    proportional to how much LED light it receives (on/off amplitude × √(p(1 − p))), so this
@@ -36,6 +41,11 @@ pub struct LedOptions {
     pub min_threshold: f32,
     /// Smallest LED area above threshold (px). Default 2.
     pub min_area_px: usize,
+    /// Smallest peak deviation of an LED, in units of the threshold. Default 2: under
+    /// flickering room light a still highlight that clips in the brightest frames cannot be
+    /// corrected there and varies up to about 1.6 thresholds (the fixture's white cues in the
+    /// twin at 25 % flicker); the twin's LED varies 5 thresholds.
+    pub min_peak_snr: f32,
     /// Largest LED area above threshold (px). Default 2000.
     pub max_area_px: usize,
     /// Image motion (px) that edge flicker is attributed to (see the module docs). Default 1.
@@ -48,6 +58,7 @@ impl Default for LedOptions {
             noise_factor: 8.0,
             min_threshold: 6.0,
             min_area_px: 2,
+            min_peak_snr: 2.0,
             max_area_px: 2000,
             max_motion_px: 1.0,
         }
@@ -110,7 +121,9 @@ pub fn detect_leds_in_stats(stats: &BurstStats, options: &LedOptions) -> Vec<Led
         box_: (usize, usize, usize, usize),
         max_mean: f32,
         peak_std: f32,
-        peak_at: usize,
+        /// The largest `std − max_motion_px · |∇ mean|` over its pixels: how much of its
+        /// deviation motion cannot explain somewhere.
+        unexplained: f32,
     }
     let mut comps = vec![
         Comp {
@@ -118,7 +131,7 @@ pub fn detect_leds_in_stats(stats: &BurstStats, options: &LedOptions) -> Vec<Led
             box_: (usize::MAX, usize::MAX, 0, 0),
             max_mean: 0.0,
             peak_std: 0.0,
-            peak_at: 0
+            unexplained: f32::MIN
         };
         n_labels + 1
     ];
@@ -135,10 +148,13 @@ pub fn detect_leds_in_stats(stats: &BurstStats, options: &LedOptions) -> Vec<Led
         );
         c.max_mean = c.max_mean.max(stats.mean_at(i));
         let sd = stats.std_at(i);
-        if sd > c.peak_std {
-            c.peak_std = sd;
-            c.peak_at = i;
-        }
+        c.peak_std = c.peak_std.max(sd);
+        let m = |u: usize, v: usize| stats.mean_at(v * w + u);
+        let gx = (m((u + 1).min(w - 1), v) - m(u.saturating_sub(1), v)) / 2.0;
+        let gy = (m(u, (v + 1).min(h - 1)) - m(u, v.saturating_sub(1))) / 2.0;
+        c.unexplained = c
+            .unexplained
+            .max(sd - options.max_motion_px * (gx * gx + gy * gy).sqrt());
     }
     let background = stats.background_mean();
     let floor = 2.0 * noise;
@@ -150,12 +166,11 @@ pub fn detect_leds_in_stats(stats: &BurstStats, options: &LedOptions) -> Vec<Led
         if c.max_mean < background + threshold {
             continue; // it varies, but it is not a light
         }
-        // A moving edge: the mean image's gradient at the peak explains the deviation.
-        let (pu, pv) = (c.peak_at % w, c.peak_at / w);
-        let m = |u: usize, v: usize| stats.mean_at(v * w + u);
-        let gx = (m((pu + 1).min(w - 1), pv) - m(pu.saturating_sub(1), pv)) / 2.0;
-        let gy = (m(pu, (pv + 1).min(h - 1)) - m(pu, pv.saturating_sub(1))) / 2.0;
-        if c.peak_std <= options.max_motion_px * (gx * gx + gy * gy).sqrt() {
+        if c.peak_std < options.min_peak_snr * threshold {
+            continue; // it varies, but hardly more than a clipped highlight under flicker
+        }
+        // A moving edge: the mean image's gradient explains the deviation at every pixel.
+        if c.unexplained <= 0.0 {
             continue;
         }
         // Weighted moments over the box grown by 2 px.

@@ -93,6 +93,34 @@ pub struct Scene2d {
     pub leds: Vec<Led>,
     pub occluders: Vec<Ellipse>,
     pub texture_seed: u64,
+    /// Room light that flickers (it scales the static image, not the LED's light).
+    pub flicker: Option<Flicker>,
+}
+
+/// Lamps on mains: light `1 + depth · sin(2π · 2 mains_hz · t + phase)`, seen by a camera
+/// running at `fps` whose frame k is exposed over `[k / fps, k / fps + exposure_s]`.
+#[derive(Debug, Clone, Copy)]
+pub struct Flicker {
+    pub depth: f64,
+    pub mains_hz: f64,
+    pub fps: f64,
+    pub exposure_s: f64,
+    pub phase_rad: f64,
+}
+
+impl Flicker {
+    /// Frame k's mean light over its exposure, by the midpoint rule (400 steps).
+    pub fn gain(&self, k: usize) -> f64 {
+        let steps = 400;
+        (0..steps)
+            .map(|i| {
+                let t = k as f64 / self.fps + self.exposure_s * (i as f64 + 0.5) / steps as f64;
+                1.0 + self.depth
+                    * (2.0 * std::f64::consts::PI * 2.0 * self.mains_hz * t + self.phase_rad).sin()
+            })
+            .sum::<f64>()
+            / steps as f64
+    }
 }
 
 impl Scene2d {
@@ -105,6 +133,7 @@ impl Scene2d {
             leds: Vec::new(),
             occluders: Vec::new(),
             texture_seed,
+            flicker: None,
         }
     }
 
@@ -192,11 +221,12 @@ impl Scene2d {
                     .first()
                     .map(|l| on_fraction(k as f64, l.period_frames, l.phase_frames))
                     .unwrap_or(0.0);
+                let room = self.flicker.map_or(1.0, |f| f.gain(k));
                 let mut img = RgbImage::new(self.width as u32, self.height as u32);
                 for (i, px) in img.pixels_mut().enumerate() {
                     let mut out = [0u8; 3];
                     for c in 0..3 {
-                        let x = base[i][c]
+                        let x = room * base[i][c]
                             + on * light[i][c]
                             + if sigma > 0.0 {
                                 noise.sample(&mut rng)
