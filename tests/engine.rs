@@ -163,15 +163,15 @@ fn rendered_rehearsal_end_to_end() {
         r.reteach.as_ref().unwrap().triggered
             && !r.reteach.as_ref().unwrap().triggered_without_move
     );
-    // The quick start's figures (seed 2012, docs/results.md): p95 0.64 mm against 1.34 mm for
-    // the baseline, orientation within 0.156°, 0.72 mm after the re-teach, the drawn path on
-    // the bend 0.46 mm RMS with circular moves against 0.69 mm with straight ones. Bounds at
-    // 1.5×.
+    // The quick start's figures (seed 2012, the room light flickering 25 %, docs/results.md):
+    // p95 0.77 mm against 1.49 mm for the baseline, orientation within 0.154°, 0.85 mm after
+    // the re-teach, the drawn path on the bend 0.40 mm RMS with circular moves against 0.67 mm
+    // with straight ones. Bounds at 1.5×. (In steady light: 0.64, 1.34, 0.156°, 0.72 mm.)
     let s = &r.summary;
-    assert!(s.p95_error_mm <= 0.96, "p95 {}", s.p95_error_mm);
+    assert!(s.p95_error_mm <= 1.15, "p95 {}", s.p95_error_mm);
     assert!(s.max_error_deg <= 0.24, "orientation {}°", s.max_error_deg);
     let reteach = r.reteach.as_ref().unwrap().p95_error_mm;
-    assert!(reteach <= 1.1, "re-teach p95 {reteach}");
+    assert!(reteach <= 1.3, "re-teach p95 {reteach}");
     let arcs = r.arcs.as_ref().unwrap();
     assert!(
         arcs.arcs.rms_mm <= 0.7 && arcs.arcs.rms_mm < arcs.lines.rms_mm,

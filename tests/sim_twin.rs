@@ -11,8 +11,16 @@ use teachless::sim::{analytic_cues, analytic_led, on_fraction, CellRenderer, Sce
 use teachless::vision::{detect_fiducials, detect_leds, FiducialOptions, LedOptions};
 
 fn twin(seed: u64) -> Option<(CellRenderer, ChaCha8Rng)> {
-    let scene =
-        Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/glue_cell.toml")).unwrap();
+    twin_with(seed, &[])
+}
+
+/// The default scene's twin with some of its numbers replaced (`Scene::load_with`).
+fn twin_with(seed: u64, overrides: &[(String, f64)]) -> Option<(CellRenderer, ChaCha8Rng)> {
+    let scene = Scene::load_with(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/glue_cell.toml"),
+        overrides,
+    )
+    .unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     // Skipped only without a graphics adapter, and never on CI.
     match CellRenderer::new(scene, &mut rng) {
@@ -76,8 +84,10 @@ fn detections_in_rendered_frames_match_the_true_models() {
 
 #[test]
 fn same_seed_same_frames_and_noise_has_the_configured_statistics() {
+    // In steady light: the room's flicker (tested below) would swamp the sensor's noise.
+    let steady = [("lighting.flicker_depth".to_string(), 0.0)];
     let burst = |seed: u64| {
-        let (twin, mut rng) = twin(seed)?;
+        let (twin, mut rng) = twin_with(seed, &steady)?;
         let fixture = twin.random_bf_from_pf(&mut rng);
         let q = twin.scene.robot.home_joints_deg.map(f64::to_radians);
         let truth = twin.truth(&q, &fixture, Some(&mut rng)).unwrap();
@@ -113,8 +123,11 @@ fn same_seed_same_frames_and_noise_has_the_configured_statistics() {
 
     // Noise: on a flat, dark region (the plate) away from the LED, the temporal σ over the
     // burst matches √(read² + shot · signal) within 15 %; vibration of 0.1 px adds little there.
-    let scene =
-        Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/glue_cell.toml")).unwrap();
+    let scene = Scene::load_with(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/glue_cell.toml"),
+        &steady,
+    )
+    .unwrap();
     let mut sum_var = 0.0;
     let mut sum_pred = 0.0;
     let mut n = 0.0;
@@ -278,4 +291,84 @@ fn an_unknown_swept_key_is_an_error_naming_it() {
             .to_string();
         assert!(e.contains("bogus"), "{key}: {e}");
     }
+}
+
+/// The room light flickering 25 % at 100 Hz (50 Hz mains), each frame exposed 2 ms at 15 FPS:
+/// every frame's level is the light's mean over its exposure (checked against a midpoint-rule
+/// integral of the light written here), the flicker aliases to the LED's 3-frame period, and
+/// the LED is still found on its true projection.
+#[test]
+fn room_light_flicker_is_integrated_over_each_exposure() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/glue_cell.toml");
+    let scene = Scene::load_with(&path, &[("lighting.flicker_depth".into(), 0.25)]).unwrap();
+    let (depth, mains, exposure) = (
+        scene.lighting.flicker_depth,
+        scene.lighting.mains_hz,
+        scene.lighting.exposure_s,
+    );
+    assert_eq!((depth, mains, exposure), (0.25, 50.0, 0.002));
+    let fps = scene.cameras[0].fps;
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let twin = match CellRenderer::new(scene, &mut rng) {
+        Ok(t) => t,
+        Err(e @ teachless::Error::NoGraphicsAdapter(_)) => {
+            assert!(std::env::var_os("CI").is_none(), "{e}");
+            eprintln!("note: {e}; skipping");
+            return;
+        }
+        Err(e) => panic!("{e}"),
+    };
+    let fixture = twin.nominal_bf_from_pf();
+    let q = twin.scene.robot.home_joints_deg.map(f64::to_radians);
+    let truth = twin.truth(&q, &fixture, None::<&mut ChaCha8Rng>).unwrap();
+    let start_s = 12.3456;
+    let draw = twin.draw_burst(&mut rng, start_s, (0.0, 0.0));
+    let frames = twin.render_burst(0, &truth, &draw).unwrap();
+    let clean = twin.render_clean(0, &truth, false).unwrap();
+    let led = twin.cameras[0].true_model.project(&truth.led_bf).unwrap();
+    let light = |k: usize| {
+        let steps = 1000;
+        (0..steps)
+            .map(|i| {
+                let t = start_s + k as f64 / fps + exposure * (i as f64 + 0.5) / steps as f64;
+                1.0 + depth * (2.0 * std::f64::consts::PI * 2.0 * mains * t).sin()
+            })
+            .sum::<f64>()
+            / steps as f64
+    };
+    let mut gains = Vec::new();
+    for (k, f) in frames.iter().enumerate() {
+        let mut r: Vec<f64> = clean
+            .enumerate_pixels()
+            .filter(|(u, v, p)| {
+                p[1] > 60 && p[1] < 180 && (u % 3, v % 3) == (0, 0) && {
+                    let (du, dv) = (*u as f64 - led.x, *v as f64 - led.y);
+                    du * du + dv * dv > 400.0
+                }
+            })
+            .map(|(u, v, p)| f.get_pixel(u, v)[1] as f64 / p[1] as f64)
+            .collect();
+        let mid = r.len() / 2;
+        let g = *r.select_nth_unstable_by(mid, f64::total_cmp).1;
+        assert!(
+            (g - light(k)).abs() < 0.01,
+            "frame {k}: level {g:.4}, the light's mean over the exposure {:.4}",
+            light(k)
+        );
+        gains.push(g);
+    }
+    eprintln!("frame levels under 25 % flicker: {gains:.3?}");
+    // Aliased to a 3-frame period: frames k and k + 3 see the same light.
+    for k in 0..frames.len() - 3 {
+        assert!((light(k) - light(k + 3)).abs() < 1e-6);
+    }
+    assert!(
+        gains.iter().cloned().fold(0.0, f64::max) - gains.iter().cloned().fold(9.0, f64::min) > 0.2
+    );
+    let refs: Vec<&image::RgbImage> = frames.iter().collect();
+    let leds = detect_leds(&refs, &LedOptions::default()).unwrap();
+    assert_eq!(leds.len(), 1, "{leds:?}");
+    let e = (leds[0].uv - led).norm();
+    eprintln!("LED under 25 % flicker: {e:.3} px from its true projection");
+    assert!(e < 0.11, "{e} px");
 }

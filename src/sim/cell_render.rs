@@ -365,15 +365,7 @@ impl CellRenderer {
             }
         }
         let s = &self.scene;
-        Ok(compose_burst(
-            &off,
-            &on,
-            &s.led,
-            &s.sensor,
-            &s.vibration,
-            c.fps,
-            draw,
-        ))
+        Ok(compose_burst(&off, &on, s, c.fps, draw))
     }
 
     /// Random per-burst draws (blink phase, vibration phases, noise seed) from `rng`.

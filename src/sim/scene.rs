@@ -203,6 +203,43 @@ pub struct LightingSpec {
     pub direction: [f64; 3],
     /// Background colour where nothing is drawn (linear RGB).
     pub background_rgb: [f64; 3],
+    /// Frequency of the mains the room's lamps run on (Hz; they flicker at twice it).
+    /// Default 50.
+    #[serde(default = "default_mains_hz")]
+    pub mains_hz: f64,
+    /// How deeply the room light flickers: it is `1 + flicker_depth · sin(2π · 2 mains_hz · t)`
+    /// of its mean at time t (the twin's clock), i.e. the "percent flicker"
+    /// (max − min)/(max + min) of lighting standards. Magnetic-ballast fluorescent tubes,
+    /// cheap LED drivers and metal-halide high-bays flicker 20–40 %. Default 0 (steady).
+    /// The LED does not flicker (it is driven by its own supply).
+    #[serde(default)]
+    pub flicker_depth: f64,
+    /// Each frame's exposure (s), over which the flicker is integrated; frames start every
+    /// 1/fps s of the twin's clock (a free-running camera). Default 0.002.
+    #[serde(default = "default_exposure_s")]
+    pub exposure_s: f64,
+}
+
+fn default_mains_hz() -> f64 {
+    50.0
+}
+
+fn default_exposure_s() -> f64 {
+    0.002
+}
+
+impl LightingSpec {
+    /// The room light's mean over the exposure of a frame starting at `t_s` (the twin's
+    /// clock), relative to its mean over time: the integral of `1 + d sin(ω t)` over
+    /// `[t, t + e]`, divided by `e`, is `1 + d (cos ω t − cos ω (t + e)) / (ω e)`.
+    pub fn room_gain(&self, t_s: f64) -> f64 {
+        if self.flicker_depth == 0.0 {
+            return 1.0;
+        }
+        let omega = 2.0 * std::f64::consts::PI * 2.0 * self.mains_hz;
+        let (a, b) = (omega * t_s, omega * (t_s + self.exposure_s));
+        1.0 + self.flicker_depth * (a.cos() - b.cos()) / (b - a)
+    }
 }
 
 /// Vibration of the camera support, seen as image motion.
@@ -413,6 +450,9 @@ impl Scene {
             lighting: LightingSpec {
                 direction: [0.4, 0.3, 1.0],
                 background_rgb: [0.3; 3],
+                mains_hz: default_mains_hz(),
+                flicker_depth: 0.0,
+                exposure_s: default_exposure_s(),
             },
             vibration: VibrationSpec {
                 amplitude_px: 0.0,
@@ -560,6 +600,14 @@ impl Scene {
             10.0,
         )?;
         in_range("sensor.saturation_dn", s.saturation_dn, 1.0, 255.0)?;
+        in_range("lighting.mains_hz", self.lighting.mains_hz, 1.0, 1000.0)?;
+        in_range(
+            "lighting.flicker_depth",
+            self.lighting.flicker_depth,
+            0.0,
+            0.95,
+        )?;
+        in_range("lighting.exposure_s", self.lighting.exposure_s, 1e-6, 1.0)?;
         finite("lighting.direction", &self.lighting.direction)?;
         if vec3(&self.lighting.direction).norm() < 1e-9 {
             return bad("lighting.direction", "is zero".into());

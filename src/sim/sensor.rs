@@ -19,7 +19,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use super::scene::{LedSpec, SensorSpec, VibrationSpec};
+use super::scene::Scene;
 
 /// A linear RGB image in grey levels (0..255 scale, unclipped), row-major, 3 floats a pixel.
 #[derive(Debug, Clone, PartialEq)]
@@ -75,12 +75,12 @@ pub struct BurstDraw {
 pub fn compose_burst(
     off: &LinearImage,
     on: &LinearImage,
-    led: &LedSpec,
-    sensor: &SensorSpec,
-    vibration: &VibrationSpec,
+    scene: &Scene,
     fps: f64,
     draw: &BurstDraw,
 ) -> Vec<RgbImage> {
+    let (lighting, led, sensor, vibration) =
+        (&scene.lighting, &scene.led, &scene.sensor, &scene.vibration);
     use rayon::prelude::*;
     let (w, h) = (off.width as usize, off.height as usize);
     // The LED's light: non-zero only in a small box; kept as a sparse difference.
@@ -125,6 +125,8 @@ pub fn compose_burst(
                 draw.blink_phase_frames,
             ) as f32;
             let t = draw.start_s + k as f64 / fps;
+            // The room light (everything but the LED's own light) at this frame.
+            let g = lighting.room_gain(t) as f32;
             let w2 = 2.0 * std::f64::consts::PI * vibration.frequency_hz * t;
             let du =
                 vibration.amplitude_px * (w2 + draw.vibration_phase_rad.0).sin() + draw.drift_px.0;
@@ -166,9 +168,9 @@ pub fn compose_burst(
                         };
                         let a = tap(&off.data);
                         let signal = if lit_px {
-                            a + f * (tap(&on.data) - a)
+                            g * a + f * (tap(&on.data) - a)
                         } else {
-                            a
+                            g * a
                         };
                         let sigma = (read2 + shot * signal.max(0.0)).sqrt();
                         // Round half up after clamping (no libm call on baseline x86-64).
