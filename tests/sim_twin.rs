@@ -299,25 +299,13 @@ fn an_unknown_swept_key_is_an_error_naming_it() {
 /// the LED is still found on its true projection.
 #[test]
 fn room_light_flicker_is_integrated_over_each_exposure() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/glue_cell.toml");
-    let scene = Scene::load_with(&path, &[("lighting.flicker_depth".into(), 0.25)]).unwrap();
-    let (depth, mains, exposure) = (
-        scene.lighting.flicker_depth,
-        scene.lighting.mains_hz,
-        scene.lighting.exposure_s,
-    );
-    assert_eq!((depth, mains, exposure), (0.25, 50.0, 0.002));
-    let fps = scene.cameras[0].fps;
-    let mut rng = ChaCha8Rng::seed_from_u64(9);
-    let twin = match CellRenderer::new(scene, &mut rng) {
-        Ok(t) => t,
-        Err(e @ teachless::Error::NoGraphicsAdapter(_)) => {
-            assert!(std::env::var_os("CI").is_none(), "{e}");
-            eprintln!("note: {e}; skipping");
-            return;
-        }
-        Err(e) => panic!("{e}"),
+    let Some((twin, mut rng)) = twin_with(9, &[("lighting.flicker_depth".into(), 0.25)]) else {
+        return;
     };
+    let l = &twin.scene.lighting;
+    let (depth, mains, exposure) = (l.flicker_depth, l.mains_hz, l.exposure_s);
+    assert_eq!((depth, mains, exposure), (0.25, 50.0, 0.002));
+    let fps = twin.scene.cameras[0].fps;
     let fixture = twin.nominal_bf_from_pf();
     let q = twin.scene.robot.home_joints_deg.map(f64::to_radians);
     let truth = twin.truth(&q, &fixture, None::<&mut ChaCha8Rng>).unwrap();
