@@ -213,6 +213,31 @@ pub fn fixture_placement(position_m: &[f64; 3], yaw_deg: f64) -> Isometry3<f64> 
     )
 }
 
+/// Refuses two cameras whose centres (`(name, BF position in m)`, in the file's order) are
+/// closer than [`MIN_BASELINE_M`]; `key(i)` is the key of camera i's position, for the error.
+pub(crate) fn check_baseline(
+    cameras: &[(&str, [f64; 3])],
+    key: impl Fn(usize) -> String,
+) -> Result<()> {
+    for (i, (name, at)) in cameras.iter().enumerate() {
+        for (other, there) in &cameras[..i] {
+            let d = (Vector3::from(*at) - Vector3::from(*there)).norm();
+            if d < MIN_BASELINE_M {
+                return bad(
+                    &key(i),
+                    format!(
+                        "camera {name:?} is {:.1} mm from camera {other:?}: triangulation needs \
+                         cameras at least {} mm apart (the paper's baseline is 150 mm)",
+                        d * 1e3,
+                        MIN_BASELINE_M * 1e3
+                    ),
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
 /// An error naming `key` of a design or scene file.
 pub(crate) fn bad<T>(key: &str, message: String) -> Result<T> {
     Err(Error::InvalidArgument {
@@ -271,24 +296,13 @@ impl CellDesign {
             if self.cameras[..i].iter().any(|o| o.name == c.name) {
                 return bad(&key("name"), format!("{:?} names two cameras", c.name));
             }
-            let at = Vector3::from(c.nominal.position_m);
-            if let Some(o) = self.cameras[..i]
-                .iter()
-                .find(|o| (Vector3::from(o.nominal.position_m) - at).norm() < MIN_BASELINE_M)
-            {
-                return bad(
-                    &key("nominal.position_m"),
-                    format!(
-                        "camera {:?} is {:.1} mm from camera {:?}: triangulation needs cameras at \
-                         least {} mm apart (the paper's baseline is 150 mm)",
-                        c.name,
-                        (Vector3::from(o.nominal.position_m) - at).norm() * 1e3,
-                        o.name,
-                        MIN_BASELINE_M * 1e3
-                    ),
-                );
-            }
         }
+        let placed: Vec<(&str, [f64; 3])> = self
+            .cameras
+            .iter()
+            .map(|c| (c.name.as_str(), c.nominal.position_m))
+            .collect();
+        check_baseline(&placed, |i| format!("cameras[{i}].nominal.position_m"))?;
         finite("table.top_centre_m", &self.table.top_centre_m)?;
         for s in self.table.size_m {
             in_range("table.size_m", s, 0.01, 10.0)?;

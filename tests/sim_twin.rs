@@ -113,6 +113,15 @@ fn same_seed_same_frames_and_noise_has_the_configured_statistics() {
     assert_eq!(leds.len(), 1, "{leds:?}");
     let e = (leds[0].uv - model.project(&truth_a.led_bf).unwrap()).norm();
     eprintln!("LED in a noisy, vibrating burst: {e:.3} px from the true projection");
+    // In steady light every frame's gain is estimated as 1 — exactly, on this burst: the
+    // median ratio lands on the many pixels whose 8-bit value equals their burst mean — so
+    // the burst is summed as it is (the figures are those of before the flicker correction).
+    let gains = teachless::vision::BurstStats::from_frames(&refs)
+        .unwrap()
+        .gains;
+    let off = gains.iter().map(|g| (g - 1.0).abs()).fold(0.0, f64::max);
+    eprintln!("steady light: frame gains within {off:.3e} of 1");
+    assert!(off < teachless::vision::GAIN_TOLERANCE / 5.0, "{gains:?}");
     // Measured 0.073 px.
     assert!(e < 0.11, "{e} px");
     let (b, _, truth_b, _) = burst(5).unwrap();

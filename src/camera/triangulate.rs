@@ -13,8 +13,9 @@ use nalgebra::{Matrix3, Vector2, Vector3};
 use super::cahvor::Cahvor;
 use crate::error::{Error, Result};
 
-/// The smallest distance between two cameras' centres that triangulation accepts (m).
-pub const MIN_BASELINE_M: f64 = 1e-6;
+/// Cameras whose centres are all closer than this (m) share their centre: triangulation
+/// refuses them (a design's cameras must be much further apart: `design::MIN_BASELINE_M`).
+pub const SHARED_CENTRE_M: f64 = 1e-6;
 
 /// A triangulated point.
 #[derive(Debug, Clone)]
@@ -58,7 +59,7 @@ pub fn triangulate(models: &[Cahvor], uvs: &[Vector2<f64>]) -> Result<Triangulat
         .iter()
         .flat_map(|a| models.iter().map(move |b| (a.c - b.c).norm()))
         .fold(0.0, f64::max);
-    if baseline < MIN_BASELINE_M {
+    if baseline < SHARED_CENTRE_M {
         return Err(Error::Triangulation(format!(
             "the cameras share their centre (at most {:.3} mm apart): rays from one centre \
              meet only there, so the depth is unknown; triangulation needs cameras apart",

@@ -554,24 +554,14 @@ impl Scene {
             if c.true_r.iter().any(|r| r.abs() > 2.0) {
                 return bad(&key("true_r"), format!("{:?} is outside ±2", c.true_r));
             }
-            // As the design's nominal places (CellDesign::validate): the real cameras too.
-            let at = vec3(&c.truth.position_m);
-            if let Some(o) = self.cameras[..i]
-                .iter()
-                .find(|o| (vec3(&o.truth.position_m) - at).norm() < crate::design::MIN_BASELINE_M)
-            {
-                return bad(
-                    &key("true.position_m"),
-                    format!(
-                        "is {:.1} mm from camera {:?}'s: triangulation needs cameras at least \
-                         {} mm apart",
-                        (vec3(&o.truth.position_m) - at).norm() * 1e3,
-                        o.name,
-                        crate::design::MIN_BASELINE_M * 1e3
-                    ),
-                );
-            }
         }
+        // As the design's nominal places (CellDesign::validate): the real cameras too.
+        let placed: Vec<(&str, [f64; 3])> = self
+            .cameras
+            .iter()
+            .map(|c| (c.name.as_str(), c.truth.position_m))
+            .collect();
+        crate::design::check_baseline(&placed, |i| format!("cameras[{i}].true.position_m"))?;
         let f = &self.fixture;
         in_range("fixture.placement_range_m", f.placement_range_m, 0.0, 0.5)?;
         in_range(

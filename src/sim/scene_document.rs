@@ -162,10 +162,10 @@ pub(super) fn with_teach_defaults(doc: &mut toml::Value) -> Result<()> {
 
 /// A digest of the scene file `path` as a study sees it: the document merged over its design,
 /// and the bytes of the files they name (the URDF, the arm's error model, the part's mesh and
-/// glue path). Two studies'
-/// trials can be mixed only if their digests agree; any edit to any of these changes it. 16 hex
-/// digits of FNV-1a (64 bit), written here because it is ten lines, stable across Rust
-/// releases (std's `DefaultHasher` is not) and only has to tell edits apart, not resist them.
+/// glue path). Two studies' trials can be mixed only if their digests agree; any edit to any
+/// of these changes it. 16 hex digits of FNV-1a (64 bit), written here because it is ten
+/// lines, stable across Rust releases (std's `DefaultHasher` is not) and only has to tell
+/// edits apart, not resist them.
 pub(super) fn scene_digest(path: &Path) -> Result<String> {
     let text = read_text(path)?;
     let mut doc: toml::Value = parse_toml(&text, path)?;

@@ -14,8 +14,8 @@
 //! the burst's mean there; the median ignores the LED, edges shaken by vibration and anything
 //! crossing less than half the view — and divided out (but for saturated pixels, whose light
 //! is unknown: a still highlight that clips in the bright frames would seem to blink). Where
-//! no frame's gain is off by
-//! [`GAIN_TOLERANCE`] (steady light) the frames are summed as they are.
+//! no frame's gain is off by [`GAIN_TOLERANCE`] (steady light) the frames are summed as they
+//! are.
 
 use image::RgbImage;
 use rayon::prelude::*;
@@ -135,17 +135,18 @@ fn above_portable(
 
 /// Grey levels of `G + B` by which a pixel of a frame may differ from the burst's first frame
 /// (after the frame's gain and offset are fitted to it) and still count as the same view.
-/// Sensor noise of a usable camera is far below (the twin's: 5 grey levels RMS frame to
-/// frame); another camera's view of the same cell differs by more over 40 % of the image.
+/// Sensor noise of a usable camera is far below (the twin's: about 5 grey levels RMS frame
+/// to frame); the other camera's view of the twin's cell differs by more over 34 % of the
+/// image (tests/vision_cli.rs, docs/findings.md).
 pub const VIEW_CHANGE_DN: f64 = 24.0;
 
 /// The fraction of the image over which a frame may differ from the first by more than
 /// [`VIEW_CHANGE_DN`]: a blinking LED, edges shaken by vibration, a small passer-by stay far
-/// below (the twin's frames: 0.2 %).
+/// below (frames of one of the twin's cameras: at most 0.15 %).
 pub const VIEW_CHANGE_FRACTION: f64 = 0.25;
 
-/// A frame's gain counts as steady light within this of 1 (the median's own scatter over a
-/// 640 × 480 frame of the twin is about 0.0003).
+/// A burst counts as lit steadily, and is summed as it is, when every frame's gain is within
+/// this of 1 (in the twin's steady light the estimate is 1 to the bit: tests/sim_twin.rs).
 pub const GAIN_TOLERANCE: f64 = 0.005;
 
 /// Pixels darker than this (grey levels of G + B, in the burst's mean) do not vote on a
@@ -237,8 +238,8 @@ pub struct BurstStats {
     pub height: u32,
     /// Number of frames accumulated.
     pub frames: usize,
-    /// Each frame's room-light gain that was divided out (1 for steady light; see the module
-    /// docs).
+    /// Each frame's room-light gain as estimated (see the module docs): divided out, unless
+    /// every one is within [`GAIN_TOLERANCE`] of 1.
     pub gains: Vec<f64>,
     sum: Vec<u16>,
     sum_sq: Vec<u32>,

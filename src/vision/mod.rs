@@ -10,7 +10,7 @@ mod frame_io;
 mod led;
 mod overlay;
 
-pub use burst_stats::{BurstStats, MAX_BURST_FRAMES};
+pub use burst_stats::{BurstStats, GAIN_TOLERANCE, MAX_BURST_FRAMES};
 pub use ellipse_fit::{fit_ellipse, EllipseFit};
 pub use fiducial::{detect_fiducials, FiducialDetection, FiducialOptions};
 pub use frame_io::{read_frame, write_png};
