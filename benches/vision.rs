@@ -4,7 +4,9 @@
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use teachless::vision::{detect_fiducials, detect_leds, FiducialOptions, LedOptions};
+use teachless::vision::{
+    demosaic_bilinear, detect_fiducials, detect_leds, mosaic_of, FiducialOptions, LedOptions,
+};
 
 #[path = "../tests/common/mod.rs"]
 mod common;
@@ -25,6 +27,24 @@ fn bench(c: &mut Criterion) {
     let refs: Vec<_> = frames.iter().collect();
     c.bench_function("led_burst_10_frames_640x480", |b| {
         b.iter(|| detect_leds(black_box(&refs), &LedOptions::default()).unwrap())
+    });
+    // The same burst from a Bayer sensor: demosaic one frame, and detect with the refinement
+    // on the mosaic.
+    let mosaic = mosaic_of(&frames[0]);
+    c.bench_function("demosaic_bilinear_640x480", |b| {
+        b.iter(|| demosaic_bilinear(black_box(&mosaic), 640, 480))
+    });
+    let bayer: Vec<_> = frames
+        .iter()
+        .map(|f| demosaic_bilinear(&mosaic_of(f), 640, 480))
+        .collect();
+    let bayer_refs: Vec<_> = bayer.iter().collect();
+    let bayer_options = LedOptions {
+        bayer: true,
+        ..LedOptions::default()
+    };
+    c.bench_function("led_burst_10_bayer_frames_640x480", |b| {
+        b.iter(|| detect_leds(black_box(&bayer_refs), &bayer_options).unwrap())
     });
     // Three cues on a fixture plate over a textured background, 2 grey levels of noise.
     let mut f = Scene2d::new(640, 480, 3);

@@ -4,8 +4,8 @@
 # them with the commit and the machine they were measured on. Nothing in docs/results.md is
 # typed by hand.
 #
-#   scripts/results.sh              everything (about 25 min on 2 cores)
-#   scripts/results.sh --no-bench   all but the benchmarks (about 12 min)
+#   scripts/results.sh              everything (about 40 min on 2 cores)
+#   scripts/results.sh --no-bench   all but the benchmarks (about 30 min)
 #   scripts/results.sh --quick      the analytic rehearsals and studies only (about 3 min)
 #
 # Runs from anywhere; needs cargo and python3.
@@ -52,6 +52,12 @@ log "study --trials 40 --seed 1 --ablation"
 if [ $quick = 0 ]; then
   log "study --trials 10 --seed 1 --sensor rendered"
   "$bin" study --trials 10 --seed 1 --sensor rendered --out "$out/study_rendered_10" >/dev/null 2>&1
+  # What each of the twin's harsh effects costs: the default scene (all on) and each effect
+  # off alone, on the same trials' seeds.
+  log "study --trials 3 --seed 1 --sensor rendered, each effect off"
+  "$bin" study --trials 3 --seed 1 --sensor rendered \
+    --vary lighting.flicker_depth=0..0 --vary sensor.bayer=0..0 --vary led.radiance_dn=0..0 \
+    --vary-steps 1 --out "$out/study_effects" >/dev/null 2>&1
 fi
 if [ $bench = 1 ]; then
   # The benchmarks (criterion's own estimates, read from target/criterion).

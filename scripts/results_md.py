@@ -7,6 +7,7 @@ estimates.json of `cargo bench`); this script only formats them, with the commit
 machine they were measured on.
 """
 
+import csv
 import json
 import os
 import platform
@@ -186,6 +187,54 @@ def main():
         print("|---|---|---|---|---|---|---|---|---|---|---|")
         for n, c, s in found:
             print(study_line(n, c, s))
+        print()
+
+    effects = os.path.join(out, "study_effects")
+    if os.path.exists(os.path.join(effects, "summary.json")):
+        print("## What each effect of the harsh twin costs")
+        print()
+        print(
+            "`teachless study --trials 3 --seed 1 --sensor rendered --vary "
+            "lighting.flicker_depth=0..0 --vary sensor.bayer=0..0 --vary led.radiance_dn=0..0 "
+            "--vary-steps 1`: the default scene with every effect on, and each effect off alone "
+            "on the same three trials' seeds (random placements; errors pooled over the 45 "
+            "targets). Three trials scatter: a difference under about 0.3 mm is within their "
+            "noise."
+        )
+        print()
+        print("| scene | trials | p50 | p95 | baseline p95 | LED candidates refused | "
+              "LED bursts missed |")
+        print("|---|---|---|---|---|---|---|")
+        s = load(os.path.join(effects, "summary.json"))
+        v = s.get("vision", {})
+        print(f"| every effect on (flicker 25 %, Bayer, mirror images) | {s['trials']} | "
+              f"{mm(s['p50_error_mm'])} mm | {mm(s['p95_error_mm'])} mm | "
+              f"{mm(s['baseline_p95_error_mm'])} mm | {v.get('led_candidates_rejected', '–')} | "
+              f"{v.get('led_missed', '–')} of {v.get('led_bursts', '–')} |")
+        names = {
+            "lighting.flicker_depth": "steady light (`lighting.flicker_depth = 0`)",
+            "sensor.bayer": "full-colour sensor (`sensor.bayer = false`)",
+            "led.radiance_dn": "no mirror images (`led.radiance_dn = 0`)",
+        }
+        vision = {}
+        with open(os.path.join(effects, "trials.jsonl")) as f:
+            for line in f:
+                r = json.loads(line)
+                if r.get("vary"):
+                    k = r["vary"]["key"]
+                    acc = vision.setdefault(k, [0, 0, 0])
+                    rv = r.get("vision", {})
+                    acc[0] += rv.get("led_candidates_rejected", 0)
+                    acc[1] += rv.get("led_missed", 0)
+                    acc[2] += rv.get("led_bursts", 0)
+        with open(os.path.join(effects, "sweeps.csv")) as f:
+            rows = list(csv.DictReader(f))
+        for row in rows:
+            k = row["key"]
+            rej, missed, bursts = vision.get(k, ["–", "–", "–"])
+            print(f"| {names.get(k, k)} | {row['trials']} | {float(row['p50_error_mm']):.2f} mm | "
+                  f"{float(row['p95_error_mm']):.2f} mm | "
+                  f"{float(row['baseline_p95_error_mm']):.2f} mm | {rej} | {missed} of {bursts} |")
         print()
 
     benches = bench_rows(out)

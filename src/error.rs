@@ -125,6 +125,10 @@ pub enum Error {
     /// problem, not a numerical one: clear the view, light the cues, or check the fixture.
     #[error("cues not found: {0}")]
     CuesNotFound(String),
+
+    /// A camera did not see the tool's LED where it had to (the message says where and why).
+    #[error("LED not found: {0}")]
+    LedNotFound(String),
     /// A stage was asked for before the one it needs (e.g. teach before detection).
     #[error("out of order: {0}")]
     OutOfOrder(String),

@@ -91,16 +91,7 @@ fn shipped_example_agrees_with_mrcal() {
             dir.join(format!("{cam}_true.cahvor")).display(),
             dir.join(format!("{cam}_preplan.csv")).display()
         );
-        let out = std::process::Command::new(common::PYTHON)
-            .args(["-c", &script])
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "mrcal failed: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let text = String::from_utf8(out.stdout).unwrap();
+        let text = common::run_python(&script);
         let v: Vec<f64> = text
             .split_whitespace()
             .map(|x| x.parse().unwrap())

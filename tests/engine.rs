@@ -163,18 +163,26 @@ fn rendered_rehearsal_end_to_end() {
         r.reteach.as_ref().unwrap().triggered
             && !r.reteach.as_ref().unwrap().triggered_without_move
     );
-    // The quick start's figures (seed 2012, the room light flickering 25 %, docs/results.md):
-    // p95 0.77 mm against 1.49 mm for the baseline, orientation within 0.154°, 0.85 mm after
-    // the re-teach, the drawn path on the bend 0.40 mm RMS with circular moves against 0.67 mm
-    // with straight ones. Bounds at 1.5×. (In steady light: 0.64, 1.34, 0.156°, 0.72 mm.)
+    // The quick start's figures (seed 2012; every effect of the harsh twin on: the room light
+    // flickering 25 %, the LED's mirror image on the glossy plate, the Bayer sensor;
+    // docs/results.md): p95 1.32 mm against 1.68 mm for the baseline, orientation within
+    // 0.145°, 1.61 mm after the re-teach, the drawn path on the bend 0.74 mm RMS with circular
+    // moves against 0.96 mm with straight ones. Bounds at 1.5×. (Without the Bayer sensor:
+    // 0.75, 1.49, 0.155°, 0.83, 0.34 / 0.62 mm; in steady light without mirror images and
+    // Bayer: 0.64, 1.34, 0.156°, 0.72 mm.)
     let s = &r.summary;
-    assert!(s.p95_error_mm <= 1.15, "p95 {}", s.p95_error_mm);
-    assert!(s.max_error_deg <= 0.24, "orientation {}°", s.max_error_deg);
+    // The mirror images were seen and refused (measured: 478 candidates in 880 bursts), and
+    // no LED sighting lost to them (measured: none).
+    let v = &r.vision;
+    assert!(v.led_candidates_rejected >= 250, "{v:?}");
+    assert!(v.led_missed * 50 <= v.led_bursts, "{v:?}");
+    assert!(s.p95_error_mm <= 1.95, "p95 {}", s.p95_error_mm);
+    assert!(s.max_error_deg <= 0.22, "orientation {}°", s.max_error_deg);
     let reteach = r.reteach.as_ref().unwrap().p95_error_mm;
-    assert!(reteach <= 1.3, "re-teach p95 {reteach}");
+    assert!(reteach <= 2.4, "re-teach p95 {reteach}");
     let arcs = r.arcs.as_ref().unwrap();
     assert!(
-        arcs.arcs.rms_mm <= 0.7 && arcs.arcs.rms_mm < arcs.lines.rms_mm,
+        arcs.arcs.rms_mm <= 1.1 && arcs.arcs.rms_mm < arcs.lines.rms_mm,
         "{:?} against {:?}",
         arcs.arcs,
         arcs.lines
@@ -204,6 +212,8 @@ struct Spoiled<'a> {
     bend_led_calls: std::ops::Range<usize>,
     drop_cue_in_camera: Option<usize>,
     scramble_led: bool,
+    /// Every LED observation: the camera, the LED's true image position, the candidates.
+    led_log: Vec<(usize, Vector2<f64>, Vec<Vector2<f64>>)>,
 }
 
 impl<'a> Spoiled<'a> {
@@ -215,6 +225,7 @@ impl<'a> Spoiled<'a> {
             bend_led_calls: 0..0,
             drop_cue_in_camera: None,
             scramble_led: false,
+            led_log: Vec::new(),
         }
     }
 }
@@ -241,21 +252,28 @@ impl Cell for Spoiled<'_> {
     fn capture_burst(&mut self, cam: usize) -> teachless::Result<Vec<RgbImage>> {
         Cell::capture_burst(self.twin, cam)
     }
-    fn observe_led(&mut self, cam: usize) -> teachless::Result<Option<Vector2<f64>>> {
+    fn observe_leds(&mut self, cam: usize) -> teachless::Result<Vec<Vector2<f64>>> {
         let k = self.led_calls;
         self.led_calls += 1;
-        let uv = Cell::observe_led(self.twin, cam)?;
+        let uv = Cell::observe_leds(self.twin, cam)?;
+        let truth = self.twin.true_camera_models()[cam]
+            .project(&self.twin.truth().led_bf)
+            .unwrap();
+        self.led_log.push((cam, truth, uv.clone()));
         if self.hide_led_calls.contains(&k) {
-            return Ok(None);
+            return Ok(Vec::new());
         }
         if self.bend_led_calls.contains(&k) {
-            return Ok(uv.map(|p| p + Vector2::new(30.0, -20.0)));
+            return Ok(uv.iter().map(|p| p + Vector2::new(30.0, -20.0)).collect());
         }
         if self.scramble_led {
             // A deterministic scramble: 0..200 px in each coordinate.
             let h = (k as f64 * 0.618_033_988_75).fract();
             let g = (k as f64 * 0.414_213_562_37).fract();
-            return Ok(uv.map(|p| p + Vector2::new(200.0 * h, 200.0 * g)));
+            return Ok(uv
+                .iter()
+                .map(|p| p + Vector2::new(200.0 * h, 200.0 * g))
+                .collect());
         }
         Ok(uv)
     }
@@ -326,6 +344,53 @@ fn lost_led_skips_the_target_with_a_reason() {
     );
 }
 
+/// The LED's mirror images on the plate (the default scene's glossy plate and steel part): the
+/// analytic sensor reports them as extra candidates (as the rendered detector does), and the
+/// engine never takes one for the LED — every sample of the preplan and of three targets' teach
+/// is within 0.5 px of the LED's true image — while it refuses every one and loses almost no
+/// LED sightings.
+#[test]
+fn mirror_images_are_refused_and_never_used() {
+    let mut twin = analytic_twin(2012);
+    let s = scene();
+    let mut cell = Spoiled::new(&mut twin);
+    let mut e = Engine::new(&mut cell, s.teach.clone()).unwrap();
+    e.preplan(&mut cell).unwrap();
+    e.detect(&mut cell).unwrap();
+    let targets = s.teach_targets().unwrap();
+    let p = e.teach(&mut cell, &targets[..3]).unwrap();
+    assert_eq!(p.targets.len(), 3);
+    // Each observation asks every camera in turn, once more when it saw nothing.
+    let mut log = cell.led_log.iter().peekable();
+    let mut several = 0;
+    for sample in e.samples() {
+        for (cam, uv) in sample.uv_px.iter().enumerate() {
+            let mut entry = log.next().expect("an observation per camera");
+            if entry.2.is_empty() && log.peek().is_some_and(|n| n.0 == cam) {
+                entry = log.next().unwrap();
+            }
+            assert_eq!(entry.0, cam);
+            several += usize::from(entry.2.len() > 1);
+            if let Some(uv) = uv {
+                let e = (uv - entry.1).norm();
+                assert!(
+                    e < 0.5,
+                    "camera {cam}: the sample is {e:.2} px from the LED: {entry:?}"
+                );
+            }
+        }
+    }
+    assert!(log.next().is_none());
+    let v = e.vision();
+    eprintln!("{several} bursts with several candidates; {v:?}");
+    // Measured: 87 of the 174 bursts had a mirror image beside the LED, 88 candidates refused.
+    assert!(
+        several >= 50 && v.led_candidates_rejected >= several,
+        "{several}, {v:?}"
+    );
+    assert!(v.led_missed * 50 <= v.led_bursts, "{v:?}");
+}
+
 /// A false LED detection 36 px off in the preplan (a reflection): the fit finds it an outlier
 /// and leaves it out; the fit's RMS stays at the noise level.
 #[test]
@@ -341,8 +406,9 @@ fn false_led_detection_is_left_out_of_the_fit() {
 }
 
 /// LED detections that make no sense (every one thrown 0–200 px off, as a camera pointed at
-/// the wrong robot would give): the preplan's fit does not converge to a model and the
-/// rehearsal stops with an error that says so — no panic, no model.
+/// the wrong robot would give): the LED gate refuses those far from where the nominal model
+/// expects the LED, too few are left to fit, and the preplan stops with an error that names
+/// the camera and what to check — no panic, no model.
 #[test]
 fn diverging_fit_is_a_named_error() {
     let mut twin = analytic_twin(4);
@@ -351,8 +417,9 @@ fn diverging_fit_is_a_named_error() {
     cell.scramble_led = true;
     let mut e = Engine::new(&mut cell, s.teach.clone()).unwrap();
     let err = e.preplan(&mut cell).unwrap_err().to_string();
+    // The LED gate refuses most of them: too few are left for a fit.
     assert!(
-        err.contains("diverged") && err.contains("camera 0 (left)"),
+        err.contains("camera 0 (left)") && err.contains("nominal pose"),
         "{err}"
     );
 }

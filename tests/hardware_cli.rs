@@ -253,8 +253,8 @@ fn recorded_bursts_replay_in_order_and_the_end_is_a_clear_error() {
     let dir = tmp("replay");
     let frame = |v: u8| image::RgbImage::from_pixel(8, 6, image::Rgb([v, v, v]));
     for (k, v) in [(0usize, 10u8), (1, 20)] {
-        record_burst(&dir, "left", k, &[frame(v), frame(v + 1)]).unwrap();
-        record_burst(&dir, "right", k, &[frame(v + 100)]).unwrap();
+        record_burst(&dir, "left", k, &[frame(v), frame(v + 1)], false).unwrap();
+        record_burst(&dir, "right", k, &[frame(v + 100)], false).unwrap();
     }
     let mut cams = ReplayCameras::new(&dir, vec!["left".into(), "right".into()]).unwrap();
     let b = cams.capture_burst(0).unwrap();

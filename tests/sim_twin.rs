@@ -10,6 +10,30 @@ use teachless::engine::cues_in_burst;
 use teachless::sim::{analytic_cues, analytic_led, on_fraction, CellRenderer, Scene};
 use teachless::vision::{detect_fiducials, detect_leds, FiducialOptions, LedOptions};
 
+/// A burst of camera `cam` at `truth` (its start time and draws from `rng`), and the LED
+/// detector's findings in it as the twin's cameras deliver it (Bayer or not).
+fn burst_and_leds(
+    twin: &CellRenderer,
+    cam: usize,
+    truth: &teachless::sim::CellTruth,
+    rng: &mut ChaCha8Rng,
+) -> (
+    Vec<image::RgbImage>,
+    teachless::sim::BurstDraw,
+    Vec<teachless::vision::LedDetection>,
+) {
+    let start_s = rng.random_range(0.0..10.0);
+    let draw = twin.draw_burst(rng, start_s, (0.0, 0.0));
+    let frames = twin.render_burst(cam, truth, &draw).unwrap();
+    let refs: Vec<&image::RgbImage> = frames.iter().collect();
+    let options = LedOptions {
+        bayer: twin.scene.sensor.bayer,
+        ..LedOptions::default()
+    };
+    let leds = detect_leds(&refs, &options).unwrap();
+    (frames, draw, leds)
+}
+
 fn twin(seed: u64) -> Option<(CellRenderer, ChaCha8Rng)> {
     twin_with(seed, &[])
 }
@@ -109,7 +133,11 @@ fn same_seed_same_frames_and_noise_has_the_configured_statistics() {
         .true_model()
         .unwrap();
     let refs: Vec<&image::RgbImage> = a.iter().collect();
-    let leds = detect_leds(&refs, &LedOptions::default()).unwrap();
+    let options = LedOptions {
+        bayer: true,
+        ..LedOptions::default()
+    };
+    let leds = detect_leds(&refs, &options).unwrap();
     assert_eq!(leds.len(), 1, "{leds:?}");
     let e = (leds[0].uv - model.project(&truth_a.led_bf).unwrap()).norm();
     eprintln!("LED in a noisy, vibrating burst: {e:.3} px from the true projection");
@@ -145,7 +173,11 @@ fn same_seed_same_frames_and_noise_has_the_configured_statistics() {
             let ref_ = clean.get_pixel(u, v)[1] as f64;
             let neighbours = (-2i32..=2)
                 .all(|d| (clean.get_pixel((u as i32 + d) as u32, v)[1] as f64 - ref_).abs() < 1.5);
-            if !neighbours || ref_ > 100.0 {
+            // A Bayer sensor's green is its own sample only at green sites (elsewhere the
+            // demosaic's mean of four, with half the noise).
+            let own =
+                !scene.sensor.bayer || teachless::vision::site_channel(u as usize, v as usize) == 1;
+            if !neighbours || ref_ > 100.0 || !own {
                 continue;
             }
             let xs: Vec<f64> = a.iter().map(|f| f.get_pixel(u, v)[1] as f64).collect();
@@ -156,11 +188,12 @@ fn same_seed_same_frames_and_noise_has_the_configured_statistics() {
             n += 1.0;
         }
     }
-    assert!(n > 100.0, "{n} flat pixels");
+    assert!(n > 50.0, "{n} flat pixels");
     let ratio = (sum_var / sum_pred).sqrt();
     eprintln!("temporal noise / predicted: {ratio:.3} over {n} pixels");
-    // Measured 1.005 (seed 5): within 1 %.
-    assert!((0.99..1.01).contains(&ratio), "{ratio}");
+    // Measured 1.005 over 462 pixels with full-colour frames, 1.013 over the 231 green sites
+    // of the Bayer sensor (seed 5; a σ from 231 × 9 degrees of freedom scatters by 1.5 %).
+    assert!((0.97..1.03).contains(&ratio), "{ratio}");
     // The blink is integrated over the exposure: on-fractions of a 3-frame, 50 % wave.
     let total: f64 = (0..9)
         .map(|k| on_fraction(k as f64, 3.0, 0.5, draw.blink_phase_frames))
@@ -242,11 +275,7 @@ fn analytic_sensor_matches_rendered_detections() {
         let fixture = twin.random_bf_from_pf(&mut rng);
         let truth = twin.truth(&q, &fixture, Some(&mut rng)).unwrap();
         for (i, cam) in twin.cameras.iter().enumerate() {
-            let start_s = rng.random_range(0.0..10.0);
-            let draw = twin.draw_burst(&mut rng, start_s, (0.0, 0.0));
-            let frames = twin.render_burst(i, &truth, &draw).unwrap();
-            let refs: Vec<&image::RgbImage> = frames.iter().collect();
-            let leds = detect_leds(&refs, &LedOptions::default()).unwrap();
+            let (frames, draw, leds) = burst_and_leds(&twin, i, &truth, &mut rng);
             let a =
                 analytic_led(&exact, i, &cam.true_model, &truth.led_bf, &draw, &mut rng).unwrap();
             assert_eq!(leds.len(), 1);
@@ -368,4 +397,75 @@ fn room_light_flicker_is_integrated_over_each_exposure() {
     let e = (leds[0].uv - led).norm();
     eprintln!("LED under 25 % flicker: {e:.3} px from its true projection");
     assert!(e < 0.11, "{e} px");
+}
+
+/// The lit LED's mirror image on the plate and the part (src/sim/led_reflection.rs): at the
+/// default scene's teach poses (the 15 targets taught on the analytic twin), the rendered
+/// bursts — noise, flicker, vibration — show a second blinking light where the truth says
+/// each camera sees the mirror image, and nothing else beside the LED. The analytic sensor
+/// reports a mirror image when its peak reaches `analytic.mirror_min_peak_dn`; the rendered
+/// detector's limit is not sharp (the blink phase moves the burst's mean, which must stand a
+/// threshold above the image's median): over these 30 views (the Bayer sensor on) the
+/// dimmest found is 111 grey levels, the brightest missed 141, none below 110 is found. The
+/// scene's 118 disagrees with the rendered findings in 4 of the 30 (measured); at most 7.
+#[test]
+fn the_leds_mirror_image_is_found_where_the_truth_puts_it() {
+    use teachless::engine::Engine;
+    use teachless::sim::{SensorMode, TwinWorld};
+    let Some((twin, mut rng)) = twin(11) else {
+        return;
+    };
+    let scene = twin.scene.clone();
+    let targets = scene.teach_targets().unwrap();
+    let mut world = TwinWorld::new(scene.clone(), 11, SensorMode::Analytic).unwrap();
+    let mut engine = Engine::new(&mut world, scene.teach.clone()).unwrap();
+    engine.preplan(&mut world).unwrap();
+    engine.detect(&mut world).unwrap();
+    let program = engine.teach(&mut world, &targets).unwrap();
+    let fixture = twin.nominal_bf_from_pf();
+    let floor = scene.analytic.mirror_min_peak_dn;
+    let (mut found, mut agree, mut views) = (0, 0, 0);
+    let (mut dimmest_found, mut brightest_missed) = (f64::INFINITY, 0.0f64);
+    for t in &program.targets {
+        let truth = twin
+            .truth(&t.joints_rad, &fixture, None::<&mut ChaCha8Rng>)
+            .unwrap();
+        for (i, cam) in twin.cameras.iter().enumerate() {
+            let (_, _, leds) = burst_and_leds(&twin, i, &truth, &mut rng);
+            let mirrors = twin.led_mirror_images(i, &truth).unwrap();
+            let led = cam.true_model.project(&truth.led_bf).unwrap();
+            for d in &leds {
+                let on_led = (d.uv - led).norm() < 0.3;
+                let on_mirror = mirrors.iter().any(|m| (d.uv - m.uv_px).norm() < 0.5);
+                assert!(
+                    on_led || on_mirror,
+                    "{} at {}: {d:?} is neither the LED {led:?} nor a mirror image {mirrors:?}",
+                    cam.name,
+                    t.id
+                );
+            }
+            for m in &mirrors {
+                views += 1;
+                let seen = leds.iter().any(|d| (d.uv - m.uv_px).norm() < 0.5);
+                if seen {
+                    found += 1;
+                    dimmest_found = dimmest_found.min(m.peak_dn);
+                } else {
+                    brightest_missed = brightest_missed.max(m.peak_dn);
+                }
+                agree += usize::from(seen == (m.peak_dn >= floor));
+            }
+        }
+    }
+    eprintln!(
+        "mirror images: {found} of {views} found; dimmest found {dimmest_found:.0}, brightest \
+         missed {brightest_missed:.0} grey levels; the analytic rule ({floor}) agrees in {agree}"
+    );
+    assert!(found >= 10, "{found} mirror images found in {views} views");
+    assert!(views >= 20, "{views} views with a mirror image");
+    assert!(
+        views - agree <= 5,
+        "the analytic rule disagrees in {} of {views}",
+        views - agree
+    );
 }

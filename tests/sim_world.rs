@@ -37,8 +37,8 @@ fn analytic_world_moves_reports_and_observes() {
     // Observations land on the true projections (analytic noise is ~0.05–0.1 px).
     let models = w.true_camera_models();
     for (cam, model) in models.iter().enumerate() {
-        let led = w.observe_led(cam).unwrap().expect("LED in view");
         let want = model.project(&w.truth().led_bf).unwrap();
+        let led = led_among_candidates(&mut w, cam, &want);
         assert!(
             (led - want).norm() < 0.5,
             "camera {cam}: {led:?} vs {want:?}"
@@ -54,7 +54,7 @@ fn analytic_world_moves_reports_and_observes() {
     bad[1] = 3.0;
     assert!(w.move_joints(&bad, 1.0).is_err());
     assert!(w.move_joints(&q0, 0.0).is_err());
-    assert!(w.observe_led(5).is_err());
+    assert!(w.observe_leds(5).is_err());
     assert!(w
         .capture_burst(0)
         .unwrap_err()
@@ -115,8 +115,8 @@ fn rendered_world_observes_like_the_truth() {
     };
     let models = w.true_camera_models();
     for (cam, model) in models.iter().enumerate() {
-        let led = w.observe_led(cam).unwrap().expect("LED in view");
         let want = model.project(&w.truth().led_bf).unwrap();
+        let led = led_among_candidates(&mut w, cam, &want);
         assert!(
             (led - want).norm() < 0.3,
             "camera {cam}: {:.3} px",
@@ -177,4 +177,26 @@ fn a_circular_move_draws_its_arc() {
         .to_string();
     assert!(err.contains("one line"), "{err}");
     assert_eq!(w.joints(), here);
+}
+
+/// The candidate of camera `cam` nearest the LED's true projection `want`; every other one
+/// must be a mirror image of the LED where the truth puts it.
+fn led_among_candidates(
+    w: &mut TwinWorld,
+    cam: usize,
+    want: &nalgebra::Vector2<f64>,
+) -> nalgebra::Vector2<f64> {
+    let cands = w.observe_leds(cam).unwrap();
+    let led = *cands
+        .iter()
+        .min_by(|a, b| (*a - want).norm().total_cmp(&(*b - want).norm()))
+        .expect("LED in view");
+    let mirrors = w.led_mirror_images(cam).unwrap();
+    for c in cands.iter().filter(|c| **c != led) {
+        assert!(
+            mirrors.iter().any(|m| (c - m.uv_px).norm() < 0.5),
+            "camera {cam}: {c:?} is neither the LED nor a mirror image {mirrors:?}"
+        );
+    }
+    led
 }

@@ -359,11 +359,12 @@ fn a_small_study_shows_the_gain_over_the_baseline_and_the_ablation() {
 }
 
 // Measured by `a_small_study_shows_the_gain_over_the_baseline_and_the_ablation` (20 analytic
-// trials, seed 1), mm.
-const P95_MM: f64 = 1.063;
-const BASELINE_P95_MM: f64 = 1.691;
-const NO_REFIT_P95_MM: f64 = 1.692;
-const SPREAD_MM: f64 = 2.100;
+// trials, seed 1), mm; with the LED's analytic noise of the Bayer sensor (0.077 px; at
+// 0.048 px they were 1.063, 1.691, 1.692, 2.100).
+const P95_MM: f64 = 1.541;
+const BASELINE_P95_MM: f64 = 2.383;
+const NO_REFIT_P95_MM: f64 = 2.382;
+const SPREAD_MM: f64 = 3.946;
 
 /// Bad study input, each a reproduction from the hostile-input review: a clear error naming
 /// what is wrong, and nothing left behind.

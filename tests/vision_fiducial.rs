@@ -65,13 +65,39 @@ fn uv(d: &[FiducialDetection]) -> Vec<(f64, f64)> {
 
 #[test]
 fn cue_centres_within_0_1_px_rms_and_at_least_as_exact_as_opencv() {
-    let dir = std::env::temp_dir().join(format!("teachless-fid-{}", std::process::id()));
+    // Measured 0.020 px RMS (seeded frames), OpenCV's 0.069 px.
+    ours_against_opencv(false, 0.03);
+}
+
+/// The same frames through an RGGB mosaic and bilinear demosaic (a one-chip colour camera):
+/// measured 0.023 px RMS, OpenCV's 0.45 px on the same Bayer frames (a missed cue counts
+/// 2 px: its thresholded blobs break up on the demosaic's colour fringes).
+#[test]
+fn on_bayer_frames_too() {
+    ours_against_opencv(true, 0.035);
+}
+
+fn ours_against_opencv(bayer: bool, ours_max: f64) {
+    let dir = std::env::temp_dir().join(format!(
+        "teachless-fid-{}-{}",
+        std::process::id(),
+        if bayer { "bayer" } else { "rgb" }
+    ));
     std::fs::create_dir_all(&dir).unwrap();
     let mut ours = Vec::new();
     let mut truths = Vec::new();
     let trials = 20;
     for t in 0..trials {
         let (img, truth) = frame(t, |_, _| {});
+        let img = if bayer {
+            teachless::vision::demosaic_bilinear(
+                &teachless::vision::mosaic_of(&img),
+                img.width(),
+                img.height(),
+            )
+        } else {
+            img
+        };
         let d = detect_fiducials(&img, &FiducialOptions::default());
         assert_eq!(d.len(), 3, "trial {t}: {d:?}");
         ours.extend(
@@ -87,11 +113,9 @@ fn cue_centres_within_0_1_px_rms_and_at_least_as_exact_as_opencv() {
         "fiducial centre error: {ours_rms:.4} px RMS over {} cues",
         ours.len()
     );
-    // Measured 0.020 px RMS (seeded frames).
-    assert!(ours_rms < 0.03, "{ours_rms} px RMS");
+    assert!(ours_rms < ours_max, "{ours_rms} px RMS");
 
     // OpenCV's SimpleBlobDetector on the same frames (white blobs, default filters otherwise).
-    let python = common::PYTHON;
     if !common::python_module("cv2", "python3-opencv") {
         return;
     }
@@ -106,16 +130,7 @@ fn cue_centres_within_0_1_px_rms_and_at_least_as_exact_as_opencv() {
          \x20       print(t, k.pt[0], k.pt[1])\n",
         dir.display()
     );
-    let out = std::process::Command::new(python)
-        .args(["-c", &script])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let text = String::from_utf8(out.stdout).unwrap();
+    let text = common::run_python(&script);
     let mut theirs = Vec::new();
     for (t, truth) in truths.iter().enumerate() {
         let found: Vec<(f64, f64)> = text

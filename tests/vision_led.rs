@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::synthetic::{Ellipse, Flicker, Led, Scene2d};
+use common::synthetic::{Ellipse, Flicker, Led, Mirror, Scene2d};
 use image::RgbImage;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -162,4 +162,65 @@ fn room_light_flicker_aliased_onto_the_blink_is_divided_out() {
         eprintln!("flicker depth {depth}: LED within {worst:.3} px in 20 bursts");
         assert!(worst < 0.15, "depth {depth}: {worst} px");
     }
+}
+
+/// The LED's mirror image on sheet steel blinks with it: a blurred blob (σ 1.5–4 px, the
+/// twin's plate and part give 2.9–4.1 px) 8–150 px away, as bright as 60–180 grey levels, under
+/// 25 % flicker aliased onto the blink with a flickering glare patch. `detect led` reports the
+/// LED within 0.15 px in every burst, the mirror image within 0.5 px whenever its blink varies
+/// 3 thresholds at its peak (a fainter one may be missed), and nothing else: the engine, not
+/// the detector, tells them apart (src/engine/led_choice.rs).
+#[test]
+fn the_led_and_its_mirror_image_are_both_reported_and_nothing_else() {
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    let (mut worst_led, mut worst_mirror): (f64, f64) = (0.0, 0.0);
+    let mut found = 0;
+    for t in 0..20 {
+        let (mut s, (u, v)) = scene(&mut rng, 700 + t);
+        let gap = rng.random_range(8.0..150.0);
+        let dir = rng.random_range(0.0..std::f64::consts::TAU);
+        let (mu, mv) = (
+            (u + gap * dir.cos()).clamp(15.0, 625.0),
+            (v + gap * dir.sin()).clamp(15.0, 465.0),
+        );
+        if ((mu - u).powi(2) + (mv - v).powi(2)).sqrt() < 8.0 {
+            continue; // clamped onto the LED at an image corner
+        }
+        let blur = rng.random_range(1.5..4.0);
+        let peak = rng.random_range(60.0..180.0);
+        s.mirrors.push(Mirror {
+            cu: mu,
+            cv: mv,
+            blur,
+            peak,
+        });
+        s.add_glare_and_flicker(&mut rng, u, v, 0.25);
+        let frames = s.burst(10, 2.0, 800 + t);
+        let d = detect_leds(&refs(&frames), &LedOptions::default()).unwrap();
+        let dist = |x: &teachless::vision::LedDetection, a: f64, b: f64| {
+            ((x.uv.x - a).powi(2) + (x.uv.y - b).powi(2)).sqrt()
+        };
+        let what = format!("burst {t}: {d:?}; LED ({u:.1}, {v:.1}), mirror ({mu:.1}, {mv:.1})");
+        let led: Vec<f64> = d.iter().map(|x| dist(x, u, v)).collect();
+        let mirror: Vec<f64> = d.iter().map(|x| dist(x, mu, mv)).collect();
+        // The LED, and nothing that is neither it nor its mirror image.
+        let on_led = led.iter().filter(|e| **e < 0.15).count();
+        let on_mirror = mirror.iter().filter(|e| **e < 0.5).count();
+        assert_eq!(on_led, 1, "{what}");
+        assert_eq!(on_led + on_mirror, d.len(), "{what}");
+        worst_led = worst_led.max(led.iter().copied().fold(f64::INFINITY, f64::min));
+        // A mirror image whose blink varies 3 thresholds at its peak is found.
+        let blink_std = 2.0 * peak * 0.4;
+        if blink_std > 3.0 * d[0].threshold {
+            assert_eq!(on_mirror, 1, "{what}");
+            found += 1;
+        }
+        if on_mirror == 1 {
+            worst_mirror = worst_mirror.max(mirror.iter().copied().fold(f64::INFINITY, f64::min));
+        }
+    }
+    assert!(found >= 10, "only {found} bright mirror images");
+    eprintln!("LED within {worst_led:.3} px, mirror image within {worst_mirror:.3} px");
+    assert!(worst_led < 0.15, "{worst_led} px");
+    assert!(worst_mirror < 0.5, "{worst_mirror} px");
 }

@@ -107,6 +107,7 @@ pub fn print_report(r: &RehearsalReport) {
         m.max_error_mm
     );
     }
+    println!("vision: {}", r.vision);
     println!(
         "time: teach {:.1} s wall ({:.0} s of cell time), whole rehearsal {:.1} s wall",
         s.teach_wall_s, s.teach_cell_s, s.total_wall_s

@@ -4,7 +4,11 @@
 //! onto the table, where it settles (rapier). Writes to `--out`: for each camera a burst `NAME_KK.png` (the scene's `led.burst_frames`
 //! frames with blink, vibration and noise), and `truth.json` (commanded and true joints, the
 //! true LED, tool tip, fixture pose and cues in BF, and per camera its true CAHVOR model and the
-//! true pixel positions of the LED and cues) — for looking at a cell before trusting it.
+//! true pixel positions of the LED and cues, and where it sees the lit LED's mirror images on
+//! the glossy plate and part: `led_mirror_images`, each with `body`, `uv_px`, the virtual LED
+//! and the reflection point in BF (m), `peak_dn` over the LED-off image, `disc_radius_px`,
+//! `blur_px`; whether the detector finds one is the scene's `analytic.mirror_min_peak_dn`)
+//! — for looking at a cell before trusting it.
 
 use std::path::PathBuf;
 
@@ -73,6 +77,7 @@ pub fn run(args: RenderArgs) -> anyhow::Result<()> {
             "true_model": cam.true_model,
             "led_px": px(&truth.led_bf),
             "cues_px": truth.cues_bf.iter().map(px).collect::<Vec<_>>(),
+            "led_mirror_images": twin.led_mirror_images(i, &truth)?,
             "adapter": cam.adapter_name(),
         }));
     }

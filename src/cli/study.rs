@@ -87,6 +87,7 @@ fn print_summary(s: &StudySummary) {
         "{} trials: tip error p50 {:.3} mm, p95 {:.3} mm, max {:.3} mm; baseline p95 {:.3} mm; largest spread of one target {:.3} mm; {:.1} s",
         s.trials, s.p50_error_mm, s.p95_error_mm, s.max_error_mm, s.baseline_p95_error_mm, s.max_spread_mm, s.wall_s
     );
+    println!("vision: {}", s.vision);
     if let Some(p) = s.no_refit_p95_error_mm {
         println!("ablation: without refinement during the approach, p95 {p:.3} mm");
     }

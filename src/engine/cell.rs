@@ -71,12 +71,17 @@ pub fn mean_of_tracks(per_frame: &[Vec<Vector2<f64>>], match_px: f64) -> Vec<Vec
         .collect()
 }
 
-/// The LED in a burst (px): the burst detector's one LED, or None when it finds none or
-/// several (then it cannot tell which is the tool's).
-pub fn led_in_burst(frames: &[RgbImage]) -> Result<Option<Vector2<f64>>> {
+/// Every blinking light in a burst (px), most confident first: the tool's LED, and whatever
+/// else blinks with it — its mirror images on glossy metal. The engine picks the LED
+/// (`Engine`'s LED choice: the reported position, a reflection check). `bayer`: the frames are
+/// a one-chip colour camera's, demosaiced from RGGB ([`LedOptions::bayer`]).
+pub fn leds_in_burst(frames: &[RgbImage], bayer: bool) -> Result<Vec<Vector2<f64>>> {
     let refs: Vec<&RgbImage> = frames.iter().collect();
-    let d = detect_leds(&refs, &LedOptions::default())?;
-    Ok((d.len() == 1).then(|| d[0].uv))
+    let options = LedOptions {
+        bayer,
+        ..LedOptions::default()
+    };
+    Ok(detect_leds(&refs, &options)?.iter().map(|d| d.uv).collect())
 }
 
 /// The cues in a burst (px): the fiducial detector on every third frame (the cues are
@@ -171,10 +176,11 @@ pub trait Cell {
     /// Captures a burst of frames from camera `cam`.
     fn capture_burst(&mut self, cam: usize) -> Result<Vec<RgbImage>>;
 
-    /// The LED's image position in camera `cam` (px), or None when it is not seen (one LED
-    /// found, or none). Default: [`led_in_burst`] on a captured burst.
-    fn observe_led(&mut self, cam: usize) -> Result<Option<Vector2<f64>>> {
-        led_in_burst(&self.capture_burst(cam)?)
+    /// Every LED candidate camera `cam` sees (px, CS_i): the tool's LED and anything that
+    /// blinks with it (its mirror images); empty when nothing blinks. The engine picks the
+    /// LED among them. Default: [`leds_in_burst`] on a captured burst (full-colour frames).
+    fn observe_leds(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
+        leds_in_burst(&self.capture_burst(cam)?, false)
     }
 
     /// The cues' image positions in camera `cam` (px), any order, the ones not seen left out.

@@ -37,7 +37,7 @@ impl Engine {
         let mut per_cam: Vec<Vec<Vec<Vector2<f64>>>> = vec![Vec::new(); self.models.len()];
         for _ in 0..n {
             for (cam, obs) in per_cam.iter_mut().enumerate() {
-                obs.push(cell.observe_cues(cam)?);
+                obs.push(self.observe_cues_counted(cell, cam)?);
             }
         }
         let detections: Vec<Vec<Vector2<f64>>> =

@@ -13,6 +13,7 @@ mod cell;
 mod config;
 mod detection;
 mod fixture_estimate;
+mod led_choice;
 mod path_moves;
 mod preplan;
 mod program;
@@ -20,20 +21,26 @@ mod repeat;
 mod samples;
 mod target;
 mod teach;
+mod vision_counts;
 
 use nalgebra::{Isometry3, Vector2, Vector3};
 
 pub use cell::{
-    cues_in_burst, led_in_burst, mean_of_tracks, CameraSetup, Cell, CellSetup, PathMove,
+    cues_in_burst, leds_in_burst, mean_of_tracks, CameraSetup, Cell, CellSetup, PathMove,
 };
 pub use config::{LocalModel, TeachConfig};
 pub use fixture_estimate::{estimate_fixture, level_fit, match_cues, rigid_fit, FixtureEstimate};
+pub use led_choice::{
+    choose_led, LedChoice, Surface, AMBIGUITY_RATIO, BELOW_SURFACE_MARGIN_M, GATE_RMS_FACTOR,
+    MIN_GATE_PX, NOMINAL_GATE_PX,
+};
 pub use path_moves::path_moves;
 pub use preplan::{PreplanReport, KEEP_OUT_MARGIN_M};
 pub use program::{ProgramCamera, SkippedTarget, TaughtProgram, TaughtTarget, PROGRAM_VERSION};
 pub use repeat::RepeatOutcome;
 pub use samples::{refit_camera, sample_weight, RefitReport, Sample, SampleStage, MIN_FIT_SAMPLES};
 pub use target::{Motion, Target};
+pub use vision_counts::VisionCounts;
 
 use crate::camera::Cahvor;
 use crate::error::Result;
@@ -70,6 +77,9 @@ pub struct Engine {
     fixture: Option<FixtureEstimate>,
     tip_from_led: Isometry3<f64>,
     local_shift_bf: Vector3<f64>,
+    /// The LED gate (px): [`NOMINAL_GATE_PX`] until the models are fitted.
+    led_gate_px: f64,
+    vision: VisionCounts,
     notes: Vec<String>,
     progress: Progress,
 }
@@ -107,6 +117,8 @@ impl Engine {
             fixture: None,
             tip_from_led: tip.inverse() * led,
             local_shift_bf: Vector3::zeros(),
+            led_gate_px: NOMINAL_GATE_PX,
+            vision: VisionCounts::default(),
             notes: Vec::new(),
             progress: Box::new(|_| {}),
         })
@@ -153,19 +165,92 @@ impl Engine {
         (self.progress)(line);
     }
 
-    /// Observes the LED in every camera; a camera that misses is asked once more.
+    /// What the cameras saw so far: bursts, misses, LED candidates refused.
+    pub fn vision(&self) -> &VisionCounts {
+        &self.vision
+    }
+
+    /// The current LED gate (px): how far from the reported LED's projection a candidate may be.
+    pub fn led_gate_px(&self) -> f64 {
+        self.led_gate_px
+    }
+
+    /// Narrows the LED gate after a fit of RMS residual `rms_px` (worst camera).
+    pub(super) fn fitted_gate(&mut self, rms_px: f64) {
+        self.led_gate_px = (GATE_RMS_FACTOR * rms_px).max(MIN_GATE_PX);
+    }
+
+    /// The cue plane the LED stays above (BF): the current fixture estimate's, else the
+    /// nominal placement's.
+    fn cue_surface(&self) -> Surface {
+        let bf_from_pf = self
+            .fixture
+            .as_ref()
+            .map(|f| f.bf_from_pf)
+            .unwrap_or(self.setup.nominal_bf_from_pf);
+        Surface {
+            point_bf_m: bf_from_pf.translation.vector,
+            normal_bf: bf_from_pf.rotation * self.setup.cue_normal_pf,
+        }
+    }
+
+    /// The cues camera `cam` sees (px), counted in [`Engine::vision`].
+    pub(super) fn observe_cues_counted(
+        &mut self,
+        cell: &mut dyn Cell,
+        cam: usize,
+    ) -> Result<Vec<Vector2<f64>>> {
+        let d = cell.observe_cues(cam)?;
+        self.vision.count_cues(d.len(), self.setup.cues_pf_m.len());
+        Ok(d)
+    }
+
+    /// Observes the LED in every camera, the robot reporting it at `led_bf` (m): each camera's
+    /// candidates (a camera that sees none is asked once more), then the choice of the LED
+    /// among them ([`choose_led`], with the current gate). Rejections are counted and said.
     pub(super) fn observe_led_all(
         &mut self,
         cell: &mut dyn Cell,
+        led_bf: &Vector3<f64>,
     ) -> Result<Vec<Option<Vector2<f64>>>> {
-        let mut uvs = Vec::with_capacity(self.models.len());
+        self.observe_led_gated(cell, led_bf, self.led_gate_px)
+    }
+
+    /// As [`Engine::observe_led_all`] with the gate `gate_px`.
+    pub(super) fn observe_led_gated(
+        &mut self,
+        cell: &mut dyn Cell,
+        led_bf: &Vector3<f64>,
+        gate_px: f64,
+    ) -> Result<Vec<Option<Vector2<f64>>>> {
+        let mut candidates = Vec::with_capacity(self.models.len());
         for cam in 0..self.models.len() {
-            let mut uv = cell.observe_led(cam)?;
-            if uv.is_none() {
-                uv = cell.observe_led(cam)?;
+            let mut c = cell.observe_leds(cam)?;
+            self.vision.led_bursts += 1;
+            if c.is_empty() {
+                c = cell.observe_leds(cam)?;
+                self.vision.led_bursts += 1;
             }
-            uvs.push(uv);
+            candidates.push(c);
         }
-        Ok(uvs)
+        let surface = self.cue_surface();
+        let choice = choose_led(&self.models, &candidates, led_bf, gate_px, Some(&surface));
+        self.vision.led_missed += choice.uv_px.iter().filter(|u| u.is_none()).count();
+        self.vision.led_candidates_rejected += choice.rejected;
+        // A mirror image beside an LED every camera saw is routine: counted, not said.
+        if choice.rejected > 0 && choice.uv_px.iter().any(Option::is_none) {
+            let counts: Vec<String> = candidates.iter().map(|c| c.len().to_string()).collect();
+            let note = format!(
+                "LED at ({:.3}, {:.3}, {:.3}) m: {} candidate(s) refused (per camera {}), \
+                 not seen by every camera",
+                led_bf.x,
+                led_bf.y,
+                led_bf.z,
+                choice.rejected,
+                counts.join("/")
+            );
+            self.say(&note);
+        }
+        Ok(choice.uv_px)
     }
 }

@@ -48,7 +48,7 @@ impl Engine {
         // a ray on a known plane is off by centimetres.
         let mut sum = Vector3::zeros();
         for cam in 0..self.models.len() {
-            let d = cell.observe_cues(cam)?;
+            let d = self.observe_cues_counted(cell, cam)?;
             let c = &self.setup.cameras[cam];
             if d.len() < 3 {
                 return Err(Error::CuesNotFound(format!(
@@ -84,7 +84,7 @@ impl Engine {
                 .reported_pose(&self.setup.led_frame)?
                 .translation
                 .vector;
-            let uvs = self.observe_led_all(cell)?;
+            let uvs = self.observe_led_all(cell, &led)?;
             if uvs.iter().all(Option::is_some) {
                 seen += 1;
             }
@@ -102,11 +102,18 @@ impl Engine {
                 .filter_map(|s| Some(Observation::new(s.led_bf_m, (*s.uv_px.get(cam)?)?)))
                 .collect();
             if obs.len() < MIN_FIT_SAMPLES {
-                return Err(Error::TooFewPoints {
-                    what: "preplan (LED samples a camera saw)",
-                    needed: MIN_FIT_SAMPLES,
-                    got: obs.len(),
-                });
+                let c = &self.setup.cameras[cam];
+                return Err(Error::LedNotFound(format!(
+                    "preplan: camera {cam} ({}) saw the LED within {:.0} px of where its nominal \
+                     model puts it at {} of {} poses (a fit needs {MIN_FIT_SAMPLES}); {} other \
+                     blinking lights were refused: check the camera's nominal pose, and that it \
+                     sees this robot's LED",
+                    c.name,
+                    super::NOMINAL_GATE_PX,
+                    obs.len(),
+                    plan.len(),
+                    self.vision.led_candidates_rejected
+                )));
             }
             let c = self.setup.cameras[cam].clone();
             // Errors name the camera.
@@ -144,6 +151,7 @@ impl Engine {
                 }
             ));
         }
+        self.fitted_gate(rms.iter().copied().fold(0.0, f64::max));
         Ok(PreplanReport {
             poses_planned: plan.len(),
             samples_seen: seen,

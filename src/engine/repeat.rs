@@ -52,7 +52,7 @@ impl Engine {
         self.clear_view(cell)?;
         let mut worst: f64 = 0.0;
         for (cam, sig) in program.signature().iter().enumerate() {
-            let d = cell.observe_cues(cam)?;
+            let d = self.observe_cues_counted(cell, cam)?;
             for c in sig {
                 let near = d
                     .iter()
@@ -113,7 +113,8 @@ impl Engine {
             .reported_pose(&self.setup.led_frame)?
             .translation
             .vector;
-        let uvs = self.observe_led_all(cell)?;
+        // The wide gate: a camera that moved sees the LED far from where its model says.
+        let uvs = self.observe_led_gated(cell, &led, super::NOMINAL_GATE_PX)?;
         let mut moved = false;
         for (cam, uv) in uvs.iter().enumerate() {
             if let (Some(uv), Some(p)) = (uv, self.models[cam].project(&led)) {

@@ -148,6 +148,7 @@ impl Engine {
             LocalModel::None => {}
             LocalModel::RigidShift => self.update_local_shift(focus_bf),
             LocalModel::WeightedRefit => {
+                let mut worst_rms: f64 = 0.0;
                 for cam in 0..self.models.len() {
                     let mut m = self.models[cam];
                     match refit_camera(
@@ -158,7 +159,10 @@ impl Engine {
                         self.config.near_weight,
                         self.config.near_radius_m,
                     ) {
-                        Ok(_) => self.models[cam] = m,
+                        Ok(report) => {
+                            self.models[cam] = m;
+                            worst_rms = worst_rms.max(report.rms_px);
+                        }
                         Err(e) => {
                             let note = format!(
                                 "refit of camera {} failed ({e}); the previous model is kept",
@@ -168,6 +172,9 @@ impl Engine {
                             self.notes.push(note);
                         }
                     }
+                }
+                if worst_rms > 0.0 {
+                    self.fitted_gate(worst_rms);
                 }
             }
         }
@@ -228,7 +235,7 @@ impl Engine {
                 dwelled = true;
                 let led_bf = cell.reported_pose(&led)?.translation.vector;
                 for _ in 0..self.config.dwell_observations {
-                    let uvs = self.observe_led_all(cell)?;
+                    let uvs = self.observe_led_all(cell, &led_bf)?;
                     self.samples.push(Sample::new(led_bf, uvs, stage.clone()));
                 }
                 self.refine_locally(&self.led_from_tip(&goal));
@@ -256,7 +263,8 @@ impl Engine {
             cell.move_linear(&pose, &tip, self.config.approach_speed_m_s)?;
             steps += 1;
             x_r = cell.reported_pose(&tip)?.translation.vector;
-            let uvs = self.observe_led_all(cell)?;
+            let led_bf = cell.reported_pose(&led)?.translation.vector;
+            let uvs = self.observe_led_all(cell, &led_bf)?;
             if uvs.iter().any(Option::is_none) {
                 misses += 1;
                 let note = format!(
@@ -272,7 +280,6 @@ impl Engine {
                     });
                 }
             }
-            let led_bf = cell.reported_pose(&led)?.translation.vector;
             self.samples.push(Sample::new(led_bf, uvs, stage.clone()));
             self.refine_locally(&self.led_from_tip(&goal));
             self.reestimate_fixture(&target.id);

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use image::RgbImage;
 use nalgebra::Vector2;
 
-use crate::engine::{cues_in_burst, led_in_burst};
+use crate::engine::{cues_in_burst, leds_in_burst};
 use crate::error::{Error, Result};
 use crate::vision::write_png;
 
@@ -16,9 +16,16 @@ pub trait CameraSource: Send {
     /// Captures a burst from camera `cam`.
     fn capture_burst(&mut self, cam: usize) -> Result<Vec<RgbImage>>;
 
-    /// The LED's image position (px) in camera `cam`; default: the detector on a burst.
-    fn observe_led(&mut self, cam: usize) -> Result<Option<Vector2<f64>>> {
-        led_in_burst(&self.capture_burst(cam)?)
+    /// Whether camera `cam` delivers Bayer frames (RGGB, demosaiced bilinearly here or by
+    /// the camera); default: no.
+    fn bayer(&self, _cam: usize) -> bool {
+        false
+    }
+
+    /// Every LED candidate (px) camera `cam` sees; default: the detector on a burst.
+    fn observe_leds(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
+        let bayer = self.bayer(cam);
+        leds_in_burst(&self.capture_burst(cam)?, bayer)
     }
 
     /// The cues' image positions (px); default: the detector on a burst.
@@ -32,13 +39,28 @@ pub fn burst_dir(root: &Path, camera: &str, index: usize) -> PathBuf {
     root.join(camera).join(format!("{index:05}"))
 }
 
-/// Writes a burst in the replay layout (each frame written atomically).
-pub fn record_burst(root: &Path, camera: &str, index: usize, frames: &[RgbImage]) -> Result<()> {
+/// The file that marks a recorded camera's frames as Bayer (RGGB, demosaiced bilinearly), so
+/// that a replay detects them as the run did.
+pub const BAYER_MARKER: &str = "BAYER_RGGB";
+
+/// Writes a burst in the replay layout (each frame written atomically); `bayer`: the camera's
+/// frames are Bayer ([`BAYER_MARKER`] is written beside its bursts).
+pub fn record_burst(
+    root: &Path,
+    camera: &str,
+    index: usize,
+    frames: &[RgbImage],
+    bayer: bool,
+) -> Result<()> {
     let dir = burst_dir(root, camera, index);
     std::fs::create_dir_all(&dir).map_err(|e| Error::Io {
         path: dir.clone(),
         source: e,
     })?;
+    let marker = root.join(camera).join(BAYER_MARKER);
+    if bayer && !marker.exists() {
+        crate::atomic_file::write_atomic(&marker, b"RGGB, bilinear demosaic\n")?;
+    }
     for (k, f) in frames.iter().enumerate() {
         write_png(&dir.join(format!("{k:02}.png")), f)?;
     }
@@ -51,6 +73,7 @@ pub struct ReplayCameras {
     root: PathBuf,
     names: Vec<String>,
     next: Vec<usize>,
+    bayer: Vec<bool>,
 }
 
 impl ReplayCameras {
@@ -67,11 +90,24 @@ impl ReplayCameras {
             }
         }
         let next = vec![0; names.len()];
-        Ok(ReplayCameras { root, names, next })
+        let bayer = names
+            .iter()
+            .map(|n| root.join(n).join(BAYER_MARKER).exists())
+            .collect();
+        Ok(ReplayCameras {
+            root,
+            names,
+            next,
+            bayer,
+        })
     }
 }
 
 impl CameraSource for ReplayCameras {
+    fn bayer(&self, cam: usize) -> bool {
+        self.bayer.get(cam).copied().unwrap_or(false)
+    }
+
     fn capture_burst(&mut self, cam: usize) -> Result<Vec<RgbImage>> {
         let name = self.names.get(cam).ok_or_else(|| Error::InvalidArgument {
             name: "camera".into(),

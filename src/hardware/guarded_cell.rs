@@ -188,8 +188,8 @@ impl<C: Cell> Cell for GuardedCell<C> {
     fn capture_burst(&mut self, cam: usize) -> Result<Vec<RgbImage>> {
         self.inner.capture_burst(cam)
     }
-    fn observe_led(&mut self, cam: usize) -> Result<Option<Vector2<f64>>> {
-        self.inner.observe_led(cam)
+    fn observe_leds(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
+        self.inner.observe_leds(cam)
     }
     fn observe_cues(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
         self.inner.observe_cues(cam)

@@ -170,7 +170,8 @@ impl SerialCell {
     fn record(&mut self, cam: usize, frames: &[RgbImage]) -> Result<()> {
         if let Some(rec) = &mut self.recording {
             let name = &self.setup.cameras[cam].name;
-            record_burst(&rec.dir, name, rec.next_burst[cam], frames)?;
+            let bayer = self.cameras.bayer(cam);
+            record_burst(&rec.dir, name, rec.next_burst[cam], frames, bayer)?;
             rec.next_burst[cam] += 1;
         }
         Ok(())
@@ -255,11 +256,12 @@ impl Cell for SerialCell {
         Ok(frames)
     }
 
-    fn observe_led(&mut self, cam: usize) -> Result<Option<Vector2<f64>>> {
+    fn observe_leds(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
         if self.recording.is_some() {
-            return crate::engine::led_in_burst(&self.capture_burst(cam)?);
+            let bayer = self.cameras.bayer(cam);
+            return crate::engine::leds_in_burst(&self.capture_burst(cam)?, bayer);
         }
-        self.cameras.observe_led(cam)
+        self.cameras.observe_leds(cam)
     }
 
     fn observe_cues(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {

@@ -151,7 +151,8 @@ fn grab_frames(c: &Camera, n: usize) -> Result<Vec<(f64, RgbImage)>> {
     Ok(out)
 }
 
-/// Converts one frame to RGB: YUYV (BT.601, full range), RGB3, or GREY.
+/// Converts one frame to RGB: YUYV (BT.601, full range), RGB3, GREY, or RGGB (8-bit raw
+/// Bayer, demosaiced bilinearly: the LED detector then refines on the mosaic).
 fn to_rgb(c: &Camera, data: &[u8]) -> Result<RgbImage> {
     let (w, h) = (c.width as usize, c.height as usize);
     let short = |need: usize| Error::InvalidArgument {
@@ -184,6 +185,12 @@ fn to_rgb(c: &Camera, data: &[u8]) -> Result<RgbImage> {
             }
             img.copy_from_slice(&data[..w * h * 3]);
         }
+        b"RGGB" => {
+            if data.len() < w * h {
+                return Err(short(w * h));
+            }
+            img = crate::vision::demosaic_bilinear(&data[..w * h], c.width, c.height);
+        }
         b"GREY" => {
             if data.len() < w * h {
                 return Err(short(w * h));
@@ -196,7 +203,7 @@ fn to_rgb(c: &Camera, data: &[u8]) -> Result<RgbImage> {
             return Err(Error::InvalidArgument {
                 name: format!("camera {}", c.path),
                 message: format!(
-                    "pixel format {} is not supported (YUYV, RGB3, GREY)",
+                    "pixel format {} is not supported (YUYV, RGB3, GREY, RGGB)",
                     String::from_utf8_lossy(other)
                 ),
             })
@@ -252,6 +259,12 @@ pub fn pair_by_timestamp<T: Clone>(
 }
 
 impl CameraSource for V4lCameras {
+    fn bayer(&self, cam: usize) -> bool {
+        self.cameras
+            .get(cam)
+            .is_some_and(|c| &c.fourcc.repr == b"RGGB")
+    }
+
     fn capture_burst(&mut self, cam: usize) -> Result<Vec<RgbImage>> {
         if cam >= self.cameras.len() {
             return Err(Error::InvalidArgument {

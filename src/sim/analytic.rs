@@ -10,6 +10,9 @@
 //!   included, and fitted), not the projection of the disc's centre — moved by the first
 //!   frame's vibration and Gaussian noise of `analytic.cue_sigma_px`.
 //!
+//! - The LED's mirror images on glossy surfaces ([`crate::sim::mirror_images`]): each one whose
+//!   peak reaches `analytic.mirror_min_peak_dn` is an extra candidate at its true place.
+//!
 //! Occlusion of the LED by the arm and the tool is decided by the twin (a ray cast:
 //! [`super::occlusion`]); a partly hidden LED's biased centre, and cues hidden by the arm, are
 //! not modelled.
@@ -38,6 +41,12 @@ fn vibration_at(scene: &Scene, fps: f64, draw: &BurstDraw, k: usize) -> Vector2<
         v.amplitude_px * (w + draw.vibration_phase_rad.0).sin() + draw.drift_px.0,
         v.amplitude_px * (w + draw.vibration_phase_rad.1).sin() + draw.drift_px.1,
     )
+}
+
+/// The LED's detection noise alone (px): a Gaussian draw of `analytic.led_sigma_px` per
+/// coordinate (a mirror image's position, which the engine only has to reject).
+pub fn analytic_noise<R: Rng>(scene: &Scene, rng: &mut R) -> Vector2<f64> {
+    gaussian2(scene.analytic.led_sigma_px, rng)
 }
 
 /// The LED's detected centre (px) in a camera, or None if it is behind it or off the image.

@@ -5,7 +5,8 @@
 //! the cues as printed. From it the cell is drawn for each camera through its TRUE CAHVOR model
 //! ([`DistortionMap`]): robot links from the URDF's visual geometry, the table, the fixture
 //! plate, the white cues (flat discs) and the LED (an emissive dome when on). A burst needs two
-//! renders per camera (LED on, LED off); blink, vibration and noise are per frame
+//! renders per camera (LED on, LED off), the lit LED's mirror images on glossy surfaces added
+//! to the LED-on one ([`crate::sim::mirror_images`]); blink, vibration and noise are per frame
 //! ([`compose_burst`]). Ground truth lives here, on the twin's own types, for studies and
 //! tests; the engine never sees it.
 
@@ -15,6 +16,7 @@ use rand::Rng;
 
 use super::distortion::DistortionMap;
 use super::gpu::OffscreenRenderer;
+use super::led_reflection::{add_mirror_image, glossy_facets, mirror_images, MirrorImage};
 use super::scene::Scene;
 use super::sensor::{compose_burst, BurstDraw};
 use super::view::Drawable;
@@ -309,6 +311,40 @@ impl CellRenderer {
         Ok(out)
     }
 
+    /// Where camera `cam` sees the lit LED's mirror images at `truth` (on the plate's top and
+    /// the part, brightest first; none on the matte cues): see [`crate::sim::mirror_images`].
+    /// Ground truth. Empty when the scene's LED has no `radiance_dn` or nothing is glossy.
+    pub fn led_mirror_images(&self, cam: usize, truth: &CellTruth) -> Result<Vec<MirrorImage>> {
+        let s = &self.scene;
+        if s.led.radiance_dn <= 0.0 {
+            return Ok(Vec::new());
+        }
+        let model = &self.cameras[cam].true_model;
+        let facets = glossy_facets(s, truth)?;
+        let drawables = self.drawables(truth, true)?;
+        let mut images = mirror_images(
+            model,
+            &facets,
+            &drawables,
+            &truth.led_bf,
+            s.led.radius_m,
+            s.led.radiance_dn,
+        );
+        let cue_r = s.fixture.cue_radius_m;
+        images.retain(|m| {
+            m.body != "plate"
+                || truth
+                    .cues_bf
+                    .iter()
+                    .all(|c| (m.reflection_bf_m - c).norm() > cue_r)
+        });
+        let (w, h) = (s.cameras[cam].width as f64, s.cameras[cam].height as f64);
+        images.retain(|m| {
+            m.uv_px.x >= 0.0 && m.uv_px.y >= 0.0 && m.uv_px.x <= w - 1.0 && m.uv_px.y <= h - 1.0
+        });
+        Ok(images)
+    }
+
     /// One noise-free frame of camera `cam` (LED on or off).
     pub fn render_clean(&self, cam: usize, truth: &CellTruth, led_on: bool) -> Result<RgbImage> {
         let (map, gpu) = self.cameras[cam].renderer()?;
@@ -363,6 +399,9 @@ impl CellRenderer {
                 let region = gpu.render_region(&on_verts, bg, rrect)?;
                 map.apply_linear_region(&region, (rrect.0, rrect.1), rect, &mut on);
             }
+        }
+        for m in self.led_mirror_images(cam, truth)? {
+            add_mirror_image(&mut on, &m, &self.scene.led.on_rgb);
         }
         let s = &self.scene;
         Ok(compose_burst(&off, &on, s, c.fps, draw))

@@ -7,6 +7,7 @@ mod bystander;
 mod cell_render;
 mod distortion;
 mod gpu;
+mod led_reflection;
 mod mesh;
 mod occlusion;
 mod physics;
@@ -30,6 +31,9 @@ pub use bystander::Bystander;
 pub use cell_render::{CellRenderer, CellTruth, TwinCamera, RENDER_SCALE};
 pub use distortion::DistortionMap;
 pub use gpu::{ClipVertex, OffscreenRenderer};
+pub use led_reflection::{
+    glossy_facets, mirror_images, Gloss, GlossyFacet, MirrorImage, DIELECTRIC_F0, MATTE_ROUGHNESS,
+};
 pub use mesh::{load_mesh, triangles, Triangle};
 pub use occlusion::line_of_sight_blocked;
 pub use physics::{settle_fixture, InkDot, PartSurface, SettledFixture};

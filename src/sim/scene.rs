@@ -145,6 +145,14 @@ pub struct FixtureSpec {
     pub plate_centre_pf_m: [f64; 3],
     /// Plate colour, linear RGB.
     pub plate_rgb: [f64; 3],
+    /// How metallic the plate's surface is (0 dielectric: anodising, paint; 1 bare metal).
+    /// Default 0.
+    #[serde(default)]
+    pub plate_metallic: f64,
+    /// The plate's GGX roughness (0.02 polished .. 1 matte): below 0.6 it mirrors the lit LED
+    /// (src/sim/led_reflection.rs). Default 1 (matte).
+    #[serde(default = "matte")]
+    pub plate_roughness: f64,
     /// Cue centres in PF (m), as designed (the cue plane is y = 0 of PF; scalene triangle).
     pub cues_pf_m: [[f64; 3]; 3],
     /// Cue radius (m).
@@ -161,8 +169,19 @@ pub struct PartSpec {
     pub mesh: PathBuf,
     /// Glue-path file (TOML), relative to the scene.
     pub glue_path: PathBuf,
-    /// Colour, linear RGB.
+    /// Colour, linear RGB (a metal's specular colour too).
     pub rgb: [f64; 3],
+    /// How metallic its surface is (1 bare or zinc-coated sheet steel, 0 painted). Default 0.
+    #[serde(default)]
+    pub metallic: f64,
+    /// Its GGX roughness (0.02 polished .. 1 matte; rolled sheet steel 0.2–0.3): below 0.6 it
+    /// mirrors the lit LED (src/sim/led_reflection.rs). Default 1 (matte).
+    #[serde(default = "matte")]
+    pub roughness: f64,
+}
+
+fn matte() -> f64 {
+    1.0
 }
 
 /// The blinking LED.
@@ -181,6 +200,12 @@ pub struct LedSpec {
     pub off_rgb: [f64; 3],
     /// Frames per burst.
     pub burst_frames: usize,
+    /// The LED's brightness as an unclipped sensor would record it (grey levels per unit of
+    /// `on_rgb`): its own image clips at saturation, its mirror images on glossy surfaces are
+    /// this times their reflectance, blurred. A real LED is many times brighter than the
+    /// sensor's full scale. Default 0: no mirror images.
+    #[serde(default)]
+    pub radiance_dn: f64,
 }
 
 /// Sensor noise model: `σ² = read² + shot · signal`, quantised to 8 bits, saturating.
@@ -193,6 +218,10 @@ pub struct SensorSpec {
     pub shot_noise_dn2_per_dn: f64,
     /// Saturation level (grey levels, ≤ 255).
     pub saturation_dn: f64,
+    /// A one-chip colour sensor: an RGGB Bayer mosaic, demosaiced bilinearly into the frames
+    /// (the Flea2 of the paper). Default false (three full channels per pixel).
+    #[serde(default)]
+    pub bayer: bool,
 }
 
 /// Lighting of the cell.
@@ -263,6 +292,16 @@ pub struct AnalyticSpec {
     pub led_sigma_px: f64,
     /// σ of a cue centre per coordinate (px), beyond the frame's vibration.
     pub cue_sigma_px: f64,
+    /// The dimmest mirror image of the LED the detector finds (its peak over the LED-off
+    /// image, grey levels per channel of a white LED). Default 118: on the default scene's
+    /// dark plate the rendered detector finds none below 110 and most above 125 (its rule that a light's mean stands a threshold above the image's median decides,
+    /// with the burst's blink phase); tests/sim_twin.rs measures it.
+    #[serde(default = "default_mirror_min_peak_dn")]
+    pub mirror_min_peak_dn: f64,
+}
+
+fn default_mirror_min_peak_dn() -> f64 {
+    118.0
 }
 
 fn vec3(a: &[f64; 3]) -> Vector3<f64> {
@@ -425,6 +464,8 @@ impl Scene {
                 plate_size_m: f.plate_size_m,
                 plate_centre_pf_m: f.plate_centre_pf_m,
                 plate_rgb: [0.16; 3],
+                plate_metallic: 0.0,
+                plate_roughness: matte(),
                 cues_pf_m: f.cues_pf_m,
                 cue_radius_m: f.cue_radius_m,
                 cue_print_sigma_m: 0.0,
@@ -433,6 +474,8 @@ impl Scene {
                 mesh: d.part.mesh.clone(),
                 glue_path: d.part.glue_path.clone(),
                 rgb: [0.55; 3],
+                metallic: 0.0,
+                roughness: matte(),
             },
             led: LedSpec {
                 radius_m: 0.003,
@@ -441,11 +484,13 @@ impl Scene {
                 on_rgb: [0.25, 1.0, 1.0],
                 off_rgb: [0.1, 0.14, 0.14],
                 burst_frames: 10,
+                radiance_dn: 0.0,
             },
             sensor: SensorSpec {
                 read_noise_dn: 0.0,
                 shot_noise_dn2_per_dn: 0.0,
                 saturation_dn: 255.0,
+                bayer: false,
             },
             lighting: LightingSpec {
                 direction: [0.4, 0.3, 1.0],
@@ -462,6 +507,7 @@ impl Scene {
             analytic: AnalyticSpec {
                 led_sigma_px: 0.0,
                 cue_sigma_px: 0.0,
+                mirror_min_peak_dn: default_mirror_min_peak_dn(),
             },
             teach: d.teach.clone(),
             targets: d.targets.clone(),
@@ -571,10 +617,15 @@ impl Scene {
             45.0,
         )?;
         in_range("fixture.cue_print_sigma_m", f.cue_print_sigma_m, 0.0, 0.005)?;
+        in_range("fixture.plate_metallic", f.plate_metallic, 0.0, 1.0)?;
+        in_range("fixture.plate_roughness", f.plate_roughness, 0.02, 1.0)?;
+        in_range("part.metallic", self.part.metallic, 0.0, 1.0)?;
+        in_range("part.roughness", self.part.roughness, 0.02, 1.0)?;
         let l = &self.led;
         in_range("led.radius_m", l.radius_m, 0.0005, 0.05)?;
         in_range("led.period_frames", l.period_frames, 1.5, 100.0)?;
         in_range("led.duty", l.duty, 0.05, 0.95)?;
+        in_range("led.radiance_dn", l.radiance_dn, 0.0, 1e6)?;
         in_range(
             "led.burst_frames",
             l.burst_frames as f64,
@@ -611,6 +662,12 @@ impl Scene {
             self.analytic.led_sigma_px,
             0.0,
             10.0,
+        )?;
+        in_range(
+            "analytic.mirror_min_peak_dn",
+            self.analytic.mirror_min_peak_dn,
+            0.0,
+            1e6,
         )?;
         in_range(
             "analytic.cue_sigma_px",

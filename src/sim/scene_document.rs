@@ -132,6 +132,13 @@ pub(super) fn apply_overrides(
         *at = match at {
             toml::Value::Integer(_) => toml::Value::Integer(value.round() as i64),
             toml::Value::Float(_) => toml::Value::Float(*value),
+            // A switch: 0 is off, 1 on (a study sweeps `sensor.bayer=0..1 --vary-steps 2`).
+            toml::Value::Boolean(_) if *value == 0.0 || *value == 1.0 => {
+                toml::Value::Boolean(*value == 1.0)
+            }
+            toml::Value::Boolean(_) => {
+                return Err(bad(format!("is a switch: 0 or 1, not {value}")))
+            }
             other => return Err(bad(format!("is not a number (it is {})", other.type_str()))),
         };
     }

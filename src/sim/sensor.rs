@@ -8,7 +8,10 @@
 //! - **vibration** of the support moves the image by `A (sin(2π f t_k + φx), sin(2π f t_k + φy))`
 //!   plus a drift offset (px), applied by bilinear resampling;
 //! - **noise**: Gaussian with `σ² = read² + shot · signal` (grey levels), then rounding and
-//!   saturation at `saturation_dn`.
+//!   saturation at `saturation_dn`;
+//! - **Bayer** (`sensor.bayer`): each pixel keeps only its RGGB site's channel (noise drawn for
+//!   it alone), and the frame is demosaiced bilinearly ([`crate::vision::demosaic_bilinear`]),
+//!   as a one-chip colour camera delivers it.
 //!
 //! Gaussian draws come from a table of 65 536 standard normals indexed by a xorshift
 //! generator seeded per frame: about 1 ns per draw (the twin needs ~9 million per stereo
@@ -20,6 +23,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
 use super::scene::Scene;
+use crate::vision::{demosaic_bilinear, mosaic_of, site_channel};
 
 /// A linear RGB image in grey levels (0..255 scale, unclipped), row-major, 3 floats a pixel.
 #[derive(Debug, Clone, PartialEq)]
@@ -159,7 +163,13 @@ pub fn compose_burst(
                 let out = &mut raw[3 * v * w..3 * (v + 1) * w];
                 for (u, (&(x0, x1), px)) in xs.iter().zip(out.chunks_exact_mut(3)).enumerate() {
                     let lit_px = lit_row && u + 2 >= u0 && u <= u1 + 2;
+                    // A Bayer sensor samples one channel here (the others stay 0 until the
+                    // demosaic below fills them).
+                    let site = sensor.bayer.then(|| site_channel(u, v));
                     for (c, o) in px.iter_mut().enumerate() {
+                        if site.is_some_and(|s| s != c) {
+                            continue;
+                        }
                         let tap = |d: &[f32]| {
                             wa * d[r0 + x0 + c]
                                 + wb * d[r0 + x1 + c]
@@ -177,6 +187,10 @@ pub fn compose_burst(
                         *o = ((signal + sigma * gauss()).clamp(0.0, sat) + 0.5) as u8;
                     }
                 }
+            }
+            if sensor.bayer {
+                let mosaic = mosaic_of(&img);
+                img = demosaic_bilinear(&mosaic, w as u32, h as u32);
             }
             img
         })

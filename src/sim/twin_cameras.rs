@@ -16,8 +16,11 @@ impl CameraSource for TwinCameras {
     fn capture_burst(&mut self, cam: usize) -> Result<Vec<RgbImage>> {
         lock_twin(&self.0).capture_burst(cam)
     }
-    fn observe_led(&mut self, cam: usize) -> Result<Option<Vector2<f64>>> {
-        lock_twin(&self.0).observe_led(cam)
+    fn bayer(&self, _cam: usize) -> bool {
+        lock_twin(&self.0).scene().sensor.bayer
+    }
+    fn observe_leds(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
+        lock_twin(&self.0).observe_leds(cam)
     }
     fn observe_cues(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
         lock_twin(&self.0).observe_cues(cam)

@@ -50,8 +50,8 @@ impl Cell for TwinWorld {
         TwinWorld::capture_burst(self, cam)
     }
 
-    fn observe_led(&mut self, cam: usize) -> Result<Option<Vector2<f64>>> {
-        TwinWorld::observe_led(self, cam)
+    fn observe_leds(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
+        TwinWorld::observe_leds(self, cam)
     }
 
     fn observe_cues(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
@@ -117,8 +117,8 @@ impl Cell for SharedTwinCell {
     fn capture_burst(&mut self, cam: usize) -> Result<Vec<RgbImage>> {
         Cell::capture_burst(&mut *lock_twin(&self.twin), cam)
     }
-    fn observe_led(&mut self, cam: usize) -> Result<Option<Vector2<f64>>> {
-        Cell::observe_led(&mut *lock_twin(&self.twin), cam)
+    fn observe_leds(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
+        Cell::observe_leds(&mut *lock_twin(&self.twin), cam)
     }
     fn observe_cues(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
         Cell::observe_cues(&mut *lock_twin(&self.twin), cam)

@@ -24,6 +24,13 @@
 //!    imageproc has no weighted centroid.
 //! 6. Shape: area, the eigenvalues of the weighted second moments (elongation), and a
 //!    confidence in [0, 1] = SNR term × roundness term.
+//! 7. Bayer frames ([`LedOptions::bayer`]): the demosaiced G + B of a small light is biased
+//!    toward the green and blue sites' lattices (on synthetic bursts through an RGGB mosaic
+//!    and bilinear demosaic: 0.065 px RMS, 0.13 px at worst, against 0.035 px on full RGB), so
+//!    the centre is taken again on the mosaic, which the bilinear demosaic keeps: each pixel's
+//!    own sample, its channel scaled by the LED's colour (measured over the light itself), so
+//!    that all pixels sample the LED's light as a monochrome sensor would. The threshold's noise
+//!    is measured on the mosaic too (the demosaic's interpolation hides a fifth of it).
 
 use super::components::label_components;
 use image::{GrayImage, Luma, RgbImage};
@@ -50,6 +57,10 @@ pub struct LedOptions {
     pub max_area_px: usize,
     /// Image motion (px) that edge flicker is attributed to (see the module docs). Default 1.
     pub max_motion_px: f32,
+    /// The frames are RGGB Bayer mosaics demosaiced bilinearly (a one-chip colour camera, or
+    /// raw frames put through [`super::demosaic_bilinear`]): each centre is refined on the
+    /// mosaic (see the module docs). Default false.
+    pub bayer: bool,
 }
 
 impl Default for LedOptions {
@@ -61,6 +72,7 @@ impl Default for LedOptions {
             min_peak_snr: 2.0,
             max_area_px: 2000,
             max_motion_px: 1.0,
+            bayer: false,
         }
     }
 }
@@ -86,13 +98,117 @@ pub struct LedDetection {
 /// at a third of the frame rate). Returns zero, one or several detections, most confident first.
 pub fn detect_leds(frames: &[&RgbImage], options: &LedOptions) -> Result<Vec<LedDetection>> {
     let stats = BurstStats::from_frames(frames)?;
-    Ok(detect_leds_in_stats(&stats, options))
+    if !options.bayer {
+        return Ok(detect_leds_in_stats(&stats, options));
+    }
+    let noise = mosaic_noise_std(frames, &stats);
+    let mut found = detect_with_noise(&stats, options, noise);
+    for d in &mut found {
+        if let Some(uv) = centre_on_mosaic(frames, &stats, d, noise) {
+            d.uv = uv;
+        }
+    }
+    Ok(found)
+}
+
+/// The standard deviation over the burst of pixel (u, v)'s own Bayer sample (its RGGB site's
+/// channel in frames `w` pixels wide), each frame's room-light gain divided out.
+fn site_std(frames: &[&RgbImage], gains: &[f64], w: usize, u: usize, v: usize) -> f64 {
+    let c = super::bayer::site_channel(u, v);
+    let n = frames.len() as f64;
+    let (mut s1, mut s2) = (0.0f64, 0.0f64);
+    for (f, g) in frames.iter().zip(gains) {
+        let x = f.as_raw()[3 * (v * w + u) + c] as f64 / g;
+        s1 += x;
+        s2 += x * x;
+    }
+    (s2 / n - (s1 / n).powi(2)).max(0.0).sqrt()
+}
+
+/// The sensor's temporal noise in G + B grey levels of a full-colour pixel, from the mosaic
+/// behind Bayer frames: the median over a sparse grid of pixels (every 3rd column of every
+/// 3rd row: all four sites) of their own sample's standard deviation over the burst (gains
+/// divided out), times √2. The demosaiced G + B averages neighbours and is smoother (its
+/// median deviation is about 0.8 of this), which would lower the threshold below the clipped
+/// highlights' flicker.
+fn mosaic_noise_std(frames: &[&RgbImage], stats: &BurstStats) -> f32 {
+    let (w, h) = (stats.width as usize, stats.height as usize);
+    let mut sds: Vec<f64> = Vec::with_capacity(w * h / 9 + 1);
+    for v in (0..h).step_by(3) {
+        for u in (0..w).step_by(3) {
+            sds.push(site_std(frames, &stats.gains, w, u, v));
+        }
+    }
+    let mid = sds.len() / 2;
+    sds.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+    (sds[mid] * std::f64::consts::SQRT_2) as f32
+}
+
+/// The LED's centre from the Bayer mosaic behind demosaiced frames (module docs, step 7):
+/// per pixel of the detection's box grown by 3 px, the standard deviation over the burst of
+/// its own site's sample (each frame's room-light gain divided out), less 1.5 σ of the noise;
+/// each channel's deviations scaled to green's by the ratio of their means over the box (the
+/// LED's colour), so that every pixel samples the LED's light alike; their centroid. None
+/// when the box shows no green or no light.
+fn centre_on_mosaic(
+    frames: &[&RgbImage],
+    stats: &BurstStats,
+    d: &LedDetection,
+    noise: f32,
+) -> Option<Vector2<f64>> {
+    let (w, h) = (stats.width as usize, stats.height as usize);
+    let reach = ((d.area_px as f64 / std::f64::consts::PI).sqrt() + 3.0).ceil() as usize;
+    let (cu, cv) = (d.uv.x.round() as usize, d.uv.y.round() as usize);
+    let (u0, v0) = (cu.saturating_sub(reach), cv.saturating_sub(reach));
+    let (u1, v1) = ((cu + reach).min(w - 1), (cv + reach).min(h - 1));
+    // One channel's noise: the burst's noise is that of G + B.
+    // 1.5 σ of one channel: tried 1, 1.5, 2 on the synthetic Bayer bursts (2 grey levels of
+    // noise): 0.064, 0.047, 0.053 px RMS — lower lets background noise in, higher cuts the
+    // LED's rim.
+    let floor = 1.5 * noise as f64 / std::f64::consts::SQRT_2;
+    let mut cells = Vec::with_capacity((u1 - u0 + 1) * (v1 - v0 + 1));
+    let (mut sum_c, mut count_c) = ([0.0f64; 3], [0usize; 3]);
+    for v in v0..=v1 {
+        for u in u0..=u1 {
+            let c = super::bayer::site_channel(u, v);
+            let wgt = (site_std(frames, &stats.gains, w, u, v) - floor).max(0.0);
+            sum_c[c] += wgt;
+            count_c[c] += 1;
+            cells.push((u as f64, v as f64, c, wgt));
+        }
+    }
+    let mean = |c: usize| sum_c[c] / count_c[c].max(1) as f64;
+    let green = mean(1);
+    if green <= 0.0 {
+        return None;
+    }
+    // A channel the LED hardly lights (under 5 % of green) is left out, not amplified.
+    let scale = [0, 1, 2].map(|c| {
+        let m = mean(c);
+        if m > 0.05 * green {
+            green / m
+        } else {
+            0.0
+        }
+    });
+    let (mut sw, mut su, mut sv) = (0.0, 0.0, 0.0);
+    for (u, v, c, wgt) in cells {
+        let x = wgt * scale[c];
+        sw += x;
+        su += x * u;
+        sv += x * v;
+    }
+    (sw > 0.0).then(|| Vector2::new(su / sw, sv / sw))
 }
 
 /// [`detect_leds`] on accumulated statistics.
 pub fn detect_leds_in_stats(stats: &BurstStats, options: &LedOptions) -> Vec<LedDetection> {
+    detect_with_noise(stats, options, stats.noise_std())
+}
+
+/// [`detect_leds_in_stats`] with the sensor's noise `noise` (G + B grey levels) given.
+fn detect_with_noise(stats: &BurstStats, options: &LedOptions, noise: f32) -> Vec<LedDetection> {
     let (w, h) = (stats.width as usize, stats.height as usize);
-    let noise = stats.noise_std();
     let threshold = (options.noise_factor * noise).max(options.min_threshold);
     // Candidate pixels and their bounding box.
     let candidates = stats.pixels_above(threshold);

@@ -2,6 +2,7 @@
 //! camera frames with sub-pixel centres in CS_i (px; u right, v down, (0, 0) the centre of the
 //! top-left pixel).
 
+mod bayer;
 mod burst_stats;
 mod components;
 mod ellipse_fit;
@@ -10,6 +11,7 @@ mod frame_io;
 mod led;
 mod overlay;
 
+pub use bayer::{demosaic_bilinear, mosaic_of, site_channel};
 pub use burst_stats::{BurstStats, GAIN_TOLERANCE, MAX_BURST_FRAMES};
 pub use ellipse_fit::{fit_ellipse, EllipseFit};
 pub use fiducial::{detect_fiducials, FiducialDetection, FiducialOptions};

@@ -98,6 +98,21 @@ pub fn rms_between(a: &Cahvor, b: &Cahvor, points: &[Vector3<f64>]) -> f64 {
 /// Debian's Python, for which python3-mrcal and python3-opencv are installed.
 pub const PYTHON: &str = "/usr/bin/python3";
 
+/// Runs `script` with [`PYTHON`] and returns what it printed; a failing script fails the test
+/// with its error output.
+pub fn run_python(script: &str) -> String {
+    let out = std::process::Command::new(PYTHON)
+        .args(["-c", script])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "python failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
 /// Whether Debian's Python can import `module` (a reference implementation a test compares
 /// against). When it cannot: on CI (`CI` set) that is a failure, since `.ci/run` installs
 /// `package`; elsewhere the caller skips, and a note says so.

@@ -83,6 +83,16 @@ pub struct Led {
     pub phase_frames: f64,
 }
 
+/// The LED's mirror image on glossy metal: a Gaussian blob of the LED's colour, `peak` grey
+/// levels of G and B at its centre, σ `blur` px, blinking with the LEDs.
+#[derive(Debug, Clone, Copy)]
+pub struct Mirror {
+    pub cu: f64,
+    pub cv: f64,
+    pub blur: f64,
+    pub peak: f64,
+}
+
 /// A 2-D scene: background texture, a fixture plate, discs, LEDs, occluders on top.
 #[derive(Debug, Clone)]
 pub struct Scene2d {
@@ -95,6 +105,8 @@ pub struct Scene2d {
     pub texture_seed: u64,
     /// Room light that flickers (it scales the static image, not the LED's light).
     pub flicker: Option<Flicker>,
+    /// Mirror images of the LEDs (blinking with them).
+    pub mirrors: Vec<Mirror>,
 }
 
 /// Lamps on mains: light `1 + depth · sin(2π · 2 mains_hz · t + phase)`, seen by a camera
@@ -124,6 +136,41 @@ impl Flicker {
 }
 
 impl Scene2d {
+    /// Adds a cyan LED at (u, v), radius 1.8–3.2 px, blinking with a 3-frame period at a
+    /// random phase.
+    pub fn add_random_led<R: Rng>(&mut self, rng: &mut R, u: f64, v: f64) {
+        self.leds.push(Led {
+            cu: u,
+            cv: v,
+            radius: rng.random_range(1.8..3.2),
+            period_frames: 3.0,
+            phase_frames: rng.random_range(0.0..3.0),
+        });
+    }
+
+    /// Adds a large glare patch (30 px, bright but below saturation at the flicker's peak)
+    /// away from (u, v), and room light flickering `depth` deep on 50 Hz mains, seen at 15 FPS
+    /// with a 2 ms exposure, at a random phase. Returns the patch's centre.
+    pub fn add_glare_and_flicker<R: Rng>(
+        &mut self,
+        rng: &mut R,
+        u: f64,
+        v: f64,
+        depth: f64,
+    ) -> (f64, f64) {
+        let (gu, gv) = ((u + 320.0) % 560.0 + 40.0, (v + 240.0) % 400.0 + 40.0);
+        self.discs
+            .push(Ellipse::circle(gu, gv, 30.0, [170.0, 175.0, 180.0]));
+        self.flicker = Some(Flicker {
+            depth,
+            mains_hz: 50.0,
+            fps: 15.0,
+            exposure_s: 0.002,
+            phase_rad: rng.random_range(0.0..std::f64::consts::TAU),
+        });
+        (gu, gv)
+    }
+
     pub fn new(width: usize, height: usize, texture_seed: u64) -> Self {
         Scene2d {
             width,
@@ -134,6 +181,7 @@ impl Scene2d {
             occluders: Vec::new(),
             texture_seed,
             flicker: None,
+            mirrors: Vec::new(),
         }
     }
 
@@ -189,6 +237,20 @@ impl Scene2d {
                     px[0] += c * 40.0 + 0.2 * halo;
                     px[1] += c * 200.0 + halo;
                     px[2] += c * 200.0 + halo;
+                }
+            }
+        }
+        for m in &self.mirrors {
+            let r = (4.0 * m.blur).ceil() as i64 + 1;
+            let (cu, cv) = (m.cu.round() as i64, m.cv.round() as i64);
+            for v in (cv - r).max(0)..=(cv + r).min(h as i64 - 1) {
+                for u in (cu - r).max(0)..=(cu + r).min(w as i64 - 1) {
+                    let d2 = (u as f64 - m.cu).powi(2) + (v as f64 - m.cv).powi(2);
+                    let g = m.peak * (-d2 / (2.0 * m.blur * m.blur)).exp();
+                    let px = &mut img[v as usize * w + u as usize];
+                    px[0] += 0.25 * g;
+                    px[1] += g;
+                    px[2] += g;
                 }
             }
         }

@@ -5,11 +5,11 @@ use image::RgbImage;
 use nalgebra::Vector2;
 use rand::seq::SliceRandom;
 
-use super::super::analytic::{analytic_cues, analytic_led};
+use super::super::analytic::{analytic_cues, analytic_led, analytic_noise};
 use super::super::occlusion::line_of_sight_blocked;
 use super::super::sensor::BurstDraw;
 use super::{Epoch, SensorMode, TwinWorld};
-use crate::engine::{cues_in_burst, led_in_burst};
+use crate::engine::{cues_in_burst, leds_in_burst};
 use crate::error::{Error, Result};
 
 /// The analytic sensor's line of sight to the LED ends this far (m) short of the LED's surface,
@@ -61,12 +61,16 @@ impl TwinWorld {
         Ok(draw)
     }
 
-    /// The LED's position in camera `cam` (px), or None when it is not seen.
-    pub fn observe_led(&mut self, cam: usize) -> Result<Option<Vector2<f64>>> {
+    /// Every LED candidate camera `cam` sees (px): the LED unless it is hidden or off the
+    /// image, and its mirror images bright enough for the detector (rendered: the detector's
+    /// own findings, most confident first; analytic: the LED from [`analytic_led`], each mirror
+    /// image whose peak reaches `analytic.mirror_min_peak_dn` at its true place plus the LED's
+    /// noise, in no particular order).
+    pub fn observe_leds(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
         match self.mode {
             SensorMode::Rendered => {
                 let frames = self.capture_burst(cam)?;
-                led_in_burst(&frames)
+                leds_in_burst(&frames, self.cell.scene.sensor.bayer)
             }
             SensorMode::Analytic => {
                 let model = self.camera(cam)?.true_model;
@@ -86,7 +90,19 @@ impl TwinWorld {
                     &self.truth.led_bf,
                     self.cell.scene.led.radius_m + LED_SIGHT_MARGIN_M,
                 );
-                Ok(if blocked { None } else { uv })
+                let mut out: Vec<Vector2<f64>> = uv.filter(|_| !blocked).into_iter().collect();
+                let floor = self.cell.scene.analytic.mirror_min_peak_dn;
+                for m in self.cell.led_mirror_images(cam, &self.truth)? {
+                    if m.peak_dn >= floor {
+                        // Its own stream: the LED's and cues' draws stay those of a scene
+                        // without mirror images.
+                        out.push(
+                            m.uv_px + analytic_noise(&self.cell.scene, &mut self.cue_order_rng),
+                        );
+                    }
+                }
+                out.shuffle(&mut self.cue_order_rng);
+                Ok(out)
             }
         }
     }

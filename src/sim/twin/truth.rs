@@ -53,6 +53,13 @@ impl TwinWorld {
         self.part.closest(&p_pf).0
     }
 
+    /// GROUND TRUTH: where camera `cam` sees the lit LED's mirror images now (on the plate and
+    /// the part; none when nothing is glossy), brightest first.
+    pub fn led_mirror_images(&self, cam: usize) -> Result<Vec<crate::sim::MirrorImage>> {
+        self.camera(cam)?;
+        self.cell.led_mirror_images(cam, &self.truth)
+    }
+
     /// GROUND TRUTH: the TRUE camera models.
     pub fn true_camera_models(&self) -> Vec<crate::camera::Cahvor> {
         self.cell.cameras.iter().map(|c| c.true_model).collect()

@@ -34,6 +34,8 @@ pub struct StudySummary {
     pub wall_s: f64,
     /// The ablation: the 95th percentile with no refinement during the approach (mm), if run.
     pub no_refit_p95_error_mm: Option<f64>,
+    /// What the cameras saw over every trial, summed (bursts, misses, LED candidates refused).
+    pub vision: crate::engine::VisionCounts,
     /// Per target: id, trials, p50, p95, max error, baseline p95, spread (mm).
     pub per_target: Vec<TargetSummary>,
 }
@@ -124,6 +126,12 @@ pub fn summarise(records: &[TrialRecord], wall_s: f64) -> StudySummary {
         max_spread_mm: per_target.iter().map(|t| t.spread_mm).fold(0.0, f64::max),
         wall_s,
         no_refit_p95_error_mm: None,
+        vision: records
+            .iter()
+            .fold(crate::engine::VisionCounts::default(), |mut v, r| {
+                v.add(&r.vision);
+                v
+            }),
         per_target,
     }
 }

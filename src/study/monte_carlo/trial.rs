@@ -93,6 +93,10 @@ pub struct TrialRecord {
     pub wall_s: f64,
     /// The twin's clock over preplan, detection and teach (s).
     pub teach_cell_s: f64,
+    /// What the engine's cameras saw (bursts, misses, LED candidates refused). Absent in
+    /// records of studies run before it was kept: zero.
+    #[serde(default)]
+    pub vision: crate::engine::VisionCounts,
 }
 
 /// Runs one trial (`vary`: a scene value to replace).
@@ -149,6 +153,7 @@ pub fn run_trial(
         path_max_mm: r.arcs.as_ref().map(|a| a.arcs.max_mm),
         wall_s: started.elapsed().as_secs_f64(),
         teach_cell_s: r.summary.teach_cell_s,
+        vision: r.vision,
     })
 }
 

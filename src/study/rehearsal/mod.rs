@@ -177,6 +177,7 @@ fn rehearse_into(options: &RehearsalOptions, progress: Progress) -> Result<Rehea
         reteach,
         arcs,
         notes: engine.notes().to_vec(),
+        vision: *engine.vision(),
         #[cfg(unix)]
         link: None,
     };

@@ -145,6 +145,9 @@ pub struct RehearsalReport {
     pub arcs: Option<ArcReport>,
     /// What the engine worked around.
     pub notes: Vec<String>,
+    /// What the engine's cameras saw over the whole rehearsal (teach, repeats, re-teach):
+    /// bursts, misses, LED candidates refused (mirror images).
+    pub vision: crate::engine::VisionCounts,
     /// What crossed the serial link (None in-process).
     #[cfg(unix)]
     pub link: Option<LinkReport>,
