@@ -141,6 +141,11 @@ impl VirtualController {
             let bytes = &mut buf[..n];
             self.faults.corrupt(bytes);
             for l in lines.push(bytes) {
+                // Lines still queued when told to stop are left unanswered (a slow
+                // controller's backlog would otherwise hold `finish` for seconds each).
+                if stop.load(Ordering::SeqCst) {
+                    break;
+                }
                 self.stats.lines_received += 1;
                 let received = self.stats.lines_received;
                 if self.faults.spec().gone_after.is_some_and(|g| received >= g) {
@@ -159,7 +164,7 @@ impl VirtualController {
                 if self.faults.drop_message() {
                     continue;
                 }
-                self.handle(&l, &mut line.master)?;
+                self.handle(&l, &mut line.master, stop)?;
             }
         }
         self.stats.corrupted_bytes = self.faults.corrupted_bytes;
@@ -168,10 +173,19 @@ impl VirtualController {
         Ok(self.stats)
     }
 
-    /// Sends a reply through the line's faults.
-    fn send(&mut self, port: &mut TTYPort, text: &str) {
-        if self.faults.spec().delay_ms > 0 {
-            std::thread::sleep(Duration::from_millis(self.faults.spec().delay_ms));
+    /// Sends a reply through the line's faults; a reply delayed when told to stop is not sent.
+    fn send(&mut self, port: &mut TTYPort, text: &str, stop: &AtomicBool) {
+        let delay = Duration::from_millis(self.faults.spec().delay_ms);
+        let started = std::time::Instant::now();
+        while started.elapsed() < delay {
+            if stop.load(Ordering::SeqCst) {
+                return;
+            }
+            std::thread::sleep(
+                delay
+                    .saturating_sub(started.elapsed())
+                    .min(Duration::from_millis(10)),
+            );
         }
         if self.faults.drop_message() {
             return;
@@ -191,13 +205,13 @@ impl VirtualController {
             .unwrap_or_default()
     }
 
-    fn handle(&mut self, line: &[u8], port: &mut TTYPort) -> Result<()> {
+    fn handle(&mut self, line: &[u8], port: &mut TTYPort, stop: &AtomicBool) -> Result<()> {
         let (seq, request) = match decode_request(line) {
             Ok(x) => x,
             Err(_) => {
                 self.stats.naks += 1;
                 let nak = Self::reply_line(None, &Reply::Nak);
-                self.send(port, &nak);
+                self.send(port, &nak, stop);
                 return Ok(());
             }
         };
@@ -205,14 +219,14 @@ impl VirtualController {
             if *s == seq && *r == request {
                 self.stats.replayed += 1;
                 let reply = reply.clone();
-                self.send(port, &reply);
+                self.send(port, &reply, stop);
                 return Ok(());
             }
         }
         self.stats.executed += 1;
         let reply = if request.is_motion() {
             let ack = Self::reply_line(Some(seq), &Reply::Ack);
-            self.send(port, &ack);
+            self.send(port, &ack, stop);
             self.stats.motions.push(request.code().to_string());
             match self.executor.execute(&request) {
                 Ok(_) => Reply::Done,
@@ -226,7 +240,7 @@ impl VirtualController {
         };
         let text = Self::reply_line(Some(seq), &reply);
         self.last = Some((seq, request, text.clone()));
-        self.send(port, &text);
+        self.send(port, &text, stop);
         Ok(())
     }
 }

@@ -23,7 +23,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
 use super::scene::Scene;
-use crate::vision::{demosaic_bilinear, mosaic_of, site_channel};
+use crate::vision::{demosaic_bilinear, site_channel};
 
 /// A linear RGB image in grey levels (0..255 scale, unclipped), row-major, 3 floats a pixel.
 #[derive(Debug, Clone, PartialEq)]
@@ -154,22 +154,22 @@ pub fn compose_burst(
                 (1.0 - fu) * fv,
                 fu * fv,
             );
-            let mut img = RgbImage::new(w as u32, h as u32);
-            let raw: &mut [u8] = &mut img;
+            // A Bayer sensor samples one channel per pixel (its site's): the frame is that
+            // mosaic, demosaiced; a colour sensor samples all three.
+            let channels = if sensor.bayer { 1 } else { 3 };
+            let mut raw = vec![0u8; channels * w * h];
             for v in 0..h {
                 let r0 = 3 * w * clampi(v as isize + iv, h);
                 let r1 = 3 * w * clampi(v as isize + iv + 1, h);
                 let lit_row = lit && v + 2 >= v0 && v <= v1 + 2;
-                let out = &mut raw[3 * v * w..3 * (v + 1) * w];
-                for (u, (&(x0, x1), px)) in xs.iter().zip(out.chunks_exact_mut(3)).enumerate() {
+                let out = &mut raw[channels * v * w..channels * (v + 1) * w];
+                for (u, (&(x0, x1), px)) in
+                    xs.iter().zip(out.chunks_exact_mut(channels)).enumerate()
+                {
                     let lit_px = lit_row && u + 2 >= u0 && u <= u1 + 2;
-                    // A Bayer sensor samples one channel here (the others stay 0 until the
-                    // demosaic below fills them).
-                    let site = sensor.bayer.then(|| site_channel(u, v));
-                    for (c, o) in px.iter_mut().enumerate() {
-                        if site.is_some_and(|s| s != c) {
-                            continue;
-                        }
+                    let site = if sensor.bayer { site_channel(u, v) } else { 0 };
+                    for (k, o) in px.iter_mut().enumerate() {
+                        let c = site + k;
                         let tap = |d: &[f32]| {
                             wa * d[r0 + x0 + c]
                                 + wb * d[r0 + x1 + c]
@@ -189,10 +189,10 @@ pub fn compose_burst(
                 }
             }
             if sensor.bayer {
-                let mosaic = mosaic_of(&img);
-                img = demosaic_bilinear(&mosaic, w as u32, h as u32);
+                demosaic_bilinear(&raw, w as u32, h as u32)
+            } else {
+                RgbImage::from_raw(w as u32, h as u32, raw).expect("w × h × 3 samples")
             }
-            img
         })
         .collect()
 }

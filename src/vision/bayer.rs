@@ -31,27 +31,69 @@ pub fn demosaic_bilinear(raw: &[u8], width: u32, height: u32) -> RgbImage {
     let (w, h) = (width as usize, height as usize);
     debug_assert_eq!(raw.len(), w * h);
     let mut out = RgbImage::new(width, height);
+    if w == 0 || h == 0 {
+        return out;
+    }
     let buf: &mut [u8] = &mut out;
-    // Interior pixels index their neighbours directly; the border ring mirrors.
-    for v in 0..h {
-        let interior_row = v >= 1 && v + 1 < h;
-        for u in 0..w {
-            let rgb = if interior_row && u >= 1 && u + 1 < w {
-                let i = v * w + u;
-                let x = |j: usize| raw[j] as u32;
-                let (up, down) = (i - w, i + w);
-                let edge4 = x(i - 1) + x(i + 1) + x(up) + x(down);
-                let diag4 = x(up - 1) + x(up + 1) + x(down - 1) + x(down + 1);
-                let row2 = x(i - 1) + x(i + 1);
-                let col2 = x(up) + x(down);
-                combine(site_channel(u, v), v, x(i), edge4, diag4, row2, col2)
-            } else {
-                border_pixel(raw, w, h, u, v)
-            };
-            buf[3 * (v * w + u)..3 * (v * w + u) + 3].copy_from_slice(&rgb);
+    // Interior rows work on three row slices (one bounds check per row, not per tap: this
+    // runs on every frame of the twin's Bayer sensor); the border ring mirrors.
+    for v in 1..h.saturating_sub(1) {
+        let (up, row, down) = (
+            &raw[(v - 1) * w..v * w],
+            &raw[v * w..(v + 1) * w],
+            &raw[(v + 1) * w..(v + 2) * w],
+        );
+        let o = &mut buf[3 * v * w..3 * (v + 1) * w];
+        if v % 2 == 0 {
+            interior_row::<true>(up, row, down, o);
+        } else {
+            interior_row::<false>(up, row, down, o);
         }
     }
+    let border = (0..w).flat_map(|u| [(u, 0), (u, h - 1)]);
+    let sides = (1..h.saturating_sub(1)).flat_map(|v| [(0, v), (w - 1, v)]);
+    for (u, v) in border.chain(sides) {
+        let i = 3 * (v * w + u);
+        buf[i..i + 3].copy_from_slice(&border_pixel(raw, w, h, u, v));
+    }
     out
+}
+
+/// The interior pixels (columns 1 to w − 2) of one row of the demosaic, from the mosaic rows
+/// above, at and below it. A red row (even v) holds red at even columns, green at odd ones; a
+/// blue row green at even, blue at odd. The row's kind is a constant, so the column loop has
+/// no branch on the site.
+fn interior_row<const RED_ROW: bool>(up: &[u8], row: &[u8], down: &[u8], o: &mut [u8]) {
+    let w = row.len();
+    let x = |r: &[u8], j: usize| r[j] as u32;
+    for u in 1..w - 1 {
+        let own = row[u];
+        let row2 = x(row, u - 1) + x(row, u + 1);
+        let col2 = x(up, u) + x(down, u);
+        // Red sites at (even, even), blue at (odd, odd): the column's parity is the row's.
+        let px = if (u % 2 == 0) == RED_ROW {
+            let diag = avg(
+                x(up, u - 1) + x(up, u + 1) + x(down, u - 1) + x(down, u + 1),
+                4,
+            );
+            let green = avg(row2 + col2, 4);
+            if RED_ROW {
+                [own, green, diag]
+            } else {
+                [diag, green, own]
+            }
+        } else if RED_ROW {
+            [avg(row2, 2), own, avg(col2, 2)]
+        } else {
+            [avg(col2, 2), own, avg(row2, 2)]
+        };
+        o[3 * u..3 * u + 3].copy_from_slice(&px);
+    }
+}
+
+/// The mean of `n` samples summing to `s`, rounded half up.
+fn avg(s: u32, n: u32) -> u8 {
+    ((s + n / 2) / n) as u8
 }
 
 /// One demosaiced pixel from its own sample and its neighbours' sums (module docs).
@@ -64,7 +106,6 @@ fn combine(
     row2: u32,
     col2: u32,
 ) -> [u8; 3] {
-    let avg = |s: u32, n: u32| ((s + n / 2) / n) as u8;
     match site {
         0 => [own as u8, avg(edge4, 4), avg(diag4, 4)],
         2 => [avg(diag4, 4), avg(edge4, 4), own as u8],
@@ -126,5 +167,25 @@ mod tests {
             .collect();
         let rgb = demosaic_bilinear(&flat, w, h);
         assert!(rgb.pixels().all(|p| p.0 == [200, 120, 40]));
+    }
+
+    /// The row-slice interior is the per-pixel rule of the module docs (the border ring's
+    /// mirrored neighbours are the plain ones inside), on odd and even sizes.
+    #[test]
+    fn the_fast_interior_is_the_per_pixel_rule() {
+        for (w, h) in [(8usize, 6usize), (9, 7), (2, 2), (3, 1), (1, 4)] {
+            let raw: Vec<u8> = (0..w * h).map(|i| (i * 97 % 256) as u8).collect();
+            let fast = demosaic_bilinear(&raw, w as u32, h as u32);
+            for v in 0..h {
+                for u in 0..w {
+                    let want = border_pixel(&raw, w, h, u, v);
+                    assert_eq!(
+                        fast.get_pixel(u as u32, v as u32).0,
+                        want,
+                        "({u}, {v}) of {w}×{h}"
+                    );
+                }
+            }
+        }
     }
 }
