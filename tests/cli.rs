@@ -167,6 +167,9 @@ fn errors_name_the_file_and_line_and_exit_non_zero() {
         ])
         .arg(&bad));
     common::assert_fails_with(&o, "/nonexistent.cahvor");
+    // The operating system's reason, said once (it was repeated as the error's cause).
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(err.matches("os error 2").count(), 1, "{err}");
     let o = triangulate(&bad);
     // Another command's header is not this one's.
     common::assert_fails_with(&o, "bad.csv:1: `x` is not a number");
