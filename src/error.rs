@@ -151,6 +151,24 @@ pub enum Error {
         /// What is wrong.
         message: String,
     },
+    /// A burst whose frames do not all show one still view: part of the image changed between
+    /// frames beyond what the room light's flicker explains (someone passed, the camera moved,
+    /// or two cameras' frames were mixed). The engine captures again a few times before it
+    /// gives up with this.
+    #[error(
+        "invalid burst: frame {frame} differs from frame 1 over {changed_percent:.0} % of the \
+         image (by more than {dn} grey levels of G + B, after a gain and offset): the frames \
+         are not of one still camera (two cameras' frames mixed, the camera moved, or \
+         something covered the view)"
+    )]
+    ViewChanged {
+        /// The first frame (1-based) that differs.
+        frame: usize,
+        /// How much of the image (%) differs.
+        changed_percent: f64,
+        /// The difference (grey levels) counted as a change.
+        dn: f64,
+    },
     /// An invalid argument or configuration value, naming it.
     #[error("invalid {name}: {message}")]
     InvalidArgument {

@@ -212,6 +212,8 @@ struct Spoiled<'a> {
     bend_led_calls: std::ops::Range<usize>,
     drop_cue_in_camera: Option<usize>,
     scramble_led: bool,
+    /// LED observations answered "the view changed during the burst" (someone passing).
+    view_changed_calls: std::ops::Range<usize>,
     /// Every LED observation: the camera, the LED's true image position, the candidates.
     led_log: Vec<(usize, Vector2<f64>, Vec<Vector2<f64>>)>,
 }
@@ -225,6 +227,7 @@ impl<'a> Spoiled<'a> {
             bend_led_calls: 0..0,
             drop_cue_in_camera: None,
             scramble_led: false,
+            view_changed_calls: 0..0,
             led_log: Vec::new(),
         }
     }
@@ -255,6 +258,13 @@ impl Cell for Spoiled<'_> {
     fn observe_leds(&mut self, cam: usize) -> teachless::Result<Vec<Vector2<f64>>> {
         let k = self.led_calls;
         self.led_calls += 1;
+        if self.view_changed_calls.contains(&k) {
+            return Err(Error::ViewChanged {
+                frame: 4,
+                changed_percent: 31.0,
+                dn: 24.0,
+            });
+        }
         let uv = Cell::observe_leds(self.twin, cam)?;
         let truth = self.twin.true_camera_models()[cam]
             .project(&self.twin.truth().led_bf)
@@ -319,6 +329,42 @@ fn occluded_led_is_retried_and_noted() {
         "{:?}",
         e.notes()
     );
+}
+
+/// Bursts whose view changed (someone walking past the camera: the LED detector refuses
+/// them) are captured again and counted; a view that never settles stops the run with the
+/// detector's reason after the retries.
+#[test]
+fn a_burst_whose_view_changed_is_captured_again_and_counted() {
+    use teachless::engine::VIEW_CHANGE_RETRIES;
+    let mut twin = analytic_twin(3);
+    let s = scene();
+    let targets = s.teach_targets().unwrap();
+    let mut cell = Spoiled::new(&mut twin);
+    let mut e = Engine::new(&mut cell, s.teach.clone()).unwrap();
+    e.preplan(&mut cell).unwrap();
+    e.detect(&mut cell).unwrap();
+    let before = *e.vision();
+    assert_eq!(before.led_bursts_view_changed, 0);
+    let start = cell.led_calls;
+    cell.view_changed_calls = start + 1..start + 4;
+    let t = e.teach_target(&mut cell, &targets[0]).unwrap();
+    assert_eq!(t.led_misses, 0, "{t:?}");
+    let v = e.vision();
+    assert_eq!(v.led_bursts_view_changed, 3, "{v:?}");
+    // Refused bursts are not LED bursts: the same count as an undisturbed teach would have.
+    assert_eq!(v.led_bursts - before.led_bursts, cell.led_calls - start - 3);
+    assert!(v.to_string().contains("3 LED bursts captured again"), "{v}");
+    // Someone standing in the view: after the retries, the run stops naming why.
+    let start = cell.led_calls;
+    cell.view_changed_calls = start..start + 1000;
+    let err = e.teach_target(&mut cell, &targets[1]).unwrap_err();
+    assert!(matches!(err, Error::ViewChanged { .. }), "{err}");
+    assert!(
+        err.to_string().contains("something covered the view"),
+        "{err}"
+    );
+    assert_eq!(cell.led_calls - start, VIEW_CHANGE_RETRIES + 1);
 }
 
 /// An LED that never shows up: the target is skipped with the reason, the others are taught.

@@ -469,3 +469,137 @@ fn the_leds_mirror_image_is_found_where_the_truth_puts_it() {
         views - agree
     );
 }
+
+/// Someone walking past the cameras during bursts (`[passer_by]`, here in every burst): the
+/// dark shape hides the LED and the cues it passes over, and neither detector reports anything
+/// that is not the LED, one of its mirror images or a cue, nor a cue displaced by the shape's
+/// edge.
+#[test]
+fn someone_walking_past_hides_what_is_behind_them_and_fakes_nothing() {
+    let Some((twin, mut rng)) = twin_with(5, &[("passer_by.probability".into(), 1.0)]) else {
+        return;
+    };
+    let poses_deg = [
+        [0.0, 20.0, 10.0, 0.0, 60.0, 0.0],
+        [-10.0, 20.0, 10.0, -20.0, 60.0, 0.0],
+        [10.0, 25.0, 5.0, 10.0, 60.0, 0.0],
+        [5.0, 10.0, 25.0, 0.0, 55.0, 30.0],
+    ];
+    let fixture = twin.nominal_bf_from_pf();
+    let n = twin.scene.led.burst_frames;
+    // What counts as covered: the shape within the LED's or a cue's image radius (about 2 and
+    // 5 px here) and the blur of demosaic and vibration (2 px) of it.
+    const LED_MARGIN_PX: f64 = 4.0;
+    const CUE_MARGIN_PX: f64 = 7.0;
+    let (mut bursts, mut led_hidden, mut led_found_hidden, mut led_found_clear) = (0, 0, 0, 0);
+    let (mut refused, mut clear_accepted) = (0, 0);
+    let (mut cue_views, mut cue_hidden, mut cues_found_hidden, mut cues_found_clear) = (0, 0, 0, 0);
+    let (mut worst_led, mut worst_cue) = (0.0f64, 0.0f64);
+    for q_deg in poses_deg {
+        let q = q_deg.map(f64::to_radians);
+        let truth = twin.truth(&q, &fixture, None::<&mut ChaCha8Rng>).unwrap();
+        for (i, cam) in twin.cameras.iter().enumerate() {
+            let spec = &twin.scene.cameras[i];
+            let (w, h) = (spec.width as usize, spec.height as usize);
+            let mirrors = twin.led_mirror_images(i, &truth).unwrap();
+            for _ in 0..4 {
+                let start_s = rng.random_range(0.0..10.0);
+                let draw = twin.draw_burst(&mut rng, start_s, (0.0, 0.0));
+                let crossing = draw.passer_by.expect("someone passes in every burst");
+                let frames = twin.render_burst(i, &truth, &draw).unwrap();
+                let refs: Vec<&image::RgbImage> = frames.iter().collect();
+                let options = LedOptions {
+                    bayer: twin.scene.sensor.bayer,
+                    ..LedOptions::default()
+                };
+                bursts += 1;
+                let (leds, accepted) = match detect_leds(&refs, &options) {
+                    Ok(l) => (l, true),
+                    Err(teachless::Error::ViewChanged { .. }) => {
+                        refused += 1;
+                        (Vec::new(), false)
+                    }
+                    Err(e) => panic!("{e}"),
+                };
+                let led = cam.true_model.project(&truth.led_bf).unwrap();
+                let hidden = crossing.covers_in_burst((led.x, led.y), LED_MARGIN_PX, n, w, h);
+                led_hidden += usize::from(hidden);
+                clear_accepted += usize::from(accepted && !hidden);
+                for d in &leds {
+                    let e = (d.uv - led).norm();
+                    let on_mirror = mirrors.iter().any(|m| (d.uv - m.uv_px).norm() < 0.5);
+                    assert!(
+                        e < 0.3 || on_mirror,
+                        "{} at {q_deg:?}: {d:?} is neither the LED {led:?} nor a mirror image \
+                         (someone crossing {crossing:?})",
+                        cam.name
+                    );
+                    if e < 0.3 {
+                        worst_led = worst_led.max(e);
+                        *(if hidden {
+                            &mut led_found_hidden
+                        } else {
+                            &mut led_found_clear
+                        }) += 1;
+                    }
+                }
+                let cues = cues_in_burst(&frames);
+                for c in &truth.cues_bf {
+                    let want = cam.true_model.project(c).unwrap();
+                    let hidden = crossing.covers_in_burst((want.x, want.y), CUE_MARGIN_PX, n, w, h);
+                    cue_views += 1;
+                    cue_hidden += usize::from(hidden);
+                    if let Some(e) = cues
+                        .iter()
+                        .map(|d| (d - want).norm())
+                        .filter(|&e| e < 2.0)
+                        .reduce(f64::min)
+                    {
+                        worst_cue = worst_cue.max(e);
+                        *(if hidden {
+                            &mut cues_found_hidden
+                        } else {
+                            &mut cues_found_clear
+                        }) += 1;
+                    }
+                }
+                for d in &cues {
+                    let near = truth
+                        .cues_bf
+                        .iter()
+                        .any(|c| (cam.true_model.project(c).unwrap() - d).norm() < 2.0);
+                    assert!(
+                        near,
+                        "{} at {q_deg:?}: a cue at {d:?} that is none",
+                        cam.name
+                    );
+                }
+            }
+        }
+    }
+    eprintln!(
+        "passer-by in {bursts} bursts ({refused} refused: the view changed): LED hidden in {led_hidden} (found anyway {led_found_hidden}), \
+         found in {led_found_clear} of {clear_accepted} clear bursts not refused, worst \
+         {worst_led:.3} px; cues hidden in {cue_hidden} of {cue_views} views (found anyway \
+         {cues_found_hidden}), found {cues_found_clear} of {} clear, worst {worst_cue:.3} px",
+        cue_views - cue_hidden
+    );
+    // Measured (32 bursts, a shape of 120 px radius crossing at 50 px a frame): 25 bursts
+    // refused as "the view changed" (the engine captures those again), the LED hidden in 9;
+    // found in each of the 7 clear bursts not refused, within 0.188 px; the cues hidden in 36
+    // of 96 views, found in every view all the same (in the frames the shape left free: a
+    // frame where its edge moved a cue is left out of the mean), within 0.146 px at worst
+    // (0.51 px before that rule).
+    assert!(refused >= 10, "{refused} of {bursts} bursts refused");
+    assert!(
+        clear_accepted >= 4,
+        "{clear_accepted} clear bursts accepted"
+    );
+    assert_eq!(
+        led_found_clear, clear_accepted,
+        "the LED missed in a clear burst"
+    );
+    assert!(worst_led <= 0.25, "LED {worst_led:.3} px");
+    assert!(cue_hidden >= 10 && cues_found_clear == cue_views - cue_hidden);
+    assert!(worst_cue <= 0.22, "cue {worst_cue:.3} px");
+}

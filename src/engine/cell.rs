@@ -40,34 +40,76 @@ impl PathMove {
 /// Detections in two frames of one burst closer than this (px) are the same cue.
 const CUE_MATCH_PX: f64 = 2.0;
 
+/// A detection farther than this (px) from its track's median, and than
+/// [`TRACK_OUTLIER_SPREADS`] times the track's robust spread, is left out of the track's mean:
+/// a cue partly covered in one frame (someone's edge passing over it) moves that frame's
+/// ellipse by a pixel or two. Sensor noise moves a cue about 0.13 px per coordinate per frame
+/// on the default scene (0.067 px for the mean of four frames), which puts the limit near 0.9 px
+/// (four spreads): noise alone is left alone.
+pub const TRACK_OUTLIER_FLOOR_PX: f64 = 0.5;
+
+/// See [`TRACK_OUTLIER_FLOOR_PX`]: the spread is 1.4826 times the median distance from the
+/// median (the MAD's scale for normal noise).
+pub const TRACK_OUTLIER_SPREADS: f64 = 4.0;
+
 /// Groups the detections of several frames into tracks (each detection joins the nearest
 /// track within `match_px`, else starts one) and returns each track's mean position, tracks
 /// seen in at least half the frames only, most often seen first (ties: the order they
-/// started).
+/// started). A track of three or more detections leaves out those far from its median
+/// ([`TRACK_OUTLIER_FLOOR_PX`]) before the mean, and counts only the ones kept.
 pub fn mean_of_tracks(per_frame: &[Vec<Vector2<f64>>], match_px: f64) -> Vec<Vector2<f64>> {
-    let mut tracks: Vec<(Vector2<f64>, usize)> = Vec::new();
+    // Each track: its running sum (for the nearest-track test) and its detections.
+    let mut tracks: Vec<(Vector2<f64>, Vec<Vector2<f64>>)> = Vec::new();
     for frame in per_frame {
         for uv in frame {
             let nearest = tracks
                 .iter_mut()
-                .map(|t| ((t.0 / t.1 as f64 - uv).norm(), t))
+                .map(|t| ((t.0 / t.1.len() as f64 - uv).norm(), t))
                 .filter(|(d, _)| *d < match_px)
                 .min_by(|a, b| a.0.total_cmp(&b.0));
             match nearest {
                 Some((_, t)) => {
                     t.0 += uv;
-                    t.1 += 1;
+                    t.1.push(*uv);
                 }
-                None => tracks.push((*uv, 1)),
+                None => tracks.push((*uv, vec![*uv])),
             }
         }
     }
     let needed = per_frame.len().div_ceil(2);
-    tracks.sort_by_key(|t| std::cmp::Reverse(t.1));
-    tracks
+    let mut kept: Vec<Vec<Vector2<f64>>> =
+        tracks.into_iter().map(|t| without_outliers(t.1)).collect();
+    kept.sort_by_key(|t| std::cmp::Reverse(t.len()));
+    kept.into_iter()
+        .filter(|t| t.len() >= needed)
+        .map(|t| t.iter().sum::<Vector2<f64>>() / t.len() as f64)
+        .collect()
+}
+
+/// A track's detections without those far from its coordinate-wise median (see
+/// [`TRACK_OUTLIER_FLOOR_PX`]); fewer than three are kept as they are.
+fn without_outliers(track: Vec<Vector2<f64>>) -> Vec<Vector2<f64>> {
+    if track.len() < 3 {
+        return track;
+    }
+    let median = |mut x: Vec<f64>| {
+        x.sort_by(f64::total_cmp);
+        let n = x.len();
+        if n % 2 == 1 {
+            x[n / 2]
+        } else {
+            0.5 * (x[n / 2 - 1] + x[n / 2])
+        }
+    };
+    let m = Vector2::new(
+        median(track.iter().map(|p| p.x).collect()),
+        median(track.iter().map(|p| p.y).collect()),
+    );
+    let spread = 1.4826 * median(track.iter().map(|p| (p - m).norm()).collect());
+    let limit = TRACK_OUTLIER_FLOOR_PX.max(TRACK_OUTLIER_SPREADS * spread);
+    track
         .into_iter()
-        .filter(|t| t.1 >= needed)
-        .map(|t| t.0 / t.1 as f64)
+        .filter(|p| (p - m).norm() <= limit)
         .collect()
 }
 
@@ -195,4 +237,40 @@ pub trait Cell {
     /// The engine starts `stage` (the preplan's sweep, a target's teach, the LED check before
     /// a re-teach): a cell may log it or key what it records by it. Default: nothing.
     fn stage_started(&mut self, _stage: &SampleStage) {}
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn v(x: f64, y: f64) -> Vector2<f64> {
+        Vector2::new(x, y)
+    }
+
+    #[test]
+    fn a_frame_moved_by_a_partly_covered_cue_is_left_out_of_the_mean() {
+        // Four frames of one cue, the third 2 px off (its edge covered); a second cue clean.
+        let frames = vec![
+            vec![v(100.0, 50.0), v(300.0, 80.1)],
+            vec![v(100.1, 50.1), v(300.1, 80.0)],
+            vec![v(101.8, 50.9), v(299.9, 80.0)],
+            vec![v(99.9, 49.9), v(300.0, 79.9)],
+        ];
+        let means = mean_of_tracks(&frames, 2.5);
+        assert_eq!(means.len(), 2);
+        let first = means.iter().find(|m| m.x < 200.0).unwrap();
+        assert!((first - v(100.0, 50.0)).norm() < 1e-9, "{first:?}");
+        let second = means.iter().find(|m| m.x > 200.0).unwrap();
+        assert!((second - v(300.0, 80.0)).norm() < 1e-9, "{second:?}");
+        // Two detections cannot tell which is off: both kept.
+        let two = mean_of_tracks(&[vec![v(10.0, 10.0)], vec![v(11.0, 10.0)]], 2.0);
+        assert!((two[0] - v(10.5, 10.0)).norm() < 1e-9);
+        // A track that spreads widely (a vibrating camera) keeps every frame.
+        let wide: Vec<Vec<Vector2<f64>>> = [0.0, 0.8, -0.7, 0.9, -0.8]
+            .iter()
+            .map(|&d| vec![v(50.0 + d, 60.0)])
+            .collect();
+        let m = mean_of_tracks(&wide, 2.0);
+        assert!((m[0].x - 50.04).abs() < 1e-9, "{m:?}");
+    }
 }

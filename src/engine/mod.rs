@@ -43,7 +43,7 @@ pub use target::{Motion, Target};
 pub use vision_counts::VisionCounts;
 
 use crate::camera::Cahvor;
-use crate::error::Result;
+use crate::error::{Error, Result};
 
 /// A line of progress for the user (the CLI prints them; tests drop them).
 pub type Progress = Box<dyn FnMut(&str)>;
@@ -225,10 +225,10 @@ impl Engine {
     ) -> Result<Vec<Option<Vector2<f64>>>> {
         let mut candidates = Vec::with_capacity(self.models.len());
         for cam in 0..self.models.len() {
-            let mut c = cell.observe_leds(cam)?;
+            let mut c = self.still_leds(cell, cam)?;
             self.vision.led_bursts += 1;
             if c.is_empty() {
-                c = cell.observe_leds(cam)?;
+                c = self.still_leds(cell, cam)?;
                 self.vision.led_bursts += 1;
             }
             candidates.push(c);
@@ -253,4 +253,24 @@ impl Engine {
         }
         Ok(choice.uv_px)
     }
+
+    /// Camera `cam`'s LED candidates from a burst of one still view: a burst whose view
+    /// changed between frames ([`Error::ViewChanged`]: someone walking past) is captured again,
+    /// up to [`VIEW_CHANGE_RETRIES`] times, each counted; then the error stands.
+    fn still_leds(&mut self, cell: &mut dyn Cell, cam: usize) -> Result<Vec<Vector2<f64>>> {
+        let mut tries = 0;
+        loop {
+            match cell.observe_leds(cam) {
+                Err(Error::ViewChanged { .. }) if tries < VIEW_CHANGE_RETRIES => {
+                    tries += 1;
+                    self.vision.led_bursts_view_changed += 1;
+                }
+                other => return other,
+            }
+        }
+    }
 }
+
+/// How many times a burst whose view changed is captured again before the run stops: someone
+/// walking past a camera is out of its view within a second or two (a burst is 0.67 s).
+pub const VIEW_CHANGE_RETRIES: usize = 4;

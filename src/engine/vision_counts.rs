@@ -15,6 +15,10 @@ pub struct VisionCounts {
     pub led_missed: usize,
     /// LED candidates reported by the cameras and not used.
     pub led_candidates_rejected: usize,
+    /// LED bursts refused because their view changed between frames (someone passing, the
+    /// camera knocked) and captured again ([`crate::Error::ViewChanged`]); not in `led_bursts`.
+    #[serde(default)]
+    pub led_bursts_view_changed: usize,
     /// Cue bursts: one per camera per look at the fixture.
     pub cue_bursts: usize,
     /// Cues not found, summed over the cue bursts (a burst that finds 2 of 3 counts 1).
@@ -27,6 +31,7 @@ impl VisionCounts {
         self.led_bursts += other.led_bursts;
         self.led_missed += other.led_missed;
         self.led_candidates_rejected += other.led_candidates_rejected;
+        self.led_bursts_view_changed += other.led_bursts_view_changed;
         self.cue_bursts += other.cue_bursts;
         self.cue_missed += other.cue_missed;
     }
@@ -49,6 +54,14 @@ impl std::fmt::Display for VisionCounts {
             self.led_candidates_rejected,
             self.cue_missed,
             self.cue_bursts
-        )
+        )?;
+        if self.led_bursts_view_changed > 0 {
+            write!(
+                f,
+                "; {} LED bursts captured again: the view changed during them (someone passing?)",
+                self.led_bursts_view_changed
+            )?;
+        }
+        Ok(())
     }
 }

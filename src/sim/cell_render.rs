@@ -407,9 +407,10 @@ impl CellRenderer {
         Ok(compose_burst(&off, &on, s, c.fps, draw))
     }
 
-    /// Random per-burst draws (blink phase, vibration phases, noise seed) from `rng`.
+    /// Random per-burst draws (blink phase, vibration phases, noise seed) from `rng`; whether
+    /// someone passes from a stream of the noise seed's own (so nothing else changes with it).
     pub fn draw_burst<R: Rng>(&self, rng: &mut R, start_s: f64, drift_px: (f64, f64)) -> BurstDraw {
-        BurstDraw {
+        let mut draw = BurstDraw {
             blink_phase_frames: rng.random_range(0.0..self.scene.led.period_frames),
             vibration_phase_rad: (
                 rng.random_range(0.0..std::f64::consts::TAU),
@@ -418,6 +419,9 @@ impl CellRenderer {
             start_s,
             drift_px,
             noise_seed: rng.random(),
-        }
+            passer_by: None,
+        };
+        draw.passer_by = self.scene.passer_by.draw(draw.noise_seed);
+        draw
     }
 }

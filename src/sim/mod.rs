@@ -10,6 +10,7 @@ mod gpu;
 mod led_reflection;
 mod mesh;
 mod occlusion;
+mod passer_by;
 mod physics;
 mod scene;
 mod scene_document;
@@ -36,6 +37,7 @@ pub use led_reflection::{
 };
 pub use mesh::{load_mesh, triangles, Triangle};
 pub use occlusion::line_of_sight_blocked;
+pub use passer_by::{Crossing, PasserBySpec};
 pub use physics::{settle_fixture, InkDot, PartSurface, SettledFixture};
 pub use scene::{
     CameraPose, CameraSpec, FixtureSpec, LedSpec, LightingSpec, RobotSpec, Scene, SensorSpec,

@@ -18,6 +18,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use serde::Deserialize;
 
 use super::arm_dynamics::ServoSpec;
+use super::passer_by::PasserBySpec;
 use super::scene_document::{
     apply_overrides, merged_with_design, scene_digest, with_teach_defaults,
 };
@@ -60,6 +61,10 @@ pub struct Scene {
     pub vibration: VibrationSpec,
     /// Noise of the analytic sensor mode (no rendering).
     pub analytic: AnalyticSpec,
+    /// Someone walking through the cameras' view now and then (`[passer_by]`, every key
+    /// optional; by default nobody).
+    #[serde(default)]
+    pub passer_by: PasserBySpec,
     /// The engine's parameters (`[teach]`; every key optional, see [`TeachConfig`]).
     #[serde(default)]
     pub teach: TeachConfig,
@@ -509,6 +514,7 @@ impl Scene {
                 cue_sigma_px: 0.0,
                 mirror_min_peak_dn: default_mirror_min_peak_dn(),
             },
+            passer_by: PasserBySpec::default(),
             teach: d.teach.clone(),
             targets: d.targets.clone(),
             path: d.path.clone(),
@@ -675,6 +681,6 @@ impl Scene {
             0.0,
             10.0,
         )?;
-        Ok(())
+        self.passer_by.validate()
     }
 }

@@ -9,6 +9,8 @@
 //!   plus a drift offset (px), applied by bilinear resampling;
 //! - **noise**: Gaussian with `σ² = read² + shot · signal` (grey levels), then rounding and
 //!   saturation at `saturation_dn`;
+//! - **a passer-by** ([`super::PasserBySpec`]), when one crosses during the burst: a dark disc
+//!   moving across the image hides what is behind it (its own light lit by the room's);
 //! - **Bayer** (`sensor.bayer`): each pixel keeps only its RGGB site's channel (noise drawn for
 //!   it alone), and the frame is demosaiced bilinearly ([`crate::vision::demosaic_bilinear`]),
 //!   as a one-chip colour camera delivers it.
@@ -71,6 +73,8 @@ pub struct BurstDraw {
     pub drift_px: (f64, f64),
     /// Seed of the noise generator.
     pub noise_seed: u64,
+    /// Someone crossing the view during this burst, if anyone ([`super::PasserBySpec`]).
+    pub passer_by: Option<super::Crossing>,
 }
 
 /// Composes a burst of frames from the LED-off and LED-on images of one camera. Frames are
@@ -158,7 +162,13 @@ pub fn compose_burst(
             // mosaic, demosaiced; a colour sensor samples all three.
             let channels = if sensor.bayer { 1 } else { 3 };
             let mut raw = vec![0u8; channels * w * h];
+            // Someone crossing the view hides what is behind them (their centre this frame).
+            let crossing = draw
+                .passer_by
+                .map(|c| (c, c.centre_px(k, led.burst_frames, w, h)));
             for v in 0..h {
+                let crossing_row =
+                    crossing.filter(|(c, at)| (v as f64 - at.1).abs() <= c.radius_px + 1.0);
                 let r0 = 3 * w * clampi(v as isize + iv, h);
                 let r1 = 3 * w * clampi(v as isize + iv + 1, h);
                 let lit_row = lit && v + 2 >= v0 && v <= v1 + 2;
@@ -168,6 +178,7 @@ pub fn compose_burst(
                 {
                     let lit_px = lit_row && u + 2 >= u0 && u <= u1 + 2;
                     let site = if sensor.bayer { site_channel(u, v) } else { 0 };
+                    let cover = crossing_row.map_or(0.0, |(c, at)| c.coverage(at, u, v));
                     for (k, o) in px.iter_mut().enumerate() {
                         let c = site + k;
                         let tap = |d: &[f32]| {
@@ -177,11 +188,15 @@ pub fn compose_burst(
                                 + wd * d[r1 + x1 + c]
                         };
                         let a = tap(&off.data);
-                        let signal = if lit_px {
+                        let mut signal = if lit_px {
                             g * a + f * (tap(&on.data) - a)
                         } else {
                             g * a
                         };
+                        if cover > 0.0 {
+                            let dn = crossing_row.map_or(0.0, |(c, _)| c.dn as f32);
+                            signal = cover * dn * g + (1.0 - cover) * signal;
+                        }
                         let sigma = (read2 + shot * signal.max(0.0)).sqrt();
                         // Round half up after clamping (no libm call on baseline x86-64).
                         *o = ((signal + sigma * gauss()).clamp(0.0, sat) + 0.5) as u8;

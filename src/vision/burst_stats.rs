@@ -212,17 +212,10 @@ fn check_one_view(samples: &[Vec<f64>]) -> Result<()> {
             .count() as f64
             / n;
         if changed > VIEW_CHANGE_FRACTION {
-            return Err(Error::InvalidArgument {
-                name: "burst".into(),
-                message: format!(
-                    "frame {} differs from frame 1 over {:.0} % of the image (by more than {} \
-                     grey levels of G + B, after a gain and offset): the frames are not of one \
-                     still camera (two cameras' frames mixed, the camera moved, or something \
-                     covered the view)",
-                    k + 1,
-                    changed * 100.0,
-                    VIEW_CHANGE_DN
-                ),
+            return Err(Error::ViewChanged {
+                frame: k + 1,
+                changed_percent: changed * 100.0,
+                dn: VIEW_CHANGE_DN,
             });
         }
     }

@@ -58,6 +58,9 @@ impl TwinWorld {
         e.used[cam] = true;
         let mut draw = e.draw;
         draw.noise_seed ^= (cam as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        if let Some(p) = &mut draw.passer_by {
+            p.shift_u_px = cam as f64 * self.cell.scene.passer_by.disparity_px;
+        }
         Ok(draw)
     }
 
