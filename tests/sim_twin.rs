@@ -34,6 +34,15 @@ fn burst_and_leds(
     (frames, draw, leds)
 }
 
+/// Poses (joint angles, deg) where the LED faces both cameras (at others the forearm or the
+/// nozzle hides it, as it would in the real cell).
+const LED_FACING_POSES_DEG: [[f64; 6]; 4] = [
+    [0.0, 20.0, 10.0, 0.0, 60.0, 0.0],
+    [-10.0, 20.0, 10.0, -20.0, 60.0, 0.0],
+    [10.0, 25.0, 5.0, 10.0, 60.0, 0.0],
+    [5.0, 10.0, 25.0, 0.0, 55.0, 30.0],
+];
+
 fn twin(seed: u64) -> Option<(CellRenderer, ChaCha8Rng)> {
     twin_with(seed, &[])
 }
@@ -63,18 +72,10 @@ fn detections_in_rendered_frames_match_the_true_models() {
     let Some((twin, _)) = twin(1) else {
         return;
     };
-    // Poses where the LED faces both cameras (at others the forearm or the nozzle hides it, as
-    // it would in the real cell).
-    let poses_deg = [
-        [0.0, 20.0, 10.0, 0.0, 60.0, 0.0],
-        [-10.0, 20.0, 10.0, -20.0, 60.0, 0.0],
-        [10.0, 25.0, 5.0, 10.0, 60.0, 0.0],
-        [5.0, 10.0, 25.0, 0.0, 55.0, 30.0],
-    ];
     let fixture = twin.nominal_bf_from_pf();
     let mut worst_led = 0.0f64;
     let mut worst_cue = 0.0f64;
-    for q_deg in poses_deg {
+    for q_deg in LED_FACING_POSES_DEG {
         let q = q_deg.map(f64::to_radians);
         let truth = twin.truth(&q, &fixture, None::<&mut ChaCha8Rng>).unwrap();
         for (i, cam) in twin.cameras.iter().enumerate() {
@@ -479,12 +480,6 @@ fn someone_walking_past_hides_what_is_behind_them_and_fakes_nothing() {
     let Some((twin, mut rng)) = twin_with(5, &[("passer_by.probability".into(), 1.0)]) else {
         return;
     };
-    let poses_deg = [
-        [0.0, 20.0, 10.0, 0.0, 60.0, 0.0],
-        [-10.0, 20.0, 10.0, -20.0, 60.0, 0.0],
-        [10.0, 25.0, 5.0, 10.0, 60.0, 0.0],
-        [5.0, 10.0, 25.0, 0.0, 55.0, 30.0],
-    ];
     let fixture = twin.nominal_bf_from_pf();
     let n = twin.scene.led.burst_frames;
     // What counts as covered: the shape within the LED's or a cue's image radius (about 2 and
@@ -495,7 +490,7 @@ fn someone_walking_past_hides_what_is_behind_them_and_fakes_nothing() {
     let (mut refused, mut clear_accepted) = (0, 0);
     let (mut cue_views, mut cue_hidden, mut cues_found_hidden, mut cues_found_clear) = (0, 0, 0, 0);
     let (mut worst_led, mut worst_cue) = (0.0f64, 0.0f64);
-    for q_deg in poses_deg {
+    for q_deg in LED_FACING_POSES_DEG {
         let q = q_deg.map(f64::to_radians);
         let truth = twin.truth(&q, &fixture, None::<&mut ChaCha8Rng>).unwrap();
         for (i, cam) in twin.cameras.iter().enumerate() {

@@ -27,6 +27,7 @@ use nalgebra::{Isometry3, Vector2, Vector3};
 
 pub use cell::{
     cues_in_burst, leds_in_burst, mean_of_tracks, CameraSetup, Cell, CellSetup, PathMove,
+    TRACK_OUTLIER_FLOOR_PX, TRACK_OUTLIER_SPREADS,
 };
 pub use config::{LocalModel, TeachConfig};
 pub use fixture_estimate::{estimate_fixture, level_fit, match_cues, rigid_fit, FixtureEstimate};
