@@ -63,13 +63,16 @@ fn the_serial_rehearsal_teaches_what_the_in_process_one_does() {
     // either way. (Before it did, the link's rounding shifted a few of the twin's settle
     // times by a 4 ms physics step, the bursts sampled the vibration at other instants, and
     // the taught tips differed by 0.036 mm.)
+    // A clean line: the client's wait (1 s) is far above any reply's time even with the
+    // suite's other tests loading both cores (at 100 ms a starved controller thread once
+    // answered late, and one request went twice).
     let local = rehearse(&options(RehearsalLink::InProcess, false), Box::new(|_| {})).unwrap();
-    let remote = rehearse(&options(serial("", 100), false), Box::new(|_| {})).unwrap();
+    let remote = rehearse(&options(serial("", 1000), false), Box::new(|_| {})).unwrap();
     let d = taught_difference_mm(&local, &remote);
     assert!(d < 0.01, "taught tips differ by {d:.4} mm");
     // And with the cameras still, as exactly.
     let local = rehearse(&options(RehearsalLink::InProcess, true), Box::new(|_| {})).unwrap();
-    let remote = rehearse(&options(serial("", 100), true), Box::new(|_| {})).unwrap();
+    let remote = rehearse(&options(serial("", 1000), true), Box::new(|_| {})).unwrap();
     assert!(taught_difference_mm(&local, &remote) < 0.01);
     assert!((local.summary.p95_error_mm - remote.summary.p95_error_mm).abs() < 0.01);
     let link = remote.link.as_ref().unwrap();
