@@ -9,6 +9,7 @@
 //! - [`client`]: stop-and-wait requests with retries, resynchronisation and reconnects;
 //! - [`serial_cell`]: the `Cell` over the client and a [`CameraSource`];
 //! - [`guarded_cell`]: the cell file's work zone and speed caps in front of any cell;
+//! - [`frame_pairing`]: the live cameras' frames paired into stereo sets by timestamp;
 //! - [`virtual_controller`] with [`faults`]: the protocol's server around an [`Executor`];
 //! - [`replay_controller`]: a recorded run's controller, to repeat the run offline;
 //! - [`cameras`]: replayed and (feature `v4l`) V4L2 cameras.
@@ -17,6 +18,7 @@ pub mod cameras;
 pub mod cell_file;
 pub mod client;
 pub mod faults;
+pub mod frame_pairing;
 pub mod guarded_cell;
 pub mod link;
 pub mod message;
@@ -31,6 +33,7 @@ pub use cameras::{record_burst, CameraSource, ReplayCameras};
 pub use cell_file::{CameraConfig, CameraKind, CellFile};
 pub use client::{ControllerClient, LinkStats, SharedLinkStats};
 pub use faults::{FaultInjector, FaultSpec};
+pub use frame_pairing::pair_by_timestamp;
 pub use guarded_cell::{GuardedCell, MoveLog};
 pub use link::{LinkConfig, Parity};
 pub use replay_controller::ReplayExecutor;
