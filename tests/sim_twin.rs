@@ -585,9 +585,9 @@ fn someone_walking_past_hides_what_is_behind_them_and_fakes_nothing() {
     // of 96 views, found in every view all the same (in the frames the shape left free: a
     // frame where its edge moved a cue is left out of the mean), within 0.146 px at worst
     // (0.51 px before that rule).
-    assert!(refused >= 10, "{refused} of {bursts} bursts refused");
+    assert!(refused >= 17, "{refused} of {bursts} bursts refused");
     assert!(
-        clear_accepted >= 4,
+        clear_accepted >= 5,
         "{clear_accepted} clear bursts accepted"
     );
     assert_eq!(
@@ -595,6 +595,6 @@ fn someone_walking_past_hides_what_is_behind_them_and_fakes_nothing() {
         "the LED missed in a clear burst"
     );
     assert!(worst_led <= 0.25, "LED {worst_led:.3} px");
-    assert!(cue_hidden >= 10 && cues_found_clear == cue_views - cue_hidden);
+    assert!(cue_hidden >= 24 && cues_found_clear == cue_views - cue_hidden);
     assert!(worst_cue <= 0.22, "cue {worst_cue:.3} px");
 }
