@@ -224,3 +224,41 @@ fn the_led_and_its_mirror_image_are_both_reported_and_nothing_else() {
     assert!(worst_led < 0.15, "{worst_led} px");
     assert!(worst_mirror < 0.5, "{worst_mirror} px");
 }
+
+/// A still highlight that just reaches full scale in the brightest frames of a flickering
+/// light (a white cue near the image centre, measured on the twin's rendered frames): a
+/// clipped sample is kept as it is (its light unknown), so the highlight's gain-corrected
+/// level jumps in exactly those frames, as far as 2 thresholds. It is not reported: its
+/// unclipped frames agree on a level that clips in the others. The LED still is, every time.
+#[test]
+fn a_highlight_that_clips_in_the_brightest_frames_is_not_an_led() {
+    let mut rng = ChaCha8Rng::seed_from_u64(29);
+    let mut worst: f64 = 0.0;
+    for t in 0..20 {
+        let (mut s, (u, v)) = scene(&mut rng, 700 + t);
+        let flicker = Flicker {
+            depth: 0.25,
+            mains_hz: 50.0,
+            fps: 15.0,
+            exposure_s: 0.002,
+            phase_rad: rng.random_range(0.0..std::f64::consts::TAU),
+        };
+        // Full scale reached only at the brightest frames' light, by 0–4 %.
+        let g_max = (0..10).map(|k| flicker.gain(k)).fold(0.0, f64::max);
+        let level = 255.0 / g_max * rng.random_range(1.0..1.04);
+        let (hu, hv) = ((u + 300.0) % 560.0 + 40.0, (v + 200.0) % 400.0 + 40.0);
+        s.discs
+            .push(Ellipse::circle(hu, hv, 9.0, [level, level, level]));
+        s.flicker = Some(flicker);
+        let frames = s.burst(10, 2.0, 800 + t);
+        let d = detect_leds(&refs(&frames), &LedOptions::default()).unwrap();
+        assert_eq!(
+            d.len(),
+            1,
+            "burst {t}: {d:?}; LED at ({u:.1}, {v:.1}), highlight at ({hu:.1}, {hv:.1}) of {level:.1}"
+        );
+        worst = worst.max(((d[0].uv.x - u).powi(2) + (d[0].uv.y - v).powi(2)).sqrt());
+    }
+    eprintln!("a highlight clipping in the brightest frames: the LED alone, within {worst:.3} px");
+    assert!(worst < 0.15, "{worst} px");
+}

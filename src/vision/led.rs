@@ -16,7 +16,10 @@
 //!    saturates while on or is on for part of a frame, on its rim, where the mean is steep but
 //!    its centre still varies more than motion explains.
 //!    And it must vary at least `min_peak_snr` thresholds at its peak (see
-//!    [`LedOptions::min_peak_snr`]).
+//!    [`LedOptions::min_peak_snr`]), and not be a still highlight that clips in the brightest
+//!    frames of a flickering light: one whose unclipped frames agree, gain divided out, on a
+//!    level bright enough to clip in the others (a blinking light's unclipped frames are its
+//!    off frames, far too dark).
 //! 5. Its centre is the centroid of the standard-deviation image over the component's box
 //!    grown by 2 px, weighted by `std − 2σ_noise` (clipped at 0). A pixel's deviation is
 //!    proportional to how much LED light it receives (on/off amplitude × √(p(1 − p))), so this
@@ -99,16 +102,53 @@ pub struct LedDetection {
 pub fn detect_leds(frames: &[&RgbImage], options: &LedOptions) -> Result<Vec<LedDetection>> {
     let stats = BurstStats::from_frames(frames)?;
     if !options.bayer {
-        return Ok(detect_leds_in_stats(&stats, options));
+        return Ok(detect_with_noise(
+            &stats,
+            Some(frames),
+            options,
+            stats.noise_std(),
+        ));
     }
     let noise = mosaic_noise_std(frames, &stats);
-    let mut found = detect_with_noise(&stats, options, noise);
+    let mut found = detect_with_noise(&stats, Some(frames), options, noise);
     for d in &mut found {
         if let Some(uv) = centre_on_mosaic(frames, &stats, d, noise) {
             d.uv = uv;
         }
     }
     Ok(found)
+}
+
+/// A clipped grey level: a channel at or above it has reached the sensor's full scale.
+const CLIPPED_DN: f64 = 250.0;
+
+/// Whether pixel `i` is a still highlight that clips under flickering light. Its brighter of
+/// G and B is clipped in some frames; in the others it is unclipped and, each frame's gain
+/// (`gains`) divided out, the same level `x` within 10 %; and `x` is bright enough to clip
+/// in each clipped frame (`x g_k ≥ 0.9 × full scale`). Such a highlight deviates over the
+/// burst only because it clips (the burst statistics keep a clipped sample as it is, its
+/// light unknown). A blinking light clips in its on frames and shows what is under it in
+/// its off frames, far too dark to clip.
+fn clipped_still_highlight(frames: &[&RgbImage], gains: &[f64], i: usize) -> bool {
+    let mut unclipped = Vec::with_capacity(frames.len());
+    let mut clipped_gains = Vec::with_capacity(frames.len());
+    for (f, g) in frames.iter().zip(gains) {
+        let p = &f.as_raw()[3 * i..3 * i + 3];
+        let top = p[1].max(p[2]) as f64;
+        if top >= CLIPPED_DN {
+            clipped_gains.push(*g);
+        } else {
+            unclipped.push(top / g.max(1e-6));
+        }
+    }
+    if clipped_gains.is_empty() || unclipped.is_empty() {
+        return false;
+    }
+    let (lo, hi) = unclipped
+        .iter()
+        .fold((f64::MAX, 0.0f64), |(lo, hi), x| (lo.min(*x), hi.max(*x)));
+    let x = unclipped.iter().sum::<f64>() / unclipped.len() as f64;
+    hi <= 1.1 * lo && clipped_gains.iter().all(|g| x * g >= 0.9 * CLIPPED_DN)
 }
 
 /// The standard deviation over the burst of pixel (u, v)'s own Bayer sample (its RGGB site's
@@ -201,13 +241,21 @@ fn centre_on_mosaic(
     (sw > 0.0).then(|| Vector2::new(su / sw, sv / sw))
 }
 
-/// [`detect_leds`] on accumulated statistics.
+/// [`detect_leds`] on accumulated statistics. Without the frames, a still highlight that
+/// clips under flickering light is told from a blinking light by its deviation alone
+/// ([`LedOptions::min_peak_snr`]), not by its darkest frame.
 pub fn detect_leds_in_stats(stats: &BurstStats, options: &LedOptions) -> Vec<LedDetection> {
-    detect_with_noise(stats, options, stats.noise_std())
+    detect_with_noise(stats, None, options, stats.noise_std())
 }
 
-/// [`detect_leds_in_stats`] with the sensor's noise `noise` (G + B grey levels) given.
-fn detect_with_noise(stats: &BurstStats, options: &LedOptions, noise: f32) -> Vec<LedDetection> {
+/// [`detect_leds_in_stats`] with the sensor's noise `noise` (G + B grey levels) given, and
+/// the frames when there are any.
+fn detect_with_noise(
+    stats: &BurstStats,
+    frames: Option<&[&RgbImage]>,
+    options: &LedOptions,
+    noise: f32,
+) -> Vec<LedDetection> {
     let (w, h) = (stats.width as usize, stats.height as usize);
     let threshold = (options.noise_factor * noise).max(options.min_threshold);
     // Candidate pixels and their bounding box.
@@ -237,6 +285,8 @@ fn detect_with_noise(stats: &BurstStats, options: &LedOptions, noise: f32) -> Ve
         box_: (usize, usize, usize, usize),
         max_mean: f32,
         peak_std: f32,
+        /// The pixel of the peak deviation.
+        peak_at: usize,
         /// The largest `std − max_motion_px · |∇ mean|` over its pixels: how much of its
         /// deviation motion cannot explain somewhere.
         unexplained: f32,
@@ -247,6 +297,7 @@ fn detect_with_noise(stats: &BurstStats, options: &LedOptions, noise: f32) -> Ve
             box_: (usize::MAX, usize::MAX, 0, 0),
             max_mean: 0.0,
             peak_std: 0.0,
+            peak_at: 0,
             unexplained: f32::MIN
         };
         n_labels + 1
@@ -264,7 +315,10 @@ fn detect_with_noise(stats: &BurstStats, options: &LedOptions, noise: f32) -> Ve
         );
         c.max_mean = c.max_mean.max(stats.mean_at(i));
         let sd = stats.std_at(i);
-        c.peak_std = c.peak_std.max(sd);
+        if sd > c.peak_std {
+            c.peak_std = sd;
+            c.peak_at = i;
+        }
         let m = |u: usize, v: usize| stats.mean_at(v * w + u);
         let gx = (m((u + 1).min(w - 1), v) - m(u.saturating_sub(1), v)) / 2.0;
         let gy = (m(u, (v + 1).min(h - 1)) - m(u, v.saturating_sub(1))) / 2.0;
@@ -287,6 +341,9 @@ fn detect_with_noise(stats: &BurstStats, options: &LedOptions, noise: f32) -> Ve
         }
         // A moving edge: the mean image's gradient explains the deviation at every pixel.
         if c.unexplained <= 0.0 {
+            continue;
+        }
+        if frames.is_some_and(|f| clipped_still_highlight(f, &stats.gains, c.peak_at)) {
             continue;
         }
         // Weighted moments over the box grown by 2 px.
