@@ -104,9 +104,10 @@ fn bayer_frames_are_refined_on_the_mosaic() {
 }
 
 /// Everything at once, made outside the detector: 25 % flicker aliased onto the blink, a
-/// flickering glare patch, the LED's mirror image blinking with it, an RGGB mosaic and bilinear
-/// demosaic. `detect led` (Bayer refinement on) finds the LED within 0.15 px in every burst,
-/// and reports nothing that is neither the LED nor its mirror image.
+/// flickering glare patch, the LED's mirror image blinking with it, a defocused lens (a blur
+/// circle of 0.5–2.5 px radius over the whole frame), an RGGB mosaic and bilinear demosaic.
+/// `detect led` (Bayer refinement on) finds the LED within 0.15 px in every burst (measured
+/// 0.068 px at worst), and reports nothing that is neither the LED nor its mirror image.
 #[test]
 fn flicker_glare_mirror_and_bayer_together() {
     let mut rng = ChaCha8Rng::seed_from_u64(23);
@@ -126,6 +127,7 @@ fn flicker_glare_mirror_and_bayer_together() {
             peak: rng.random_range(100.0..180.0),
         });
         s.add_glare_and_flicker(&mut rng, u, v, 0.25);
+        s.defocus_px = rng.random_range(0.5..2.5);
         let frames = through_bayer(&s.burst(10, 2.0, 950 + t));
         let refs: Vec<&RgbImage> = frames.iter().collect();
         let o = LedOptions {
@@ -150,6 +152,6 @@ fn flicker_glare_mirror_and_bayer_together() {
             "{what}"
         );
     }
-    eprintln!("flicker, glare, mirror image and Bayer: the LED within {worst:.3} px");
+    eprintln!("flicker, glare, mirror image, defocus and Bayer: the LED within {worst:.3} px");
     assert!(worst < 0.15, "{worst} px");
 }

@@ -66,7 +66,7 @@ fn uv(d: &[FiducialDetection]) -> Vec<(f64, f64)> {
 #[test]
 fn cue_centres_within_0_1_px_rms_and_at_least_as_exact_as_opencv() {
     // Measured 0.020 px RMS (seeded frames), OpenCV's 0.069 px.
-    ours_against_opencv(false, 0.03);
+    ours_against_opencv(false, 0.0, 0.03);
 }
 
 /// The same frames through an RGGB mosaic and bilinear demosaic (a one-chip colour camera):
@@ -74,12 +74,19 @@ fn cue_centres_within_0_1_px_rms_and_at_least_as_exact_as_opencv() {
 /// 2 px: its thresholded blobs break up on the demosaic's colour fringes).
 #[test]
 fn on_bayer_frames_too() {
-    ours_against_opencv(true, 0.035);
+    ours_against_opencv(true, 0.0, 0.035);
 }
 
-fn ours_against_opencv(bayer: bool, ours_max: f64) {
+/// Bayer frames from a defocused lens (a blur circle of 2 px radius: the cues' edges spread
+/// over about 4 px): measured 0.029 px RMS, OpenCV's 0.52 px on the same frames.
+#[test]
+fn on_bayer_defocused_frames_too() {
+    ours_against_opencv(true, 2.0, 0.045);
+}
+
+fn ours_against_opencv(bayer: bool, defocus_px: f64, ours_max: f64) {
     let dir = std::env::temp_dir().join(format!(
-        "teachless-fid-{}-{}",
+        "teachless-fid-{}-{}-{defocus_px}",
         std::process::id(),
         if bayer { "bayer" } else { "rgb" }
     ));
@@ -88,7 +95,7 @@ fn ours_against_opencv(bayer: bool, ours_max: f64) {
     let mut truths = Vec::new();
     let trials = 20;
     for t in 0..trials {
-        let (img, truth) = frame(t, |_, _| {});
+        let (img, truth) = frame(t, |s, _| s.defocus_px = defocus_px);
         let img = if bayer {
             teachless::vision::demosaic_bilinear(
                 &teachless::vision::mosaic_of(&img),

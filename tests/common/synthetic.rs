@@ -107,6 +107,10 @@ pub struct Scene2d {
     pub flicker: Option<Flicker>,
     /// Mirror images of the LEDs (blinking with them).
     pub mirrors: Vec<Mirror>,
+    /// Defocus: the radius (px) of the lens's blur circle, the same over the frame (0: in
+    /// focus). Everything the lens images (background, cues, the LED and its mirror image) is
+    /// spread over that disc before the sensor adds its noise.
+    pub defocus_px: f64,
 }
 
 /// Lamps on mains: light `1 + depth · sin(2π · 2 mains_hz · t + phase)`, seen by a camera
@@ -182,6 +186,7 @@ impl Scene2d {
             texture_seed,
             flicker: None,
             mirrors: Vec::new(),
+            defocus_px: 0.0,
         }
     }
 
@@ -271,8 +276,8 @@ impl Scene2d {
 
     /// A burst of `n` frames with Gaussian noise `sigma` (grey levels) per channel.
     pub fn burst(&self, n: usize, sigma: f64, seed: u64) -> Vec<RgbImage> {
-        let base = self.base();
-        let light = self.led_light();
+        let base = defocus(&self.base(), self.width, self.height, self.defocus_px);
+        let light = defocus(&self.led_light(), self.width, self.height, self.defocus_px);
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let noise = Normal::new(0.0, sigma.max(1e-12)).unwrap();
         (0..n)
@@ -316,6 +321,48 @@ pub fn on_fraction(k: f64, period: f64, phase: f64) -> f64 {
         })
         .count() as f64
         / steps as f64
+}
+
+/// A thin lens's defocus: `img` convolved with a uniform disc of `radius` px (the blur
+/// circle), each kernel weight the disc's area over that pixel (16 × 16 sub-samples), the
+/// kernel normalised; edges clamp. Radius 0 returns the image.
+pub fn defocus(img: &[[f64; 3]], w: usize, h: usize, radius: f64) -> Vec<[f64; 3]> {
+    if radius <= 0.0 {
+        return img.to_vec();
+    }
+    let r = radius.ceil() as i64 + 1;
+    let mut kernel = Vec::new();
+    for dy in -r..=r {
+        for dx in -r..=r {
+            let n = 16;
+            let inside = (0..n * n)
+                .filter(|i| {
+                    let x = dx as f64 - 0.5 + ((i % n) as f64 + 0.5) / n as f64;
+                    let y = dy as f64 - 0.5 + ((i / n) as f64 + 0.5) / n as f64;
+                    x * x + y * y <= radius * radius
+                })
+                .count();
+            if inside > 0 {
+                kernel.push((dx, dy, inside as f64));
+            }
+        }
+    }
+    let total: f64 = kernel.iter().map(|k| k.2).sum();
+    let mut out = vec![[0.0; 3]; w * h];
+    for v in 0..h as i64 {
+        for u in 0..w as i64 {
+            let mut acc = [0.0; 3];
+            for &(dx, dy, k) in &kernel {
+                let x = (u + dx).clamp(0, w as i64 - 1) as usize;
+                let y = (v + dy).clamp(0, h as i64 - 1) as usize;
+                for (a, s) in acc.iter_mut().zip(img[y * w + x]) {
+                    *a += k * s;
+                }
+            }
+            out[v as usize * w + u as usize] = acc.map(|a| a / total);
+        }
+    }
+    out
 }
 
 fn paint(img: &mut [[f64; 3]], w: usize, h: usize, e: &Ellipse, alpha: f64) {
