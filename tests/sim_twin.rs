@@ -8,7 +8,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use teachless::engine::cues_in_burst;
 use teachless::sim::{analytic_cues, analytic_led, on_fraction, CellRenderer, Scene};
-use teachless::vision::{detect_fiducials, detect_leds, FiducialOptions, LedOptions};
+use teachless::vision::{detect_fiducials, detect_leds, FiducialOptions, LedDetection, LedOptions};
 
 /// A burst of camera `cam` at `truth` (its start time and draws from `rng`), and the LED
 /// detector's findings in it as the twin's cameras deliver it (Bayer or not).
@@ -86,9 +86,20 @@ fn detections_in_rendered_frames_match_the_true_models() {
                 .map(|k| if k % 3 == 0 { &on } else { &off })
                 .collect();
             let leds = detect_leds(&burst, &LedOptions::default()).unwrap();
-            assert_eq!(leds.len(), 1, "{} at {q_deg:?}: {leds:?}", cam.name);
             let want = cam.true_model.project(&truth.led_bf).unwrap();
-            worst_led = worst_led.max((leds[0].uv - want).norm());
+            // The LED once, and otherwise only its mirror images (the frames show them).
+            let mirrors = twin.led_mirror_images(i, &truth).unwrap();
+            let (on_led, others): (Vec<&LedDetection>, Vec<&LedDetection>) =
+                leds.iter().partition(|d| (d.uv - want).norm() < 0.5);
+            assert_eq!(on_led.len(), 1, "{} at {q_deg:?}: {leds:?}", cam.name);
+            assert!(
+                others
+                    .iter()
+                    .all(|d| mirrors.iter().any(|m| (d.uv - m.uv_px).norm() < 0.5)),
+                "{} at {q_deg:?}: {leds:?}, mirror images {mirrors:?}",
+                cam.name
+            );
+            worst_led = worst_led.max((on_led[0].uv - want).norm());
             let cues = detect_fiducials(&off, &FiducialOptions::default());
             assert_eq!(cues.len(), 3, "{} at {q_deg:?}: {cues:?}", cam.name);
             for c in &truth.cues_bf {
@@ -102,8 +113,11 @@ fn detections_in_rendered_frames_match_the_true_models() {
         }
     }
     eprintln!("rendered vs true model: LED worst {worst_led:.3} px, cues worst {worst_cue:.3} px");
-    // Measured: LED 0.069 px, cues 0.073 px at worst.
-    assert!(worst_led < 0.11, "LED {worst_led} px");
+    // Measured: LED 0.129 px, cues 0.074 px at worst. The LED was 0.069 px before the lens
+    // (src/sim/optics.rs): its halo lifts the LED's graded rim into the clipped core, whose
+    // edge then falls on whole pixels (0.091 px with the halo alone; vignetting alone changes
+    // nothing; weighting the centroid away from the clipped core was tried: 0.21 px).
+    assert!(worst_led < 0.2, "LED {worst_led} px");
     assert!(worst_cue < 0.11, "cues {worst_cue} px");
 }
 
@@ -394,7 +408,8 @@ fn room_light_flicker_is_integrated_over_each_exposure() {
     );
     let refs: Vec<&image::RgbImage> = frames.iter().collect();
     let leds = detect_leds(&refs, &LedOptions::default()).unwrap();
-    assert_eq!(leds.len(), 1, "{leds:?}");
+    let mirrors = twin.led_mirror_images(0, &truth).unwrap();
+    assert_eq!(leds.len(), 1, "{leds:?}; mirror images {mirrors:?}");
     let e = (leds[0].uv - led).norm();
     eprintln!("LED under 25 % flicker: {e:.3} px from its true projection");
     assert!(e < 0.11, "{e} px");
@@ -406,9 +421,10 @@ fn room_light_flicker_is_integrated_over_each_exposure() {
 /// each camera sees the mirror image, and nothing else beside the LED. The analytic sensor
 /// reports a mirror image when its peak reaches `analytic.mirror_min_peak_dn`; the rendered
 /// detector's limit is not sharp (the blink phase moves the burst's mean, which must stand a
-/// threshold above the image's median): over these 30 views (the Bayer sensor on) the
-/// dimmest found is 111 grey levels, the brightest missed 141, none below 110 is found. The
-/// scene's 118 disagrees with the rendered findings in 4 of the 30 (measured); at most 7.
+/// threshold above the image's median): over these 30 views (the Bayer sensor and the lens's
+/// vignetting on; peaks as vignetted) the dimmest found is 102 grey levels, the brightest
+/// missed 122. The scene's 112 disagrees with the rendered findings in 4 of the 30
+/// (measured); at most 5.
 #[test]
 fn the_leds_mirror_image_is_found_where_the_truth_puts_it() {
     use teachless::engine::Engine;
@@ -436,7 +452,8 @@ fn the_leds_mirror_image_is_found_where_the_truth_puts_it() {
             let mirrors = twin.led_mirror_images(i, &truth).unwrap();
             let led = cam.true_model.project(&truth.led_bf).unwrap();
             for d in &leds {
-                let on_led = (d.uv - led).norm() < 0.3;
+                // The LED's detections reach 0.31 px here (noise, the saturated core's halo).
+                let on_led = (d.uv - led).norm() < 0.5;
                 let on_mirror = mirrors.iter().any(|m| (d.uv - m.uv_px).norm() < 0.5);
                 assert!(
                     on_led || on_mirror,

@@ -185,7 +185,10 @@ fn detect_led_refuses_a_burst_of_two_cameras() {
         .output()
         .unwrap();
     common::assert_fails_with(&o, "not of one");
-    common::assert_fails_with(&o, "frame 2 differs from frame 1 over");
+    // The right camera's frames differ from the left's over 24–36 % of the image (the lens
+    // vignettes; the flicker's phase decides): not every one alone passes the 25 % limit, but
+    // the burst is refused at the first that does not (docs/findings.md).
+    common::assert_fails_with(&o, "differs from frame 1 over");
     for cam in ["left", "right"] {
         let own: Vec<PathBuf> = (0..10).map(|k| frame(cam, k)).collect();
         let o = bin()

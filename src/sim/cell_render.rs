@@ -18,7 +18,7 @@ use super::distortion::DistortionMap;
 use super::gpu::OffscreenRenderer;
 use super::led_reflection::{add_mirror_image, glossy_facets, mirror_images, MirrorImage};
 use super::scene::Scene;
-use super::sensor::{compose_burst, BurstDraw};
+use super::sensor::{compose_burst, BurstDraw, LinearImage};
 use super::view::Drawable;
 use crate::camera::Cahvor;
 use crate::error::Result;
@@ -66,6 +66,8 @@ pub struct TwinCamera {
     /// Frames per second.
     pub fps: f64,
     render: Option<(DistortionMap, OffscreenRenderer)>,
+    /// The lens's relative illumination per sensor pixel (row-major), if it vignettes.
+    vignetting: Option<Vec<f32>>,
 }
 
 impl TwinCamera {
@@ -142,11 +144,18 @@ impl CellRenderer {
             } else {
                 None
             };
+            let vignetting = scene.optics.vignetting_map(
+                c.width,
+                c.height,
+                c.truth.focal_px,
+                c.truth.principal_px,
+            );
             cameras.push(TwinCamera {
                 name: c.name.clone(),
                 true_model,
                 fps: c.fps,
                 render,
+                vignetting,
             });
         }
         let sigma = scene.fixture.cue_print_sigma_m;
@@ -313,7 +322,9 @@ impl CellRenderer {
 
     /// Where camera `cam` sees the lit LED's mirror images at `truth` (on the plate's top and
     /// the part, brightest first; none on the matte cues): see [`crate::sim::mirror_images`].
-    /// Ground truth. Empty when the scene's LED has no `radiance_dn` or nothing is glossy.
+    /// Each image's `peak_dn` is what the camera records, the lens's vignetting at its place
+    /// included. Ground truth. Empty when the scene's LED has no `radiance_dn` or nothing is
+    /// glossy.
     pub fn led_mirror_images(&self, cam: usize, truth: &CellTruth) -> Result<Vec<MirrorImage>> {
         let s = &self.scene;
         if s.led.radiance_dn <= 0.0 {
@@ -342,32 +353,60 @@ impl CellRenderer {
         images.retain(|m| {
             m.uv_px.x >= 0.0 && m.uv_px.y >= 0.0 && m.uv_px.x <= w - 1.0 && m.uv_px.y <= h - 1.0
         });
+        if let Some(v) = &self.cameras[cam].vignetting {
+            let width = s.cameras[cam].width as usize;
+            for m in &mut images {
+                let (u, vv) = (m.uv_px.x.round() as usize, m.uv_px.y.round() as usize);
+                m.peak_dn *= v[vv * width + u] as f64;
+            }
+            images.sort_by(|a, b| b.peak_dn.total_cmp(&a.peak_dn));
+        }
         Ok(images)
     }
 
-    /// One noise-free frame of camera `cam` (LED on or off).
+    /// One noise-free frame of camera `cam` (LED on or off): what the lens forms
+    /// ([`Self::lens_images`]: vignetting, the LED's bloom and mirror images), rounded to 8-bit
+    /// grey levels.
     pub fn render_clean(&self, cam: usize, truth: &CellTruth, led_on: bool) -> Result<RgbImage> {
-        let (map, gpu) = self.cameras[cam].renderer()?;
-        let light = v3(&self.scene.lighting.direction).normalize();
-        let verts = map.view.vertices(&self.drawables(truth, led_on)?, &light);
-        let bg = self.scene.lighting.background_rgb.map(|x| x as f32);
-        Ok(map.apply(&gpu.render(&verts, bg)?))
+        let (off, on) = self.lens_images(cam, truth)?;
+        let img = if led_on { on } else { off };
+        let mut out = RgbImage::new(img.width, img.height);
+        for (o, x) in out.iter_mut().zip(&img.data) {
+            *o = (x.clamp(0.0, 255.0) + 0.5) as u8;
+        }
+        Ok(out)
     }
 
-    /// A burst of camera `cam` at `truth`: the LED-off view drawn whole, the LED-on view only
-    /// around the LED (nothing else differs), then blink, vibration and noise per frame.
+    /// A burst of camera `cam` at `truth`: the two images the lens forms ([`Self::lens_images`]),
+    /// then blink, vibration and noise per frame.
     pub fn render_burst(
         &self,
         cam: usize,
         truth: &CellTruth,
         draw: &BurstDraw,
     ) -> Result<Vec<RgbImage>> {
+        let (off, on) = self.lens_images(cam, truth)?;
+        Ok(compose_burst(
+            &off,
+            &on,
+            &self.scene,
+            self.cameras[cam].fps,
+            draw,
+        ))
+    }
+
+    /// The images the lens of camera `cam` forms at `truth`, LED off and LED on, in grey
+    /// levels before the sensor: the LED-off view drawn whole, the LED-on view only around the
+    /// LED (nothing else differs) with the halo of the LED's true brightness
+    /// ([`OpticsSpec::add_bloom`](super::OpticsSpec::add_bloom)) and its mirror images added,
+    /// both dimmed by the lens's vignetting.
+    fn lens_images(&self, cam: usize, truth: &CellTruth) -> Result<(LinearImage, LinearImage)> {
         let c = &self.cameras[cam];
         let (map, gpu) = c.renderer()?;
         let light = v3(&self.scene.lighting.direction).normalize();
         let bg = self.scene.lighting.background_rgb.map(|x| x as f32);
         let off_verts = map.view.vertices(&self.drawables(truth, false)?, &light);
-        let off = map.apply_linear(&gpu.render(&off_verts, bg)?);
+        let mut off = map.apply_linear(&gpu.render(&off_verts, bg)?);
         let mut on = off.clone();
         if let Some(uv) = c.true_model.project(&truth.led_bf) {
             // The LED's image: its radius in px plus the 2 × 2 sub-pixel footprint and a margin.
@@ -398,13 +437,24 @@ impl CellRenderer {
                 let on_verts = map.view.vertices(&self.drawables(truth, true)?, &light);
                 let region = gpu.render_region(&on_verts, bg, rrect)?;
                 map.apply_linear_region(&region, (rrect.0, rrect.1), rect, &mut on);
+                let led = &self.scene.led;
+                self.scene
+                    .optics
+                    .add_bloom(&off, &mut on, rect, &led.on_rgb, led.radiance_dn);
             }
         }
+        if let Some(v) = &c.vignetting {
+            for img in [&mut off, &mut on] {
+                for (px, g) in img.data.chunks_exact_mut(3).zip(v) {
+                    px.iter_mut().for_each(|x| *x *= g);
+                }
+            }
+        }
+        // Their peaks are as recorded, vignetting included.
         for m in self.led_mirror_images(cam, truth)? {
             add_mirror_image(&mut on, &m, &self.scene.led.on_rgb);
         }
-        let s = &self.scene;
-        Ok(compose_burst(&off, &on, s, c.fps, draw))
+        Ok((off, on))
     }
 
     /// Random per-burst draws (blink phase, vibration phases, noise seed) from `rng`; whether

@@ -10,6 +10,7 @@ mod gpu;
 mod led_reflection;
 mod mesh;
 mod occlusion;
+mod optics;
 mod passer_by;
 mod physics;
 mod scene;
@@ -37,6 +38,7 @@ pub use led_reflection::{
 };
 pub use mesh::{load_mesh, triangles, Triangle};
 pub use occlusion::line_of_sight_blocked;
+pub use optics::OpticsSpec;
 pub use passer_by::{Crossing, PasserBySpec};
 pub use physics::{settle_fixture, InkDot, PartSurface, SettledFixture};
 pub use scene::{

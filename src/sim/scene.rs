@@ -18,6 +18,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use serde::Deserialize;
 
 use super::arm_dynamics::ServoSpec;
+use super::optics::OpticsSpec;
 use super::passer_by::PasserBySpec;
 use super::scene_document::{
     apply_overrides, merged_with_design, scene_digest, with_teach_defaults,
@@ -65,6 +66,10 @@ pub struct Scene {
     /// optional; by default nobody).
     #[serde(default)]
     pub passer_by: PasserBySpec,
+    /// The cameras' lens: vignetting and the LED's bloom (`[optics]`, every key optional; by
+    /// default an ideal lens).
+    #[serde(default)]
+    pub optics: OpticsSpec,
     /// The engine's parameters (`[teach]`; every key optional, see [`TeachConfig`]).
     #[serde(default)]
     pub teach: TeachConfig,
@@ -515,6 +520,7 @@ impl Scene {
                 mirror_min_peak_dn: default_mirror_min_peak_dn(),
             },
             passer_by: PasserBySpec::default(),
+            optics: OpticsSpec::default(),
             teach: d.teach.clone(),
             targets: d.targets.clone(),
             path: d.path.clone(),
@@ -681,6 +687,7 @@ impl Scene {
             0.0,
             10.0,
         )?;
-        self.passer_by.validate()
+        self.passer_by.validate()?;
+        self.optics.validate()
     }
 }

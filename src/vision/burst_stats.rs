@@ -136,8 +136,9 @@ fn above_portable(
 /// Grey levels of `G + B` by which a pixel of a frame may differ from the burst's first frame
 /// (after the frame's gain and offset are fitted to it) and still count as the same view.
 /// Sensor noise of a usable camera is far below (the twin's: about 5 grey levels RMS frame
-/// to frame); the other camera's view of the twin's cell differs by more over 34 % of the
-/// image (tests/vision_cli.rs, docs/findings.md).
+/// to frame); the other camera's view of the twin's cell differs by more over 24–36 % of the
+/// image, depending on the flicker's phase (32 % in steady light; tests/vision_cli.rs,
+/// docs/findings.md).
 pub const VIEW_CHANGE_DN: f64 = 24.0;
 
 /// The fraction of the image over which a frame may differ from the first by more than
