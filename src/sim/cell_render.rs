@@ -6,7 +6,8 @@
 //! ([`DistortionMap`]): robot links from the URDF's visual geometry, the table, the fixture
 //! plate, the white cues (flat discs) and the LED (an emissive dome when on). A burst needs two
 //! renders per camera (LED on, LED off), the lit LED's mirror images on glossy surfaces added
-//! to the LED-on one ([`crate::sim::mirror_images`]); blink, vibration and noise are per frame
+//! to the LED-on one ([`crate::sim::mirror_images`]), both through the lens (vignetting and
+//! the LED's bloom: [`crate::sim::OpticsSpec`]); blink, vibration and noise are per frame
 //! ([`compose_burst`]). Ground truth lives here, on the twin's own types, for studies and
 //! tests; the engine never sees it.
 
