@@ -365,9 +365,9 @@ impl CellRenderer {
         Ok(images)
     }
 
-    /// One noise-free frame of camera `cam` (LED on or off): what the lens forms
-    /// ([`Self::lens_images`]: vignetting, the LED's bloom and mirror images), rounded to 8-bit
-    /// grey levels.
+    /// One noise-free frame of camera `cam` (LED on or off): what the lens forms (the LED's
+    /// mirror images and bloom, vignetting: [`crate::sim::OpticsSpec`]), rounded to 8-bit grey
+    /// levels.
     pub fn render_clean(&self, cam: usize, truth: &CellTruth, led_on: bool) -> Result<RgbImage> {
         let (off, on) = self.lens_images(cam, truth)?;
         let img = if led_on { on } else { off };
@@ -378,8 +378,8 @@ impl CellRenderer {
         Ok(out)
     }
 
-    /// A burst of camera `cam` at `truth`: the two images the lens forms ([`Self::lens_images`]),
-    /// then blink, vibration and noise per frame.
+    /// A burst of camera `cam` at `truth`: the two images the lens forms (LED off, LED on;
+    /// as in [`CellRenderer::render_clean`]), then blink, vibration and noise per frame.
     pub fn render_burst(
         &self,
         cam: usize,
