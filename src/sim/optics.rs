@@ -111,8 +111,8 @@ impl OpticsSpec {
     /// full-scale LED's) and the halo spreads that share of the LED's true light. The core
     /// itself stays as rendered (full scale where the disc covers the pixel, graded at its
     /// edge): drawn at the true brightness, every pixel the disc touches would clip, and the
-    /// render's 2 × 2 supersampling places that edge only to a quarter pixel (measured: the
-    /// LED's centre 0.30 px off, against 0.1 px graded).
+    /// render's 2 × 2 supersampling places that edge only to a quarter pixel (tried: in a
+    /// noisy burst at the home pose the LED's centre moved to 0.30 px from its projection).
     pub fn add_bloom(
         &self,
         off: &LinearImage,
