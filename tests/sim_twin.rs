@@ -453,7 +453,7 @@ fn the_leds_mirror_image_is_found_where_the_truth_puts_it() {
             let led = cam.true_model.project(&truth.led_bf).unwrap();
             for d in &leds {
                 // The LED's detections reach 0.31 px here (noise, the saturated core's halo).
-                let on_led = (d.uv - led).norm() < 0.5;
+                let on_led = (d.uv - led).norm() < 0.45;
                 let on_mirror = mirrors.iter().any(|m| (d.uv - m.uv_px).norm() < 0.5);
                 assert!(
                     on_led || on_mirror,

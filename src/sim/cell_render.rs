@@ -370,12 +370,7 @@ impl CellRenderer {
     /// levels.
     pub fn render_clean(&self, cam: usize, truth: &CellTruth, led_on: bool) -> Result<RgbImage> {
         let (off, on) = self.lens_images(cam, truth)?;
-        let img = if led_on { on } else { off };
-        let mut out = RgbImage::new(img.width, img.height);
-        for (o, x) in out.iter_mut().zip(&img.data) {
-            *o = (x.clamp(0.0, 255.0) + 0.5) as u8;
-        }
-        Ok(out)
+        Ok(if led_on { on } else { off }.to_rgb8())
     }
 
     /// A burst of camera `cam` at `truth`: the two images the lens forms (LED off, LED on;

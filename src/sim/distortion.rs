@@ -160,12 +160,7 @@ impl DistortionMap {
 
     /// The sensor image: each pixel the mean of its four sub-pixel samples of `render`.
     pub fn apply(&self, render: &RgbImage) -> RgbImage {
-        let lin = self.apply_linear(render);
-        let mut out = RgbImage::new(self.width, self.height);
-        for (o, x) in out.iter_mut().zip(&lin.data) {
-            *o = (x.clamp(0.0, 255.0) + 0.5) as u8;
-        }
-        out
+        self.apply_linear(render).to_rgb8()
     }
 
     /// As [`DistortionMap::apply`], unrounded (grey levels as floats), for the sensor model.

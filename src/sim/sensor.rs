@@ -38,6 +38,17 @@ pub struct LinearImage {
     pub data: Vec<f32>,
 }
 
+impl LinearImage {
+    /// The image in 8-bit grey levels: each value clamped to 0..255 and rounded (half up).
+    pub fn to_rgb8(&self) -> RgbImage {
+        let mut out = RgbImage::new(self.width, self.height);
+        for (o, x) in out.iter_mut().zip(&self.data) {
+            *o = (x.clamp(0.0, 255.0) + 0.5) as u8;
+        }
+        out
+    }
+}
+
 fn normal_table() -> &'static [f32] {
     static TABLE: std::sync::OnceLock<Vec<f32>> = std::sync::OnceLock::new();
     TABLE.get_or_init(|| {
