@@ -146,7 +146,7 @@ impl OpticsSpec {
                     continue;
                 }
                 let share = ((b - a) / (full - a).max(1.0)).min(1.0);
-                light.push((u as f64, v as f64, on_rgb.map(|c| share * radiance_dn * c)));
+                light.push((u, v, on_rgb.map(|c| share * radiance_dn * c)));
             }
         }
         if light.is_empty() {
@@ -165,12 +165,16 @@ impl OpticsSpec {
             (u1 as i64 + reach).min(on.width as i64) as usize,
             (v1 as i64 + reach).min(on.height as i64) as usize,
         );
+        // Pixels sit on whole offsets, so the Gaussian is a product of one table per axis.
+        let span = (bu1 - bu0).max(bv1 - bv0);
+        let g1: Vec<f64> = (0..span)
+            .map(|k| (-((k * k) as f64) / (2.0 * s * s)).exp())
+            .collect();
         for v in bv0..bv1 {
             for u in bu0..bu1 {
                 let mut acc = [0f64; 3];
                 for (x, y, px) in &light {
-                    let d2 = (u as f64 - x).powi(2) + (v as f64 - y).powi(2);
-                    let g = norm * (-d2 / (2.0 * s * s)).exp();
+                    let g = norm * g1[u.abs_diff(*x)] * g1[v.abs_diff(*y)];
                     for (a, p) in acc.iter_mut().zip(px) {
                         *a += g * p;
                     }
