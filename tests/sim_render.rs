@@ -8,7 +8,7 @@ mod common;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector2, Vector3};
 use teachless::camera::Cahvor;
 use teachless::robot::Shape;
-use teachless::sim::{DistortionMap, Drawable, OffscreenRenderer};
+use teachless::sim::{DistortionMap, Drawable, Lamp, OffscreenRenderer};
 use teachless::vision::{detect_fiducials, detect_leds, FiducialOptions, LedOptions};
 
 /// A disc of radius `r` (m) at `p`, facing the camera centre `c`.
@@ -24,6 +24,7 @@ fn disc_facing(p: Vector3<f64>, c: Vector3<f64>, r: f64) -> Drawable {
         bf_from_shape: Isometry3::from_parts(Translation3::from(p), rot),
         rgb: [0.93, 0.93, 0.92],
         emissive: false,
+        gloss: None,
     }
 }
 
@@ -38,6 +39,7 @@ fn backdrop(model: &Cahvor) -> Drawable {
         bf_from_shape: Isometry3::from_parts(Translation3::from(p), rot),
         rgb: [0.25, 0.25, 0.27],
         emissive: false,
+        gloss: None,
     }
 }
 
@@ -63,7 +65,10 @@ fn rendered_discs_and_led_are_where_the_true_model_projects_them() {
         return;
     };
     eprintln!("adapter: {}", gpu.adapter_name);
-    let light = Vector3::new(0.3, -0.2, 1.0).normalize();
+    let light = Lamp {
+        towards_bf: Vector3::new(0.3, -0.2, 1.0).normalize(),
+        glare: 1.0,
+    };
 
     // Discs at the centre and towards the four corners, 1.2 m away, radius 10 mm.
     let pixels = [
@@ -119,6 +124,7 @@ fn rendered_discs_and_led_are_where_the_true_model_projects_them() {
             [0.05, 0.12, 0.12]
         },
         emissive: on,
+        gloss: None,
     };
     let frames: Vec<_> = [true, false]
         .iter()
@@ -155,4 +161,96 @@ fn without_an_adapter_the_error_is_clear() {
     assert!(matches!(e, teachless::Error::NoGraphicsAdapter(_)), "{m}");
     assert!(m.contains("analytic sensor") && m.contains("Mesa"), "{m}");
     assert!(OffscreenRenderer::new(0, 10).is_err());
+}
+
+/// The lamp's highlight on a glossy plate, as the fragment shader computes it, against the
+/// published microfacet formulas evaluated here in f64: GGX's normal distribution
+/// `D = α² / (π ((n·h)² (α² − 1) + 1)²)` (Walter et al. 2007, eq. 33), the height-correlated
+/// Smith visibility `V = ½ / (n·l √((n·v)² (1 − α²) + α²) + n·v √((n·l)² (1 − α²) + α²))`
+/// (Heitz 2014, eq. 99, divided by `4 n·l n·v`) and Schlick's Fresnel (1994). On the axis
+/// (`v = l = n`) it is the closed form `D V = 1 / (4 π α²)`: with the lamp's irradiance
+/// `0.65 π` (what the Lambert term implies) the highlight there adds `0.65 F0 / (4 α²)` of full
+/// scale, 26.5 grey levels for F0 0.04 and roughness 0.5.
+#[test]
+fn a_glossy_plate_shows_the_lamps_ggx_highlight() {
+    use teachless::camera::Intrinsics;
+    use teachless::sim::{Gloss, PinholeView};
+    let view = PinholeView {
+        k: Intrinsics {
+            fx: 800.0,
+            fy: 800.0,
+            cx: 320.0,
+            cy: 240.0,
+        },
+        width: 640,
+        height: 480,
+        camera_from_world: Isometry3::identity(),
+    };
+    let Ok(gpu) = OffscreenRenderer::new(640, 480) else {
+        assert!(std::env::var_os("CI").is_none(), "no adapter on CI");
+        eprintln!("note: no graphics adapter; skipping the highlight test");
+        return;
+    };
+    let (roughness, f0, rgb) = (0.5, 0.04, 0.3);
+    let plate = |gloss| Drawable {
+        shape: Shape::Box {
+            size: Vector3::new(2.0, 2.0, 0.01),
+        },
+        bf_from_shape: Isometry3::translation(0.0, 0.0, 1.0),
+        rgb: [rgb; 3],
+        emissive: false,
+        gloss,
+    };
+    // The lamp behind the camera, on its axis: the plate faces it (n · l = 1 everywhere).
+    let lamp = Lamp {
+        towards_bf: -Vector3::z(),
+        glare: 1.0,
+    };
+    let gloss = Gloss { f0, roughness };
+    let render = |d: Drawable| gpu.render(&view.vertices(&[d], &lamp), [0.0; 3]).unwrap();
+    let (glossy, matte) = (render(plate(Some(gloss))), render(plate(None)));
+    let a = roughness * roughness;
+    let a2 = a * a;
+    let expected_dn = |u: u32, v: u32| {
+        // The plate's point seen at pixel (u, v), its direction towards the camera.
+        let ray = Vector3::new((u as f64 - 320.0) / 800.0, (v as f64 - 240.0) / 800.0, 1.0);
+        let (n, l, w) = (-Vector3::z(), -Vector3::z(), -ray.normalize());
+        let h = (l + w).normalize();
+        let (nl, nv, nh) = (n.dot(&l), n.dot(&w), n.dot(&h));
+        let d = a2 / (std::f64::consts::PI * (nh * nh * (a2 - 1.0) + 1.0).powi(2));
+        let vis = 0.5
+            / (nl * (nv * nv * (1.0 - a2) + a2).sqrt() + nv * (nl * nl * (1.0 - a2) + a2).sqrt());
+        let f = f0 + (1.0 - f0) * (1.0 - w.dot(&h)).powi(5);
+        255.0 * (rgb + d * vis * f * nl * 0.65 * std::f64::consts::PI)
+    };
+    assert!((expected_dn(320, 240) - 255.0 * (rgb + 0.65 * f0 / (4.0 * a2))).abs() < 1e-9);
+    let mut worst = 0.0f64;
+    for (u, v) in [
+        (320, 240),
+        (470, 240),
+        (620, 240),
+        (320, 20),
+        (40, 460),
+        (600, 100),
+    ] {
+        let got = glossy.get_pixel(u, v)[1] as f64;
+        let e = got - expected_dn(u, v);
+        eprintln!(
+            "highlight at ({u}, {v}): {got} DN, expected {:.2} (matte {})",
+            expected_dn(u, v),
+            matte.get_pixel(u, v)[1]
+        );
+        worst = worst.max(e.abs());
+        assert!((matte.get_pixel(u, v)[1] as f64 - 255.0 * rgb).abs() <= 1.0);
+    }
+    // The 8-bit target rounds: within a grey level of the formula everywhere.
+    assert!(worst <= 1.0, "worst {worst} DN off the formula");
+    // No highlight without glare.
+    let dark = gpu
+        .render(
+            &view.vertices(&[plate(Some(gloss))], &Lamp { glare: 0.0, ..lamp }),
+            [0.0; 3],
+        )
+        .unwrap();
+    assert!(dark == matte);
 }

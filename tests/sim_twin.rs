@@ -298,15 +298,24 @@ fn analytic_sensor_matches_rendered_detections() {
             n_led += 1.0;
             // The cues as the engine measures them: the mean over the burst's frames.
             let cues = cues_in_burst(&frames);
-            for a in analytic_cues(
+            // A partly covered cue is measured on its own (below).
+            let covered = truth.cue_cover.map(|c| c.cue);
+            for (k, a) in analytic_cues(
                 &exact,
                 i,
                 &cam.true_model,
                 &truth.bf_from_pf,
                 &truth.cues_bf,
+                None,
                 &draw,
                 &mut rng,
-            ) {
+            )
+            .into_iter()
+            .enumerate()
+            {
+                if covered == Some(k) {
+                    continue;
+                }
                 let a = a.unwrap();
                 let e = cues
                     .iter()
@@ -494,7 +503,12 @@ fn the_leds_mirror_image_is_found_where_the_truth_puts_it() {
 /// edge.
 #[test]
 fn someone_walking_past_hides_what_is_behind_them_and_fakes_nothing() {
-    let Some((twin, mut rng)) = twin_with(5, &[("passer_by.probability".into(), 1.0)]) else {
+    // The passer-by alone: no glue on the cues (measured on its own below).
+    let only = [
+        ("passer_by.probability".into(), 1.0),
+        ("cue_cover.probability".into(), 0.0),
+    ];
+    let Some((twin, mut rng)) = twin_with(5, &only) else {
         return;
     };
     let fixture = twin.nominal_bf_from_pf();
@@ -614,4 +628,101 @@ fn someone_walking_past_hides_what_is_behind_them_and_fakes_nothing() {
     assert!(worst_led <= 0.25, "LED {worst_led:.3} px");
     assert!(cue_hidden >= 24 && cues_found_clear == cue_views - cue_hidden);
     assert!(worst_cue <= 0.22, "cue {worst_cue:.3} px");
+}
+
+/// A drop of glue over a cue's rim (`[cue_cover]`): the engine's cue measurement (the mean of
+/// the burst's detections) finds the covered cue where its disc is, its bitten edge left out
+/// of the fit, or not at all; the clean cues as ever.
+#[test]
+fn a_partly_covered_cue_is_found_at_its_centre_or_not_at_all() {
+    let always = [("cue_cover.probability".to_string(), 1.0)];
+    let Some((twin, mut rng)) = twin_with(5, &always) else {
+        return;
+    };
+    let mut exact = twin.scene.clone();
+    exact.analytic.cue_sigma_px = 0.0;
+    exact.analytic.covered_cue_sigma_px = Some(0.0);
+    exact.analytic.covered_cue_miss_rate = 0.0;
+    let q = twin.scene.robot.home_joints_deg.map(f64::to_radians);
+    let (mut covered, mut missed, mut worst_covered, mut worst_clean) = (0, 0, 0.0f64, 0.0f64);
+    let mut spurious = 0;
+    let mut errs = Vec::new();
+    for _ in 0..20 {
+        let fixture = twin.random_bf_from_pf(&mut rng);
+        let truth = twin.truth(&q, &fixture, Some(&mut rng)).unwrap();
+        let cover = truth.cue_cover.expect("every placement covered");
+        for (i, cam) in twin.cameras.iter().enumerate() {
+            let (frames, draw, _) = burst_and_leds(&twin, i, &truth, &mut rng);
+            let cues = cues_in_burst(&frames);
+            let want = analytic_cues(
+                &exact,
+                i,
+                &cam.true_model,
+                &truth.bf_from_pf,
+                &truth.cues_bf,
+                None,
+                &draw,
+                &mut rng,
+            );
+            spurious += cues
+                .iter()
+                .filter(|d| want.iter().flatten().all(|a| (*d - a).norm() > 5.0))
+                .count();
+            for (k, a) in want.iter().enumerate() {
+                let a = a.unwrap();
+                let e = cues
+                    .iter()
+                    .map(|d| (d - a).norm())
+                    .fold(f64::INFINITY, f64::min);
+                assert!(
+                    !(1.0..5.0).contains(&e),
+                    "a cue measured {e:.2} px off (covered: {})",
+                    k == cover.cue
+                );
+                if k == cover.cue {
+                    covered += 1;
+                    if e > 1.0 {
+                        missed += 1;
+                    } else {
+                        worst_covered = worst_covered.max(e);
+                        errs.push(e);
+                    }
+                } else {
+                    worst_clean = worst_clean.max(e);
+                }
+            }
+        }
+    }
+    errs.sort_by(f64::total_cmp);
+    let median = errs[errs.len() / 2];
+    let rms = (errs.iter().map(|e| e * e).sum::<f64>() / errs.len() as f64 / 2.0).sqrt();
+    let miss_rate = missed as f64 / covered as f64;
+    eprintln!(
+        "covered cue: {covered} views, not found in {missed}, found at worst {worst_covered:.3} px, median {median:.3}, {rms:.4} px per coordinate; clean cues worst {worst_clean:.3} px; {spurious} spurious cues"
+    );
+    // Measured (seed 5, 20 placements × 2 cameras): not found in 4 of 40 views, found within
+    // 0.476 px at worst (median 0.117); the clean cues 0.163 px. Before the detector's arcs
+    // (`consensus_ellipse`) the worst was 0.98 px. Nothing is found 1–5 px from a cue, nothing
+    // where no cue is.
+    assert_eq!(covered, 40);
+    assert!(missed <= 8, "covered cue not found in {missed} of 40 views");
+    assert!(
+        worst_covered < 0.72,
+        "covered cue found {worst_covered} px off"
+    );
+    assert!(median < 0.18, "covered cue median {median} px");
+    assert!(worst_clean < 0.25, "clean cues {worst_clean} px");
+    assert_eq!(spurious, 0);
+    // The analytic sensor's covered cue follows (within 25 %: 36 found cues, a heavy tail).
+    let a = &twin.scene.analytic;
+    let sigma = a.covered_cue_sigma_px.unwrap_or(a.cue_sigma_px);
+    assert!(
+        (rms / sigma - 1.0).abs() <= 0.25,
+        "covered cue {rms:.4} px per coordinate on rendered frames, the analytic sensor {sigma}"
+    );
+    assert!(
+        (miss_rate - a.covered_cue_miss_rate).abs() <= 0.05,
+        "covered cue missed in {miss_rate:.3} of views, the analytic sensor {}",
+        a.covered_cue_miss_rate
+    );
 }

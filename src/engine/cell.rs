@@ -126,21 +126,60 @@ pub fn leds_in_burst(frames: &[RgbImage], bayer: bool) -> Result<Vec<Vector2<f64
     Ok(detect_leds(&refs, &options)?.iter().map(|d| d.uv).collect())
 }
 
+/// A frame's detection of a cue less confident than this share of the same cue's most confident
+/// detection in the burst is left out of its mean: the cue looked worse in that frame than in
+/// another — an edge passing over part of it (a passer-by) bites its outline, costing dip
+/// directions and rim points, and moves the fitted ellipse by tenths of a pixel, too little for
+/// [`TRACK_OUTLIER_FLOOR_PX`] to catch. A cue covered alike in every frame (glue on it) keeps
+/// them all. Measured on the default scene: a cue half hidden by a passer-by's edge in one frame
+/// 0.36 (0.87 px off), in the others 0.85.
+pub const CUE_CONFIDENCE_SHARE: f64 = 0.5;
+
 /// The cues in a burst (px): the fiducial detector on every third frame (the cues are
 /// still; the LED's blink does not matter), each cue the mean of its detections, which
-/// averages sensor noise and vibration. Most often detected first.
+/// averages sensor noise and vibration; detections much less confident than the same cue's
+/// best are left out ([`CUE_CONFIDENCE_SHARE`]). Most often detected first.
 pub fn cues_in_burst(frames: &[RgbImage]) -> Vec<Vector2<f64>> {
-    let per_frame: Vec<Vec<Vector2<f64>>> = frames
+    let per_frame: Vec<Vec<(Vector2<f64>, f64)>> = frames
         .iter()
         .step_by(3)
         .map(|f| {
             detect_fiducials(f, &FiducialOptions::default())
                 .iter()
-                .map(|d| d.uv)
+                .map(|d| (d.uv, d.confidence))
                 .collect()
         })
         .collect();
-    mean_of_tracks(&per_frame, CUE_MATCH_PX)
+    mean_of_tracks(
+        &confident_detections(&per_frame, CUE_MATCH_PX),
+        CUE_MATCH_PX,
+    )
+}
+
+/// Each frame's detections (px, with their confidence) without those less confident than
+/// [`CUE_CONFIDENCE_SHARE`] of the most confident detection within `match_px` in any frame of
+/// the burst.
+pub fn confident_detections(
+    per_frame: &[Vec<(Vector2<f64>, f64)>],
+    match_px: f64,
+) -> Vec<Vec<Vector2<f64>>> {
+    let best_near = |uv: &Vector2<f64>| {
+        per_frame
+            .iter()
+            .flatten()
+            .filter(|(p, _)| (p - uv).norm() < match_px)
+            .map(|(_, c)| *c)
+            .fold(0.0, f64::max)
+    };
+    per_frame
+        .iter()
+        .map(|f| {
+            f.iter()
+                .filter(|(uv, c)| *c >= CUE_CONFIDENCE_SHARE * best_near(uv))
+                .map(|(uv, _)| *uv)
+                .collect()
+        })
+        .collect()
 }
 
 /// What the user measured about one camera: its name, image size and NOMINAL pinhole (pose in
@@ -272,5 +311,24 @@ mod tests {
             .collect();
         let m = mean_of_tracks(&wide, 2.0);
         assert!((m[0].x - 50.04).abs() < 1e-9, "{m:?}");
+    }
+
+    #[test]
+    fn a_frame_where_a_cue_looked_much_worse_is_left_out() {
+        // The passer-by case measured on the default scene: one frame's cue at confidence
+        // 0.36, 0.87 px off, the others at 0.85; a second cue glued over, alike in every frame
+        // (0.21, 0.20, 0.22, 0.19): all of it kept.
+        let frames = vec![
+            vec![(v(100.8, 50.3), 0.36), (v(300.0, 80.0), 0.21)],
+            vec![(v(100.0, 50.0), 0.85), (v(300.1, 80.0), 0.20)],
+            vec![(v(100.1, 50.0), 0.86), (v(300.0, 80.1), 0.22)],
+            vec![(v(99.9, 50.0), 0.85), (v(299.9, 80.0), 0.19)],
+        ];
+        let kept = confident_detections(&frames, CUE_MATCH_PX);
+        assert_eq!(kept[0], vec![v(300.0, 80.0)]);
+        assert!(kept[1..].iter().all(|f| f.len() == 2));
+        let means = mean_of_tracks(&kept, CUE_MATCH_PX);
+        let first = means.iter().find(|m| m.x < 200.0).unwrap();
+        assert!((first - v(100.0, 50.0)).norm() < 1e-9, "{first:?}");
     }
 }

@@ -26,8 +26,8 @@ mod vision_counts;
 use nalgebra::{Isometry3, Vector2, Vector3};
 
 pub use cell::{
-    cues_in_burst, leds_in_burst, mean_of_tracks, CameraSetup, Cell, CellSetup, PathMove,
-    TRACK_OUTLIER_FLOOR_PX, TRACK_OUTLIER_SPREADS,
+    confident_detections, cues_in_burst, leds_in_burst, mean_of_tracks, CameraSetup, Cell,
+    CellSetup, PathMove, CUE_CONFIDENCE_SHARE, TRACK_OUTLIER_FLOOR_PX, TRACK_OUTLIER_SPREADS,
 };
 pub use config::{LocalModel, TeachConfig};
 pub use fixture_estimate::{estimate_fixture, level_fit, match_cues, rigid_fit, FixtureEstimate};
@@ -93,6 +93,12 @@ impl std::fmt::Debug for Engine {
             .finish()
     }
 }
+
+/// Bursts of a camera the engine takes, at most, where it needs every cue in one look (the
+/// preplan's first sight of the fixture, repeat's check whether it moved) and one is missing: a
+/// cue lost in one burst — someone passing, a glue drop that leaves the detector's confidence
+/// at its threshold — is seldom lost in the next.
+pub const CUE_TRIES: usize = 3;
 
 impl Engine {
     /// An engine for `cell`: models start as the nominal pinholes (no distortion).
@@ -193,6 +199,28 @@ impl Engine {
             point_bf_m: bf_from_pf.translation.vector,
             normal_bf: bf_from_pf.rotation * self.setup.cue_normal_pf,
         }
+    }
+
+    /// The cues camera `cam` sees (px) when every cue is needed in one look: up to
+    /// [`CUE_TRIES`] bursts until one shows them all, else the one that showed most. Each burst
+    /// is counted in [`Engine::vision`].
+    pub(super) fn observe_every_cue(
+        &mut self,
+        cell: &mut dyn Cell,
+        cam: usize,
+    ) -> Result<Vec<Vector2<f64>>> {
+        let want = self.setup.cues_pf_m.len();
+        let mut best = Vec::new();
+        for _ in 0..CUE_TRIES {
+            let d = self.observe_cues_counted(cell, cam)?;
+            if d.len() >= want {
+                return Ok(d);
+            }
+            if d.len() > best.len() {
+                best = d;
+            }
+        }
+        Ok(best)
     }
 
     /// The cues camera `cam` sees (px), counted in [`Engine::vision`].

@@ -48,14 +48,15 @@ impl Engine {
         // a ray on a known plane is off by centimetres.
         let mut sum = Vector3::zeros();
         for cam in 0..self.models.len() {
-            let d = self.observe_cues_counted(cell, cam)?;
+            let d = self.observe_every_cue(cell, cam)?;
             let c = &self.setup.cameras[cam];
             if d.len() < 3 {
                 return Err(Error::CuesNotFound(format!(
-                    "preplan: camera {} ({}) sees {} of the 3 cues; the fixture must be in view",
+                    "preplan: camera {} ({}) sees {} of the 3 cues (best of {} bursts); the fixture must be in view",
                     cam,
                     c.name,
-                    d.len()
+                    d.len(),
+                    super::CUE_TRIES
                 )));
             }
             let ray = Cahvor::from(c.nominal.to_cahv()).unproject(&((d[0] + d[1] + d[2]) / 3.0));

@@ -47,12 +47,13 @@ impl Engine {
     }
 
     /// The largest displacement (px) of the program's cues in the cameras now: each signature
-    /// cue against the nearest detection (infinite if a camera sees no cue at all).
+    /// cue against the nearest detection (infinite if a camera sees no cue near it in
+    /// [`super::CUE_TRIES`] bursts).
     pub fn cue_shift_px(&mut self, cell: &mut dyn Cell, program: &TaughtProgram) -> Result<f64> {
         self.clear_view(cell)?;
         let mut worst: f64 = 0.0;
         for (cam, sig) in program.signature().iter().enumerate() {
-            let d = self.observe_cues_counted(cell, cam)?;
+            let d = self.observe_every_cue(cell, cam)?;
             for c in sig {
                 let near = d
                     .iter()

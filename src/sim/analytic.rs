@@ -10,6 +10,9 @@
 //!   included, and fitted), not the projection of the disc's centre — moved by the first
 //!   frame's vibration and Gaussian noise of `analytic.cue_sigma_px`.
 //!
+//! - A cue partly covered ([`super::CueCover`]): noise of `analytic.covered_cue_sigma_px`,
+//!   and missed in a share `analytic.covered_cue_miss_rate` of bursts, as measured on
+//!   rendered frames.
 //! - The LED's mirror images on glossy surfaces ([`crate::sim::mirror_images`]): each one whose
 //!   peak reaches `analytic.mirror_min_peak_dn` is an extra candidate at its true place.
 //!
@@ -85,25 +88,42 @@ pub fn analytic_led<R: Rng>(
 }
 
 /// The cues' detected centres (px) in a camera, in the order of `cues_bf`; None for a cue
-/// behind the camera or off the image.
+/// behind the camera or off the image, and for the partly covered cue `covered` (index into
+/// `cues_bf`, [`super::CueCover`]) in a share `analytic.covered_cue_miss_rate` of bursts.
+/// The covered cue's noise is `analytic.covered_cue_sigma_px`.
+#[allow(clippy::too_many_arguments)]
 pub fn analytic_cues<R: Rng>(
     scene: &Scene,
     cam: usize,
     model: &Cahvor,
     bf_from_pf: &Isometry3<f64>,
     cues_bf: &[Vector3<f64>; 3],
+    covered: Option<usize>,
     draw: &BurstDraw,
     rng: &mut R,
 ) -> Vec<Option<Vector2<f64>>> {
     let c = &scene.cameras[cam];
+    let a = &scene.analytic;
     let normal = bf_from_pf.rotation * Vector3::y();
     let shift = vibration_at(scene, c.fps, draw, 0);
     cues_bf
         .iter()
-        .map(|p| {
+        .enumerate()
+        .map(|(k, p)| {
+            let is_covered = covered == Some(k);
+            let sigma = match a.covered_cue_sigma_px {
+                Some(s) if is_covered => s,
+                _ => a.cue_sigma_px,
+            };
             let uv = disc_image_centre(model, p, &normal, scene.fixture.cue_radius_m)?
                 + shift
-                + gaussian2(scene.analytic.cue_sigma_px, rng);
+                + gaussian2(sigma, rng);
+            if is_covered
+                && a.covered_cue_miss_rate > 0.0
+                && rng.random_bool(a.covered_cue_miss_rate)
+            {
+                return None;
+            }
             let inside = uv.x >= 0.0
                 && uv.y >= 0.0
                 && uv.x <= (c.width - 1) as f64

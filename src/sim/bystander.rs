@@ -2,21 +2,19 @@
 //! noise) watching the whole cell from above the stereo pair, for the animations a cell engineer
 //! shows a colleague. Not one of the cell's cameras: the engine never sees it.
 
-use image::RgbImage;
-use nalgebra::Vector3;
-
 use super::gpu::OffscreenRenderer;
 use super::scene::{CameraPose, Scene};
-use super::view::{Drawable, PinholeView};
+use super::view::{Drawable, Lamp, PinholeView};
 use crate::camera::Intrinsics;
 use crate::error::Result;
+use image::RgbImage;
 
 /// The bystander camera and its render target.
 #[derive(Debug)]
 pub struct Bystander {
     view: PinholeView,
     gpu: OffscreenRenderer,
-    light_bf: Vector3<f64>,
+    lamp: Lamp,
     background: [f32; 3],
 }
 
@@ -46,18 +44,17 @@ impl Bystander {
             height,
             camera_from_world: pose.camera_from_world()?,
         };
-        let l = scene.lighting.direction;
         Ok(Bystander {
             view,
             gpu: OffscreenRenderer::new(width, height)?,
-            light_bf: Vector3::new(l[0], l[1], l[2]).normalize(),
+            lamp: Lamp::of(&scene.lighting),
             background: scene.lighting.background_rgb.map(|x| x as f32),
         })
     }
 
     /// Draws `drawables` (BF) as the bystander sees them.
     pub fn frame(&self, drawables: &[Drawable]) -> Result<RgbImage> {
-        let verts = self.view.vertices(drawables, &self.light_bf);
+        let verts = self.view.vertices(drawables, &self.lamp);
         self.gpu.render(&verts, self.background)
     }
 }

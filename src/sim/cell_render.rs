@@ -15,12 +15,15 @@ use image::RgbImage;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use rand::Rng;
 
+use super::cue_cover::CueCover;
 use super::distortion::DistortionMap;
 use super::gpu::OffscreenRenderer;
-use super::led_reflection::{add_mirror_image, glossy_facets, mirror_images, MirrorImage};
+use super::led_reflection::{
+    add_mirror_image, glossy_facets, mirror_images, Gloss, MirrorImage, MATTE_ROUGHNESS,
+};
 use super::scene::Scene;
 use super::sensor::{compose_burst, BurstDraw, LinearImage};
-use super::view::Drawable;
+use super::view::{Drawable, Lamp};
 use crate::camera::Cahvor;
 use crate::error::Result;
 use crate::robot::{SerialChain, Shape, TrueRobot};
@@ -55,6 +58,8 @@ pub struct CellTruth {
     pub bf_from_pf: Isometry3<f64>,
     /// True cue centres as printed.
     pub cues_bf: [Vector3<f64>; 3],
+    /// Glue or dust over part of a cue in this placement ([`super::CueCoverSpec`]).
+    pub cue_cover: Option<CueCover>,
 }
 
 /// One camera of the twin: its TRUE model, and (unless the twin is analytic) its distortion map
@@ -112,6 +117,11 @@ pub struct CellRenderer {
     /// The cameras.
     pub cameras: Vec<TwinCamera>,
     cues_pf_printed: [Vector3<f64>; 3],
+}
+
+/// The gloss of a surface that shows highlights (rougher than [`MATTE_ROUGHNESS`]: none).
+fn glossy(rgb: &[f64; 3], metallic: f64, roughness: f64) -> Option<Gloss> {
+    (roughness < MATTE_ROUGHNESS).then(|| Gloss::of(rgb, metallic, roughness))
 }
 
 fn v3(a: &[f64; 3]) -> Vector3<f64> {
@@ -232,6 +242,12 @@ impl CellRenderer {
             cues_bf: self
                 .cues_pf_printed
                 .map(|c| (bf_from_pf * Point3::from(c)).coords),
+            cue_cover: self.scene.cue_cover.draw(
+                self.scene.seed,
+                bf_from_pf,
+                &self.cues_pf_printed,
+                self.scene.fixture.cue_radius_m,
+            ),
         })
     }
 
@@ -251,6 +267,7 @@ impl CellRenderer {
             ),
             rgb: t.rgb,
             emissive: false,
+            gloss: None,
         });
         let f = &s.fixture;
         out.push(Drawable {
@@ -265,6 +282,7 @@ impl CellRenderer {
                 ),
             rgb: f.plate_rgb,
             emissive: false,
+            gloss: glossy(&f.plate_rgb, f.plate_metallic, f.plate_roughness),
         });
         out.push(Drawable {
             shape: Shape::Mesh {
@@ -274,6 +292,7 @@ impl CellRenderer {
             bf_from_shape: truth.bf_from_pf,
             rgb: s.part.rgb,
             emissive: false,
+            gloss: glossy(&s.part.rgb, s.part.metallic, s.part.roughness),
         });
         // Cues: thin discs on the plate, their axis along PF's y (the plate normal).
         let disc_rot =
@@ -291,6 +310,28 @@ impl CellRenderer {
                     ),
                 rgb: [0.93, 0.93, 0.92],
                 emissive: false,
+                gloss: None,
+            });
+        }
+        // A drop of glue over part of a cue's rim, a hair thicker than the cue (drawn over it).
+        if let Some(c) = &truth.cue_cover {
+            out.push(Drawable {
+                shape: Shape::Cylinder {
+                    radius: c.radius_m,
+                    length: 2.0 * CUE_THICKNESS_M,
+                },
+                bf_from_shape: truth.bf_from_pf
+                    * Isometry3::from_parts(
+                        Translation3::new(
+                            c.centre_pf_m.x,
+                            c.centre_pf_m.y + CUE_THICKNESS_M,
+                            c.centre_pf_m.z,
+                        ),
+                        disc_rot,
+                    ),
+                rgb: s.cue_cover.rgb,
+                emissive: false,
+                gloss: None,
             });
         }
         // The robot at its true joints; the URDF's nominal `led` marker is replaced by the LED.
@@ -307,6 +348,7 @@ impl CellRenderer {
                     bf_from_shape: bf_from_link * v.link_from_shape,
                     rgb,
                     emissive: false,
+                    gloss: None,
                 });
             }
         }
@@ -317,6 +359,7 @@ impl CellRenderer {
             bf_from_shape: Isometry3::translation(truth.led_bf.x, truth.led_bf.y, truth.led_bf.z),
             rgb: if led_on { s.led.on_rgb } else { s.led.off_rgb },
             emissive: led_on,
+            gloss: None,
         });
         Ok(out)
     }
@@ -399,9 +442,9 @@ impl CellRenderer {
     fn lens_images(&self, cam: usize, truth: &CellTruth) -> Result<(LinearImage, LinearImage)> {
         let c = &self.cameras[cam];
         let (map, gpu) = c.renderer()?;
-        let light = v3(&self.scene.lighting.direction).normalize();
+        let lamp = Lamp::of(&self.scene.lighting);
         let bg = self.scene.lighting.background_rgb.map(|x| x as f32);
-        let off_verts = map.view.vertices(&self.drawables(truth, false)?, &light);
+        let off_verts = map.view.vertices(&self.drawables(truth, false)?, &lamp);
         let mut off = map.apply_linear(&gpu.render(&off_verts, bg)?);
         let mut on = off.clone();
         if let Some(uv) = c.true_model.project(&truth.led_bf) {
@@ -430,7 +473,7 @@ impl CellRenderer {
                     (v1 - v0 + 1) as u32,
                 );
                 let rrect = map.render_rect(rect);
-                let on_verts = map.view.vertices(&self.drawables(truth, true)?, &light);
+                let on_verts = map.view.vertices(&self.drawables(truth, true)?, &lamp);
                 let region = gpu.render_region(&on_verts, bg, rrect)?;
                 map.apply_linear_region(&region, (rrect.0, rrect.1), rect, &mut on);
                 let led = &self.scene.led;

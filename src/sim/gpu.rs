@@ -2,30 +2,81 @@
 //!
 //! The GPU side is deliberately minimal: vertices arrive already in clip space with their
 //! shaded colour (the CPU transforms and lights a few thousand triangles per view faster than a
-//! uniform round trip costs on llvmpipe), so there are no bind groups; the shader passes them
-//! through; a 32-bit depth buffer resolves visibility; the RGBA8 target is read back with rows
-//! padded to `COPY_BYTES_PER_ROW_ALIGNMENT`.
+//! uniform round trip costs on llvmpipe), so there are no bind groups; the fragment shader adds
+//! only the lamp's highlight on glossy surfaces, which varies across a flat facet with the
+//! direction it is seen from (everything it needs travels with the vertex); a 32-bit depth
+//! buffer resolves visibility; the RGBA8 target is read back with rows padded to
+//! `COPY_BYTES_PER_ROW_ALIGNMENT`. The target clips at full scale: a highlight brighter than
+//! 255 grey levels is recorded at 255 before the lens's vignetting and the room light's
+//! flicker (a real sensor clips after both).
 
 use image::RgbImage;
 
 use crate::error::{Error, Result};
 
-/// One vertex for the rasteriser: clip-space position and linear RGB colour (0..1).
+/// One vertex for the rasteriser: clip-space position, the shaded colour without highlights,
+/// and what the fragment shader needs for the lamp's highlight on a glossy surface.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct ClipVertex {
     /// Homogeneous clip coordinates (wgpu: x, y in [−w, w], z in [0, w]).
     pub clip: [f32; 4],
-    /// Linear RGB, 0..1 (1 = 255 grey levels).
+    /// Linear RGB, 0..1 (1 = 255 grey levels): ambient and diffuse light, or emission.
     pub rgb: [f32; 4],
+    /// Camera-frame position (m) and, in `w`, the surface's GGX α (0: no highlight).
+    pub eye: [f32; 4],
+    /// Camera-frame unit normal of the facet and, in `w`, its Fresnel reflectance at normal
+    /// incidence.
+    pub normal: [f32; 4],
+    /// Camera-frame unit direction towards the lamp and, in `w`, the lamp's irradiance (the
+    /// colour scale of `rgb`: 1 = 255 grey levels from a white Lambertian surface facing it,
+    /// times π).
+    pub lamp: [f32; 4],
 }
 
+/// The fragment shader adds, per pixel, the lamp's Cook–Torrance highlight (GGX normal
+/// distribution, height-correlated Smith visibility, Schlick Fresnel) to the vertex colour:
+/// `D(h) V(l, v) F(v·h) (n·l) E`. Two-sided: the normal is turned towards the viewer.
 const SHADER: &str = r#"
-struct VOut { @builtin(position) pos: vec4<f32>, @location(0) rgb: vec4<f32> };
-@vertex fn vs(@location(0) clip: vec4<f32>, @location(1) rgb: vec4<f32>) -> VOut {
-    var o: VOut; o.pos = clip; o.rgb = rgb; return o;
+struct VOut {
+    @builtin(position) pos: vec4<f32>,
+    @location(0) rgb: vec4<f32>,
+    @location(1) eye: vec4<f32>,
+    @location(2) normal: vec4<f32>,
+    @location(3) lamp: vec4<f32>,
+};
+@vertex fn vs(@location(0) clip: vec4<f32>, @location(1) rgb: vec4<f32>,
+              @location(2) eye: vec4<f32>, @location(3) normal: vec4<f32>,
+              @location(4) lamp: vec4<f32>) -> VOut {
+    var o: VOut;
+    o.pos = clip; o.rgb = rgb; o.eye = eye; o.normal = normal; o.lamp = lamp;
+    return o;
 }
-@fragment fn fs(i: VOut) -> @location(0) vec4<f32> { return vec4<f32>(i.rgb.rgb, 1.0); }
+@fragment fn fs(i: VOut) -> @location(0) vec4<f32> {
+    var c = i.rgb.rgb;
+    let a = i.eye.w;
+    if (a > 0.0 && i.lamp.w > 0.0) {
+        let v = normalize(-i.eye.xyz);
+        var n = normalize(i.normal.xyz);
+        if (dot(n, v) < 0.0) { n = -n; }
+        let l = normalize(i.lamp.xyz);
+        let nl = dot(n, l);
+        let nv = dot(n, v);
+        if (nl > 0.0 && nv > 0.0) {
+            let h = normalize(l + v);
+            let nh = max(dot(n, h), 0.0);
+            let a2 = a * a;
+            let q = nh * nh * (a2 - 1.0) + 1.0;
+            let d = a2 / (3.14159265 * q * q);
+            let vis = 0.5 / (nl * sqrt(nv * nv * (1.0 - a2) + a2)
+                           + nv * sqrt(nl * nl * (1.0 - a2) + a2));
+            let f0 = i.normal.w;
+            let f = f0 + (1.0 - f0) * pow(1.0 - max(dot(v, h), 0.0), 5.0);
+            c = c + vec3<f32>(d * vis * f * nl * i.lamp.w);
+        }
+    }
+    return vec4<f32>(c, 1.0);
+}
 "#;
 
 /// An offscreen render target of fixed size and the device that draws into it.
@@ -107,7 +158,10 @@ impl OffscreenRenderer {
                 buffers: &[Some(wgpu::VertexBufferLayout {
                     array_stride: std::mem::size_of::<ClipVertex>() as u64,
                     step_mode: wgpu::VertexStepMode::Vertex,
-                    attributes: &wgpu::vertex_attr_array![0 => Float32x4, 1 => Float32x4],
+                    attributes: &wgpu::vertex_attr_array![
+                        0 => Float32x4, 1 => Float32x4, 2 => Float32x4, 3 => Float32x4,
+                        4 => Float32x4
+                    ],
                 })],
             },
             primitive: wgpu::PrimitiveState {

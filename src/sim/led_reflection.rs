@@ -26,8 +26,9 @@
 //!   Surfaces rougher than [`MATTE_ROUGHNESS`] give no image (their lobe spreads the LED's light
 //!   over tens of pixels, far below the noise).
 //!
-//! The LED's light diffusely lighting the scene, and the room light's own highlights, are not
-//! modelled (the first is a few grey levels around the tool, the second does not blink).
+//! The LED's light diffusely lighting the scene is not modelled (a few grey levels around the
+//! tool). The room lamp's own highlights on the same surfaces, which do not blink, are drawn
+//! by the renderer ([`super::view`]).
 
 use nalgebra::{Point3, Vector2, Vector3};
 

@@ -5,6 +5,7 @@ mod analytic;
 mod arm_dynamics;
 mod bystander;
 mod cell_render;
+mod cue_cover;
 mod distortion;
 mod gpu;
 mod led_reflection;
@@ -31,6 +32,7 @@ pub use arm_dynamics::{
 };
 pub use bystander::Bystander;
 pub use cell_render::{CellRenderer, CellTruth, TwinCamera, RENDER_SCALE};
+pub use cue_cover::{CueCover, CueCoverSpec};
 pub use distortion::DistortionMap;
 pub use gpu::{ClipVertex, OffscreenRenderer};
 pub use led_reflection::{
@@ -52,4 +54,4 @@ pub use twin_cameras::TwinCameras;
 pub use twin_cell::{lock_twin, SharedTwin, SharedTwinCell, INK_CONTACT_M};
 #[cfg(unix)]
 pub use twin_executor::{twin_controller, TwinExecutor};
-pub use view::{Drawable, PinholeView, FAR_M, NEAR_M};
+pub use view::{Drawable, Lamp, PinholeView, FAR_M, NEAR_M};

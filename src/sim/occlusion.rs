@@ -72,6 +72,7 @@ mod tests {
             ),
             rgb: [1.0; 3],
             emissive,
+            gloss: None,
         }
     }
 

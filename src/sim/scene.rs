@@ -18,6 +18,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use serde::Deserialize;
 
 use super::arm_dynamics::ServoSpec;
+use super::cue_cover::CueCoverSpec;
 use super::optics::OpticsSpec;
 use super::passer_by::PasserBySpec;
 use super::scene_document::{
@@ -66,6 +67,10 @@ pub struct Scene {
     /// optional; by default nobody).
     #[serde(default)]
     pub passer_by: PasserBySpec,
+    /// Glue or dust over part of a cue in some placements of the fixture (`[cue_cover]`,
+    /// every key optional; none by default): [`CueCoverSpec`].
+    #[serde(default)]
+    pub cue_cover: CueCoverSpec,
     /// The cameras' lens: vignetting and the LED's bloom (`[optics]`, every key optional; by
     /// default an ideal lens).
     #[serde(default)]
@@ -257,6 +262,16 @@ pub struct LightingSpec {
     /// 1/fps s of the twin's clock (a free-running camera). Default 0.002.
     #[serde(default = "default_exposure_s")]
     pub exposure_s: f64,
+    /// How strongly the glossy surfaces (the part's and the plate's `roughness` below 0.6)
+    /// mirror the lamp at `direction`: 1 a lamp as bright as the diffuse light it gives
+    /// implies (a physically based GGX highlight, still: it flickers with the room light but
+    /// does not blink), 0 none. Default 1.
+    #[serde(default = "default_glare")]
+    pub glare: f64,
+}
+
+fn default_glare() -> f64 {
+    1.0
 }
 
 fn default_mains_hz() -> f64 {
@@ -304,10 +319,19 @@ pub struct AnalyticSpec {
     pub cue_sigma_px: f64,
     /// The dimmest mirror image of the LED the detector finds (its peak over the LED-off
     /// image, grey levels per channel of a white LED). Default 118: on the default scene's
-    /// dark plate the rendered detector finds none below 110 and most above 125 (its rule that a light's mean stands a threshold above the image's median decides,
-    /// with the burst's blink phase); tests/sim_twin.rs measures it.
+    /// dark plate the rendered detector finds none below 110 and most above 125 (its rule that
+    /// a light's mean stands a threshold above the image's median decides, with the burst's
+    /// blink phase); tests/sim_twin.rs measures it.
     #[serde(default = "default_mirror_min_peak_dn")]
     pub mirror_min_peak_dn: f64,
+    /// σ per coordinate (px) of a cue partly covered (`[cue_cover]`), instead of
+    /// `cue_sigma_px`. Default: `cue_sigma_px`.
+    #[serde(default)]
+    pub covered_cue_sigma_px: Option<f64>,
+    /// The share of a camera's bursts in which a partly covered cue is not found at all
+    /// (0–1). Default 0.
+    #[serde(default)]
+    pub covered_cue_miss_rate: f64,
 }
 
 fn default_mirror_min_peak_dn() -> f64 {
@@ -508,6 +532,7 @@ impl Scene {
                 mains_hz: default_mains_hz(),
                 flicker_depth: 0.0,
                 exposure_s: default_exposure_s(),
+                glare: default_glare(),
             },
             vibration: VibrationSpec {
                 amplitude_px: 0.0,
@@ -518,8 +543,11 @@ impl Scene {
                 led_sigma_px: 0.0,
                 cue_sigma_px: 0.0,
                 mirror_min_peak_dn: default_mirror_min_peak_dn(),
+                covered_cue_sigma_px: None,
+                covered_cue_miss_rate: 0.0,
             },
             passer_by: PasserBySpec::default(),
+            cue_cover: CueCoverSpec::default(),
             optics: OpticsSpec::default(),
             teach: d.teach.clone(),
             targets: d.targets.clone(),
@@ -661,6 +689,7 @@ impl Scene {
             0.95,
         )?;
         in_range("lighting.exposure_s", self.lighting.exposure_s, 1e-6, 1.0)?;
+        in_range("lighting.glare", self.lighting.glare, 0.0, 100.0)?;
         finite("lighting.direction", &self.lighting.direction)?;
         if vec3(&self.lighting.direction).norm() < 1e-9 {
             return bad("lighting.direction", "is zero".into());
@@ -687,7 +716,17 @@ impl Scene {
             0.0,
             10.0,
         )?;
+        if let Some(s) = self.analytic.covered_cue_sigma_px {
+            in_range("analytic.covered_cue_sigma_px", s, 0.0, 10.0)?;
+        }
+        in_range(
+            "analytic.covered_cue_miss_rate",
+            self.analytic.covered_cue_miss_rate,
+            0.0,
+            1.0,
+        )?;
         self.passer_by.validate()?;
+        self.cue_cover.validate()?;
         self.optics.validate()
     }
 }

@@ -10,11 +10,17 @@
 //!
 //! maps a camera-frame point to wgpu's NDC (x right, y up, depth 0..1 between near `n` and far
 //! `f`). Shading is Lambert with ambient light: `rgb · (0.35 + 0.65 |n · l|)` (two-sided);
-//! emissive drawables (the LED) keep their colour.
+//! emissive drawables (the LED) keep their colour. A glossy drawable (a [`Gloss`]) also shows
+//! the lamp's highlight, computed per pixel by the fragment shader
+//! ([`super::gpu::OffscreenRenderer`]): the Cook–Torrance term of a distant lamp whose
+//! irradiance is the one the Lambert term implies (`0.65 π`, as `ρ/π · E · cos θ = 0.65 ρ cos θ`)
+//! times [`Lamp::glare`]. On a metal the base shading stands for the hall's diffuse light it
+//! mirrors (a uniform surround gives `F0 · L` on a metal, as the Lambert term does on paint).
 
 use nalgebra::{Isometry3, Point3, Vector3};
 
 use super::gpu::ClipVertex;
+use super::led_reflection::Gloss;
 use super::mesh::triangles;
 use crate::camera::Intrinsics;
 use crate::robot::Shape;
@@ -35,6 +41,29 @@ pub struct Drawable {
     pub rgb: [f64; 3],
     /// Emits its colour regardless of lighting (an LED that is on).
     pub emissive: bool,
+    /// Its gloss, if it shows the lamp's highlight (None: matte).
+    pub gloss: Option<Gloss>,
+}
+
+/// The room's lamp, as the renderer lights with it: a distant light.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Lamp {
+    /// Unit direction towards the lamp (BF).
+    pub towards_bf: Vector3<f64>,
+    /// How strongly glossy surfaces mirror it: 1 the physically based highlight of a lamp as
+    /// bright as its diffuse light implies, 0 none (`lighting.glare`).
+    pub glare: f64,
+}
+
+impl Lamp {
+    /// The lamp of a scene's `[lighting]`.
+    pub fn of(lighting: &super::scene::LightingSpec) -> Self {
+        let d = lighting.direction;
+        Lamp {
+            towards_bf: Vector3::new(d[0], d[1], d[2]).normalize(),
+            glare: lighting.glare,
+        }
+    }
 }
 
 /// A pinhole render camera: intrinsics at the render resolution, size, pose.
@@ -61,9 +90,8 @@ impl PinholeView {
         })
     }
 
-    /// Clip-space, lit vertices of the drawables; `light_bf` is the unit direction towards the
-    /// light in BF.
-    pub fn vertices(&self, drawables: &[Drawable], light_bf: &Vector3<f64>) -> Vec<ClipVertex> {
+    /// Clip-space, lit vertices of the drawables under `lamp`.
+    pub fn vertices(&self, drawables: &[Drawable], lamp: &Lamp) -> Vec<ClipVertex> {
         let (w, h) = (self.width as f64, self.height as f64);
         let (n, f) = (NEAR_M, FAR_M);
         let k = &self.k;
@@ -75,10 +103,24 @@ impl PinholeView {
                 p.z as f32,
             ]
         };
+        let lamp_cam = self.camera_from_world.rotation * lamp.towards_bf;
+        let irradiance = 0.65 * std::f64::consts::PI * lamp.glare;
         let mut out = Vec::new();
         for d in drawables {
             let cam_from_shape = self.camera_from_world * d.bf_from_shape;
-            let light = d.bf_from_shape.rotation.inverse() * light_bf;
+            let light = d.bf_from_shape.rotation.inverse() * lamp.towards_bf;
+            let (alpha, f0, e) = match &d.gloss {
+                Some(g) if !d.emissive && irradiance > 0.0 => {
+                    (g.roughness * g.roughness, g.f0, irradiance)
+                }
+                _ => (0.0, 0.0, 0.0),
+            };
+            let lamp_w = [
+                lamp_cam.x as f32,
+                lamp_cam.y as f32,
+                lamp_cam.z as f32,
+                e as f32,
+            ];
             for (tri, normal) in triangles(&d.shape) {
                 let shade = if d.emissive {
                     1.0
@@ -91,11 +133,16 @@ impl PinholeView {
                     (d.rgb[2] * shade) as f32,
                     1.0,
                 ];
+                let n = cam_from_shape.rotation * normal;
+                let normal_w = [n.x as f32, n.y as f32, n.z as f32, f0 as f32];
                 for v in tri {
                     let p = cam_from_shape * Point3::from(v);
                     out.push(ClipVertex {
                         clip: clip(&p.coords),
                         rgb,
+                        eye: [p.x as f32, p.y as f32, p.z as f32, alpha as f32],
+                        normal: normal_w,
+                        lamp: lamp_w,
                     });
                 }
             }

@@ -426,49 +426,63 @@ fn ray_edge(
     None
 }
 
-/// RMS distance of points from an ellipse (px).
-fn rms_distance(f: &EllipseFit, pts: &[Vector2<f64>]) -> f64 {
-    (pts.iter().map(|p| f.distance(p).powi(2)).sum::<f64>() / pts.len() as f64).sqrt()
-}
+/// Edge points within this of an ellipse (px) count as on it, when fits are compared.
+const INLIER_PX: f64 = 0.3;
 
-/// RANSAC over 5-point ellipse fits, with deterministic samples (a fixed linear congruential
-/// sequence, so results do not depend on any seed): the fit with most points within 0.3 px,
-/// refitted to them. Falls back to the plain fit of all points.
+/// The ellipse most of the outline's points lie on: the fit of all points, or of the points
+/// of one of the arcs that leave out a contiguous part of it ([`GAPS_SIXTEENTHS`], from
+/// [`WINDOWS`] places around it) — whichever has most points within [`INLIER_PX`] (ties: the fit of all), refitted to
+/// those. An occlusion takes a contiguous bite out of a cue's rim (a drop of glue, dust, a
+/// passer-by's edge), whose edge points lie inside the true ellipse and pull a fit of all of
+/// them inwards; the arc that leaves the bite out fits the rim alone, and every rim point is
+/// on it. A clean outline keeps the fit of all its points.
+///
+/// (Tried before: RANSAC over 5-point fits, one point from each fifth of the outline, and one
+/// from each of 5 of 8 sectors; at a cue radius of 4–5 px the 5-point fits were too noisy to
+/// tell the rim from a bite, and a glue drop over 18 % of the rim moved the centre by up to
+/// 0.98 and 0.66 px.)
 fn consensus_ellipse(pts: &[Vector2<f64>]) -> Option<EllipseFit> {
     let n = pts.len();
-    let mut state: u64 = 0x9E37_79B9_7F4A_7C15;
-    let mut next = |m: usize| {
-        state = state
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((state >> 33) as usize) % m
+    let inliers = |f: &EllipseFit| {
+        pts.iter()
+            .filter(|p| f.distance(p).abs() < INLIER_PX)
+            .count()
     };
-    let mut best: Option<(usize, EllipseFit)> = None;
-    for _ in 0..40 {
-        // Five points spread around the outline: one from each fifth, at a random place in it.
-        let sample: Vec<Vector2<f64>> = (0..5)
-            .map(|k| pts[(k * n / 5 + next(n / 5).min(n - 1)) % n])
-            .collect();
-        let Some(f) = fit_ellipse(&sample) else {
+    let mut best = fit_ellipse(pts).map(|f| (inliers(&f), f));
+    for sixteenths in GAPS_SIXTEENTHS {
+        let gap = (sixteenths * n).div_ceil(16);
+        if n < 2 * gap + 5 {
             continue;
-        };
-        let inliers = pts.iter().filter(|p| f.distance(p).abs() < 0.3).count();
-        if best.as_ref().is_none_or(|(b, _)| inliers > *b) {
-            best = Some((inliers, f));
+        }
+        for w in 0..WINDOWS {
+            let start = w * n / WINDOWS;
+            let arc: Vec<Vector2<f64>> = (gap..n).map(|k| pts[(start + k) % n]).collect();
+            if let Some(f) = fit_ellipse(&arc) {
+                let count = inliers(&f);
+                if best.as_ref().is_none_or(|(b, _)| count > *b) {
+                    best = Some((count, f));
+                }
+            }
         }
     }
-    match best {
-        Some((count, f)) if count >= 5 => {
-            let inl: Vec<Vector2<f64>> = pts
-                .iter()
-                .filter(|p| f.distance(p).abs() < 0.3)
-                .copied()
-                .collect();
-            fit_ellipse(&inl).or(Some(f))
-        }
-        _ => fit_ellipse(pts),
+    let (count, f) = best?;
+    if count < 5 || count == n {
+        return Some(f);
     }
+    let on: Vec<Vector2<f64>> = pts
+        .iter()
+        .filter(|p| f.distance(p).abs() < INLIER_PX)
+        .copied()
+        .collect();
+    fit_ellipse(&on).or(Some(f))
 }
+
+/// Where the arcs of [`consensus_ellipse`] start: this many places around the outline.
+const WINDOWS: usize = 16;
+
+/// How much of the outline an arc of [`consensus_ellipse`] leaves out (sixteenths: 68° and
+/// 135° of a cue's rim).
+const GAPS_SIXTEENTHS: [usize; 1] = [3];
 
 /// Sub-pixel outline, robust ellipse fit, dip test and confidence from a start centre.
 fn refine(
@@ -502,10 +516,7 @@ fn refine(
         // A consensus start, then iterative trimming: refit, measure every point, keep those
         // within 3 robust σ (1.4826 × median |residual|, at least 0.2 px), until the kept set
         // stops changing.
-        let mut fit = match fit_ellipse(&pts) {
-            Some(f) if rms_distance(&f, &pts) < 0.15 => f,
-            _ => consensus_ellipse(&pts)?,
-        };
+        let mut fit = consensus_ellipse(&pts)?;
         let mut kept: Vec<Vector2<f64>> = pts.clone();
         for _ in 0..6 {
             let res: Vec<f64> = pts.iter().map(|p| fit.distance(p).abs()).collect();

@@ -128,6 +128,7 @@ impl TwinWorld {
                     &model,
                     &self.truth.bf_from_pf,
                     &self.truth.cues_bf,
+                    self.truth.cue_cover.map(|c| c.cue),
                     &draw,
                     &mut self.rng,
                 )
