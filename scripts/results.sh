@@ -58,6 +58,7 @@ if [ $quick = 0 ]; then
   "$bin" study --trials 3 --seed 1 --sensor rendered \
     --vary lighting.flicker_depth=0..0 --vary sensor.bayer=0..0 --vary led.radiance_dn=0..0 \
     --vary optics.vignetting_corner=0..0 --vary optics.bloom_fraction=0..0 \
+    --vary lighting.glare=0..0 --vary cue_cover.probability=0..0 \
     --vary-steps 1 --out "$out/study_effects" >/dev/null 2>&1
 fi
 if [ $bench = 1 ]; then

@@ -197,6 +197,7 @@ def main():
             "`teachless study --trials 3 --seed 1 --sensor rendered --vary "
             "lighting.flicker_depth=0..0 --vary sensor.bayer=0..0 --vary led.radiance_dn=0..0 "
             "--vary optics.vignetting_corner=0..0 --vary optics.bloom_fraction=0..0 "
+            "--vary lighting.glare=0..0 --vary cue_cover.probability=0..0 "
             "--vary-steps 1`: the default scene with every effect on, and each effect off alone "
             "on the same three trials' seeds (random placements; errors pooled over the 45 "
             "targets). Three trials scatter: a difference under about 0.3 mm is within their "
@@ -208,7 +209,7 @@ def main():
         print("|---|---|---|---|---|---|---|")
         s = load(os.path.join(effects, "summary.json"))
         v = s.get("vision", {})
-        print(f"| every effect on (flicker 25 %, Bayer, mirror images, vignetting, bloom) | {s['trials']} | "
+        print(f"| every effect on (flicker 25 %, Bayer, mirror images, vignetting, bloom, glare, glue on a cue in 30 % of placements) | {s['trials']} | "
               f"{mm(s['p50_error_mm'])} mm | {mm(s['p95_error_mm'])} mm | "
               f"{mm(s['baseline_p95_error_mm'])} mm | {v.get('led_candidates_rejected', '–')} | "
               f"{v.get('led_missed', '–')} of {v.get('led_bursts', '–')} |")
@@ -218,6 +219,8 @@ def main():
             "led.radiance_dn": "no mirror images, no bloom (`led.radiance_dn = 0`)",
             "optics.vignetting_corner": "no vignetting (`optics.vignetting_corner = 0`)",
             "optics.bloom_fraction": "no bloom (`optics.bloom_fraction = 0`)",
+            "lighting.glare": "no lamp highlights (`lighting.glare = 0`)",
+            "cue_cover.probability": "no glue on the cues (`cue_cover.probability = 0`)",
         }
         vision = {}
         with open(os.path.join(effects, "trials.jsonl")) as f:
