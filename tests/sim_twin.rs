@@ -726,3 +726,35 @@ fn a_partly_covered_cue_is_found_at_its_centre_or_not_at_all() {
         a.covered_cue_miss_rate
     );
 }
+
+/// A covered cue seen steeply (its image 10 × 6 px), the drop over a third of its outline: the
+/// placement of a study trial (seed 16490336266968443936, full-colour sensor) whose tip errors
+/// were 5 mm when the detector's arcs left out at most 3/16 of the outline (the cue 1.2 px off
+/// in every frame of the left camera). With arcs leaving out 6/16 too: measured 0.07 px.
+#[test]
+fn a_steeply_seen_covered_cue_is_fitted_on_its_uncovered_arc() {
+    let colour = [("sensor.bayer".to_string(), 0.0)];
+    let Some((twin, mut rng)) = twin_with(16490336266968443936, &colour) else {
+        return;
+    };
+    // As `teachless render` and the twin place the fixture.
+    let placed = twin.random_bf_from_pf(&mut rng);
+    let fixture = teachless::sim::settle_fixture(&twin.scene, &placed, 0.01)
+        .unwrap()
+        .bf_from_pf;
+    let q = twin.scene.robot.home_joints_deg.map(f64::to_radians);
+    let truth = twin.truth(&q, &fixture, Some(&mut rng)).unwrap();
+    let cover = truth.cue_cover.expect("this placement has a covered cue");
+    let mut worst = 0.0f64;
+    for (i, cam) in twin.cameras.iter().enumerate() {
+        let (frames, _, _) = burst_and_leds(&twin, i, &truth, &mut rng);
+        let want = cam.true_model.project(&truth.cues_bf[cover.cue]).unwrap();
+        let e = cues_in_burst(&frames)
+            .iter()
+            .map(|d| (d - want).norm())
+            .fold(f64::INFINITY, f64::min);
+        worst = worst.max(e);
+    }
+    eprintln!("steeply seen covered cue: {worst:.3} px from its projected centre");
+    assert!(worst < 0.3, "covered cue {worst:.3} px off");
+}

@@ -440,7 +440,8 @@ const INLIER_PX: f64 = 0.3;
 /// (Tried before: RANSAC over 5-point fits, one point from each fifth of the outline, and one
 /// from each of 5 of 8 sectors; at a cue radius of 4–5 px the 5-point fits were too noisy to
 /// tell the rim from a bite, and a glue drop over 18 % of the rim moved the centre by up to
-/// 0.98 and 0.66 px.)
+/// 0.98 and 0.66 px. Arcs leaving out 3/16 alone: a cue seen steeply, whose rays from the
+/// centre meet the drop over a third of the outline, 1.2 px off.)
 fn consensus_ellipse(pts: &[Vector2<f64>]) -> Option<EllipseFit> {
     let n = pts.len();
     let inliers = |f: &EllipseFit| {
@@ -482,7 +483,7 @@ const WINDOWS: usize = 16;
 
 /// How much of the outline an arc of [`consensus_ellipse`] leaves out (sixteenths: 68° and
 /// 135° of a cue's rim).
-const GAPS_SIXTEENTHS: [usize; 1] = [3];
+const GAPS_SIXTEENTHS: [usize; 2] = [3, 6];
 
 /// Sub-pixel outline, robust ellipse fit, dip test and confidence from a start centre.
 fn refine(
