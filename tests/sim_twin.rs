@@ -756,5 +756,5 @@ fn a_steeply_seen_covered_cue_is_fitted_on_its_uncovered_arc() {
         worst = worst.max(e);
     }
     eprintln!("steeply seen covered cue: {worst:.3} px from its projected centre");
-    assert!(worst < 0.3, "covered cue {worst:.3} px off");
+    assert!(worst < 0.15, "covered cue {worst:.3} px off");
 }

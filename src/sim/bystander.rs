@@ -2,12 +2,13 @@
 //! noise) watching the whole cell from above the stereo pair, for the animations a cell engineer
 //! shows a colleague. Not one of the cell's cameras: the engine never sees it.
 
+use image::RgbImage;
+
 use super::gpu::OffscreenRenderer;
 use super::scene::{CameraPose, Scene};
 use super::view::{Drawable, Lamp, PinholeView};
 use crate::camera::Intrinsics;
 use crate::error::Result;
-use image::RgbImage;
 
 /// The bystander camera and its render target.
 #[derive(Debug)]

@@ -18,9 +18,7 @@ use rand::Rng;
 use super::cue_cover::CueCover;
 use super::distortion::DistortionMap;
 use super::gpu::OffscreenRenderer;
-use super::led_reflection::{
-    add_mirror_image, glossy_facets, mirror_images, Gloss, MirrorImage, MATTE_ROUGHNESS,
-};
+use super::led_reflection::{add_mirror_image, glossy_facets, mirror_images, Gloss, MirrorImage};
 use super::scene::Scene;
 use super::sensor::{compose_burst, BurstDraw, LinearImage};
 use super::view::{Drawable, Lamp};
@@ -117,11 +115,6 @@ pub struct CellRenderer {
     /// The cameras.
     pub cameras: Vec<TwinCamera>,
     cues_pf_printed: [Vector3<f64>; 3],
-}
-
-/// The gloss of a surface that shows highlights (rougher than [`MATTE_ROUGHNESS`]: none).
-fn glossy(rgb: &[f64; 3], metallic: f64, roughness: f64) -> Option<Gloss> {
-    (roughness < MATTE_ROUGHNESS).then(|| Gloss::of(rgb, metallic, roughness))
 }
 
 fn v3(a: &[f64; 3]) -> Vector3<f64> {
@@ -282,7 +275,7 @@ impl CellRenderer {
                 ),
             rgb: f.plate_rgb,
             emissive: false,
-            gloss: glossy(&f.plate_rgb, f.plate_metallic, f.plate_roughness),
+            gloss: Gloss::of_glossy(&f.plate_rgb, f.plate_metallic, f.plate_roughness),
         });
         out.push(Drawable {
             shape: Shape::Mesh {
@@ -292,7 +285,7 @@ impl CellRenderer {
             bf_from_shape: truth.bf_from_pf,
             rgb: s.part.rgb,
             emissive: false,
-            gloss: glossy(&s.part.rgb, s.part.metallic, s.part.roughness),
+            gloss: Gloss::of_glossy(&s.part.rgb, s.part.metallic, s.part.roughness),
         });
         // Cues: thin discs on the plate, their axis along PF's y (the plate normal).
         let disc_rot =

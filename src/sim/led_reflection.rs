@@ -69,6 +69,12 @@ impl Gloss {
         }
     }
 
+    /// As [`Gloss::of`], for a surface glossy enough to mirror anything (None when it is
+    /// rougher than [`MATTE_ROUGHNESS`]: matte).
+    pub fn of_glossy(rgb: &[f64; 3], metallic: f64, roughness: f64) -> Option<Self> {
+        (roughness < MATTE_ROUGHNESS).then(|| Gloss::of(rgb, metallic, roughness))
+    }
+
     /// Schlick's Fresnel reflectance at incidence cosine `cos_theta`.
     pub fn fresnel(&self, cos_theta: f64) -> f64 {
         self.f0 + (1.0 - self.f0) * (1.0 - cos_theta.clamp(0.0, 1.0)).powi(5)
@@ -114,8 +120,7 @@ pub struct MirrorImage {
 pub fn glossy_facets(scene: &Scene, truth: &CellTruth) -> crate::Result<Vec<GlossyFacet>> {
     let mut out = Vec::new();
     let f = &scene.fixture;
-    let plate = Gloss::of(&f.plate_rgb, f.plate_metallic, f.plate_roughness);
-    if plate.roughness < MATTE_ROUGHNESS {
+    if let Some(plate) = Gloss::of_glossy(&f.plate_rgb, f.plate_metallic, f.plate_roughness) {
         // The plate's top face (PF y = plate centre + half its thickness), two triangles.
         let (c, s) = (f.plate_centre_pf_m, f.plate_size_m);
         let y = c[1] + s[1] / 2.0;
@@ -138,8 +143,7 @@ pub fn glossy_facets(scene: &Scene, truth: &CellTruth) -> crate::Result<Vec<Glos
         }
     }
     let p = &scene.part;
-    let part = Gloss::of(&p.rgb, p.metallic, p.roughness);
-    if part.roughness < MATTE_ROUGHNESS {
+    if let Some(part) = Gloss::of_glossy(&p.rgb, p.metallic, p.roughness) {
         for (tri, n) in super::mesh::load_mesh(&scene.resolve(&p.mesh))?.iter() {
             out.push(GlossyFacet {
                 corners: tri.map(|v| (truth.bf_from_pf * Point3::from(v)).coords),

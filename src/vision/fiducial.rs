@@ -14,8 +14,9 @@
 //!    0.5 px) the inside and outside levels are the medians near the centre and beyond the
 //!    edge, and the edge is where the profile crosses their mean. A ray whose contrast is
 //!    below 6 σ of the image noise is dropped. An ellipse is fitted to the edge points
-//!    ([`fit_ellipse`]), points farther than max(3 × median, 0.25 px) are dropped (occlusions,
-//!    glints), and it is fitted again.
+//!    ([`fit_ellipse`]) — to all of them or to an arc that leaves out a bitten part of the rim,
+//!    whichever most points lie on — then points farther than max(3 × 1.48 × median, 0.2 px)
+//!    are dropped (occlusions, glints) and it is fitted again, until the kept set settles.
 //! 4. **Confidence**, in [0, 1]: the paper's dip test (the intensity dips in each of 8
 //!    directions, at edge distances that agree with their opposite within 15 %), the share
 //!    of rays kept, the fit residual, the axis ratio, and the size against the other
@@ -431,8 +432,8 @@ const INLIER_PX: f64 = 0.3;
 
 /// The ellipse most of the outline's points lie on: the fit of all points, or of the points
 /// of one of the arcs that leave out a contiguous part of it ([`GAPS_SIXTEENTHS`], from
-/// [`WINDOWS`] places around it) — whichever has most points within [`INLIER_PX`] (ties: the fit of all), refitted to
-/// those. An occlusion takes a contiguous bite out of a cue's rim (a drop of glue, dust, a
+/// [`WINDOWS`] places around it) — whichever has most points within [`INLIER_PX`] (ties: the
+/// fit of all), refitted to those. An occlusion takes a contiguous bite out of a cue's rim (a drop of glue, dust, a
 /// passer-by's edge), whose edge points lie inside the true ellipse and pull a fit of all of
 /// them inwards; the arc that leaves the bite out fits the rim alone, and every rim point is
 /// on it. A clean outline keeps the fit of all its points.
