@@ -295,55 +295,93 @@ fn phi(x: f64) -> f64 {
     0.5 * (1.0 + libm::erf(x / std::f64::consts::SQRT_2))
 }
 
-/// The light a pixel (unit square centred at `du`, `dv` from the image's centre, px) receives
-/// of a disc of radius `disc_px` and unit brightness blurred by a Gaussian of `blur_px`: the
-/// disc cut into squares of side δ ≤ 0.25 px (their total area made the disc's), each a point
-/// blurred by `√(σ² + δ²/12)` (the square's own spread), whose pixel integral is a product of
-/// CDF differences.
-fn pixel_light(du: f64, dv: f64, disc_px: f64, blur_px: f64) -> f64 {
-    let steps = ((2.0 * disc_px / 0.25).ceil() as usize).clamp(4, 64);
-    let delta = 2.0 * disc_px / steps as f64;
-    let s = (blur_px * blur_px + delta * delta / 12.0).sqrt().max(0.05);
-    let reach = 0.5 + 5.0 * s;
-    let (mut sum, mut squares) = (0.0, 0usize);
-    for i in 0..steps {
-        let y0 = -disc_px + (i as f64 + 0.5) * delta;
-        squares += (0..steps)
-            .filter(|j| {
-                let x = -disc_px + (*j as f64 + 0.5) * delta;
-                x * x + y0 * y0 <= disc_px * disc_px
+/// A disc of radius `disc_px` and unit brightness blurred by a Gaussian of `blur_px`, as the
+/// pixels see it: the disc cut into squares of side δ ≤ 0.25 px (their total area made the
+/// disc's), each a point blurred by `√(σ² + δ²/12)` (the square's own spread), whose pixel
+/// integral is a product of CDF differences — one along u, one along v. Those factors depend
+/// only on a pixel's column (or row), so an image computes them once per column and row.
+struct BlurredDisc {
+    disc_px: f64,
+    steps: usize,
+    delta: f64,
+    /// The squares' blur (px).
+    s: f64,
+    /// Beyond this offset (px) from a square a pixel receives none of its light.
+    reach: f64,
+    /// `inside[i · steps + j]`: square (row i, column j) is in the disc.
+    inside: Vec<bool>,
+    /// How many squares are in the disc.
+    squares: usize,
+}
+
+impl BlurredDisc {
+    fn new(disc_px: f64, blur_px: f64) -> Self {
+        let steps = ((2.0 * disc_px / 0.25).ceil() as usize).clamp(4, 64);
+        let delta = 2.0 * disc_px / steps as f64;
+        let s = (blur_px * blur_px + delta * delta / 12.0).sqrt().max(0.05);
+        let centre = |k: usize| -disc_px + (k as f64 + 0.5) * delta;
+        let inside: Vec<bool> = (0..steps * steps)
+            .map(|n| {
+                let (y, x) = (centre(n / steps), centre(n % steps));
+                x * x + y * y <= disc_px * disc_px
             })
-            .count();
-    }
-    for i in 0..steps {
-        let y = -disc_px + (i as f64 + 0.5) * delta;
-        let gy = {
-            let t = dv - y;
-            if t.abs() > reach {
-                continue;
-            }
-            phi((t + 0.5) / s) - phi((t - 0.5) / s)
-        };
-        for j in 0..steps {
-            let x = -disc_px + (j as f64 + 0.5) * delta;
-            if x * x + y * y > disc_px * disc_px {
-                continue;
-            }
-            let t = du - x;
-            if t.abs() > reach {
-                continue;
-            }
-            sum += gy * (phi((t + 0.5) / s) - phi((t - 0.5) / s));
+            .collect();
+        let squares = inside.iter().filter(|&&b| b).count();
+        BlurredDisc {
+            disc_px,
+            steps,
+            delta,
+            s,
+            reach: 0.5 + 5.0 * s,
+            inside,
+            squares,
         }
     }
-    // Scaled so that the squares' area is the disc's.
-    sum * std::f64::consts::PI * disc_px * disc_px / squares.max(1) as f64
+
+    /// For a pixel at offset `d` (px) from the disc's centre along one axis: the share of
+    /// each row (or column) of squares' light that falls on its width, `None` out of reach.
+    fn factors(&self, d: f64) -> Vec<Option<f64>> {
+        (0..self.steps)
+            .map(|k| {
+                let t = d - (-self.disc_px + (k as f64 + 0.5) * self.delta);
+                (t.abs() <= self.reach)
+                    .then(|| phi((t + 0.5) / self.s) - phi((t - 0.5) / self.s))
+            })
+            .collect()
+    }
+
+    /// The light of the pixel whose column and row factors ([`BlurredDisc::factors`]) are
+    /// `gu` and `gv`.
+    fn light(&self, gu: &[Option<f64>], gv: &[Option<f64>]) -> f64 {
+        let mut sum = 0.0;
+        for (i, gy) in gv.iter().enumerate() {
+            let Some(gy) = gy else { continue };
+            for (j, gx) in gu.iter().enumerate() {
+                if let (true, Some(gx)) = (self.inside[i * self.steps + j], gx) {
+                    sum += gy * gx;
+                }
+            }
+        }
+        // Scaled so that the squares' area is the disc's.
+        sum * std::f64::consts::PI * self.disc_px * self.disc_px / self.squares.max(1) as f64
+    }
+}
+
+/// The light a pixel (unit square centred at `du`, `dv` from the image's centre, px) receives
+/// of a disc of radius `disc_px` and unit brightness blurred by a Gaussian of `blur_px`
+/// ([`BlurredDisc`]).
+#[cfg(test)]
+fn pixel_light(du: f64, dv: f64, disc_px: f64, blur_px: f64) -> f64 {
+    let disc = BlurredDisc::new(disc_px, blur_px);
+    disc.light(&disc.factors(du), &disc.factors(dv))
 }
 
 /// The brightest pixel's share of a unit-brightness disc's light after the blur (1 for a
 /// sharp disc wider than a pixel).
 fn peak_fraction(disc_px: f64, blur_px: f64) -> f64 {
-    pixel_light(0.0, 0.0, disc_px, blur_px).min(1.0)
+    let disc = BlurredDisc::new(disc_px, blur_px);
+    let g = disc.factors(0.0);
+    disc.light(&g, &g).min(1.0)
 }
 
 /// Adds the mirror image `m` of an LED of colour `rgb` (linear, 0..1) and radiance
@@ -359,15 +397,19 @@ pub fn add_mirror_image(on: &mut LinearImage, m: &MirrorImage, rgb: &[f64; 3]) {
     let reach = (m.disc_radius_px + 4.0 * m.blur_px + 1.5).ceil() as i64;
     let (w, h) = (on.width as i64, on.height as i64);
     let (cu, cv) = (m.uv_px.x.round() as i64, m.uv_px.y.round() as i64);
-    for v in (cv - reach).max(0)..=(cv + reach).min(h - 1) {
-        for u in (cu - reach).max(0)..=(cu + reach).min(w - 1) {
-            let light = gain
-                * pixel_light(
-                    u as f64 - m.uv_px.x,
-                    v as f64 - m.uv_px.y,
-                    m.disc_radius_px,
-                    m.blur_px,
-                );
+    let disc = BlurredDisc::new(m.disc_radius_px, m.blur_px);
+    let (us, vs) = (
+        (cu - reach).max(0)..=(cu + reach).min(w - 1),
+        (cv - reach).max(0)..=(cv + reach).min(h - 1),
+    );
+    let columns: Vec<Vec<Option<f64>>> = us
+        .clone()
+        .map(|u| disc.factors(u as f64 - m.uv_px.x))
+        .collect();
+    for v in vs {
+        let gv = disc.factors(v as f64 - m.uv_px.y);
+        for (u, gu) in us.clone().zip(&columns) {
+            let light = gain * disc.light(gu, &gv);
             if light < 0.05 {
                 continue;
             }
