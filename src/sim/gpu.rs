@@ -34,9 +34,12 @@ pub struct ClipVertex {
     pub lamp: [f32; 4],
 }
 
-/// The fragment shader adds, per pixel, the lamp's Cook–Torrance highlight (GGX normal
-/// distribution, height-correlated Smith visibility, Schlick Fresnel) to the vertex colour:
-/// `D(h) V(l, v) F(v·h) (n·l) E`. Two-sided: the normal is turned towards the viewer.
+/// The glossy pipeline's fragment shader (`fs`) adds, per pixel, the lamp's Cook–Torrance
+/// highlight (GGX normal distribution, height-correlated Smith visibility, Schlick Fresnel) to
+/// the vertex colour: `D(h) V(l, v) F(v·h) (n·l) E`. Two-sided: the normal is turned towards
+/// the viewer. Triangles without a highlight go through the matte pair (`vs_matte`,
+/// `fs_matte`), which interpolates the colour alone: the same pixels at a fraction of
+/// llvmpipe's cost per fragment (four varyings fewer).
 const SHADER: &str = r#"
 struct VOut {
     @builtin(position) pos: vec4<f32>,
@@ -51,6 +54,18 @@ struct VOut {
     var o: VOut;
     o.pos = clip; o.rgb = rgb; o.eye = eye; o.normal = normal; o.lamp = lamp;
     return o;
+}
+struct MatteOut {
+    @builtin(position) pos: vec4<f32>,
+    @location(0) rgb: vec4<f32>,
+};
+@vertex fn vs_matte(@location(0) clip: vec4<f32>, @location(1) rgb: vec4<f32>) -> MatteOut {
+    var o: MatteOut;
+    o.pos = clip; o.rgb = rgb;
+    return o;
+}
+@fragment fn fs_matte(i: MatteOut) -> @location(0) vec4<f32> {
+    return vec4<f32>(i.rgb.rgb, 1.0);
 }
 @fragment fn fs(i: VOut) -> @location(0) vec4<f32> {
     var c = i.rgb.rgb;
@@ -79,11 +94,34 @@ struct VOut {
 }
 "#;
 
+/// Whether the glossy shader would add a highlight to vertex `v` (its condition, as in `fs`).
+fn has_highlight(v: &ClipVertex) -> bool {
+    v.eye[3] > 0.0 && v.lamp[3] > 0.0
+}
+
+/// The vertex ranges of consecutive triangles that all have a highlight or all lack one, in
+/// order, with which.
+fn highlight_runs(vertices: &[ClipVertex]) -> Vec<(std::ops::Range<u32>, bool)> {
+    let mut runs: Vec<(std::ops::Range<u32>, bool)> = Vec::new();
+    for (t, tri) in vertices.chunks(3).enumerate() {
+        let shiny = has_highlight(&tri[0]);
+        let (start, end) = (3 * t as u32, (3 * t + tri.len()) as u32);
+        match runs.last_mut() {
+            Some((r, s)) if *s == shiny => r.end = end,
+            _ => runs.push((start..end, shiny)),
+        }
+    }
+    runs
+}
+
 /// An offscreen render target of fixed size and the device that draws into it.
 pub struct OffscreenRenderer {
     device: wgpu::Device,
     queue: wgpu::Queue,
-    pipeline: wgpu::RenderPipeline,
+    /// Triangles with a highlight (the full shader).
+    glossy: wgpu::RenderPipeline,
+    /// Triangles without one (colour only).
+    matte: wgpu::RenderPipeline,
     target: wgpu::Texture,
     depth: wgpu::Texture,
     readback: wgpu::Buffer,
@@ -148,48 +186,51 @@ impl OffscreenRenderer {
             bind_group_layouts: &[],
             immediate_size: 0,
         });
-        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("scene"),
-            layout: Some(&layout),
-            vertex: wgpu::VertexState {
-                module: &module,
-                entry_point: Some("vs"),
-                compilation_options: Default::default(),
-                buffers: &[Some(wgpu::VertexBufferLayout {
-                    array_stride: std::mem::size_of::<ClipVertex>() as u64,
-                    step_mode: wgpu::VertexStepMode::Vertex,
-                    attributes: &wgpu::vertex_attr_array![
-                        0 => Float32x4, 1 => Float32x4, 2 => Float32x4, 3 => Float32x4,
-                        4 => Float32x4
-                    ],
-                })],
-            },
-            primitive: wgpu::PrimitiveState {
-                topology: wgpu::PrimitiveTopology::TriangleList,
-                cull_mode: None,
-                ..Default::default()
-            },
-            depth_stencil: Some(wgpu::DepthStencilState {
-                format: wgpu::TextureFormat::Depth32Float,
-                depth_write_enabled: Some(true),
-                depth_compare: Some(wgpu::CompareFunction::Less),
-                stencil: Default::default(),
-                bias: Default::default(),
-            }),
-            multisample: Default::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &module,
-                entry_point: Some("fs"),
-                compilation_options: Default::default(),
-                targets: &[Some(wgpu::ColorTargetState {
-                    format: wgpu::TextureFormat::Rgba8Unorm,
-                    blend: None,
-                    write_mask: wgpu::ColorWrites::ALL,
-                })],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
+        let pipeline = |vs: &str, fs: &str| {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some(fs),
+                layout: Some(&layout),
+                vertex: wgpu::VertexState {
+                    module: &module,
+                    entry_point: Some(vs),
+                    compilation_options: Default::default(),
+                    buffers: &[Some(wgpu::VertexBufferLayout {
+                        array_stride: std::mem::size_of::<ClipVertex>() as u64,
+                        step_mode: wgpu::VertexStepMode::Vertex,
+                        attributes: &wgpu::vertex_attr_array![
+                            0 => Float32x4, 1 => Float32x4, 2 => Float32x4, 3 => Float32x4,
+                            4 => Float32x4
+                        ],
+                    })],
+                },
+                primitive: wgpu::PrimitiveState {
+                    topology: wgpu::PrimitiveTopology::TriangleList,
+                    cull_mode: None,
+                    ..Default::default()
+                },
+                depth_stencil: Some(wgpu::DepthStencilState {
+                    format: wgpu::TextureFormat::Depth32Float,
+                    depth_write_enabled: Some(true),
+                    depth_compare: Some(wgpu::CompareFunction::Less),
+                    stencil: Default::default(),
+                    bias: Default::default(),
+                }),
+                multisample: Default::default(),
+                fragment: Some(wgpu::FragmentState {
+                    module: &module,
+                    entry_point: Some(fs),
+                    compilation_options: Default::default(),
+                    targets: &[Some(wgpu::ColorTargetState {
+                        format: wgpu::TextureFormat::Rgba8Unorm,
+                        blend: None,
+                        write_mask: wgpu::ColorWrites::ALL,
+                    })],
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        };
+        let (glossy, matte) = (pipeline("vs", "fs"), pipeline("vs_matte", "fs_matte"));
         let extent = wgpu::Extent3d {
             width,
             height,
@@ -226,7 +267,8 @@ impl OffscreenRenderer {
         Ok(OffscreenRenderer {
             device,
             queue,
-            pipeline,
+            glossy,
+            matte,
             target,
             depth,
             readback,
@@ -307,9 +349,13 @@ impl OffscreenRenderer {
             });
             if let Some(vb) = &vbuf {
                 pass.set_scissor_rect(x, y, rw, rh);
-                pass.set_pipeline(&self.pipeline);
                 pass.set_vertex_buffer(0, vb.slice(..));
-                pass.draw(0..vertices.len() as u32, 0..1);
+                // Runs of triangles in their given order (so that ties in depth resolve as
+                // in one draw), each through the pipeline its highlight needs.
+                for (range, shiny) in highlight_runs(vertices) {
+                    pass.set_pipeline(if shiny { &self.glossy } else { &self.matte });
+                    pass.draw(range, 0..1);
+                }
             }
         }
         enc.copy_texture_to_buffer(

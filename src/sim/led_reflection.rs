@@ -344,8 +344,7 @@ impl BlurredDisc {
         (0..self.steps)
             .map(|k| {
                 let t = d - (-self.disc_px + (k as f64 + 0.5) * self.delta);
-                (t.abs() <= self.reach)
-                    .then(|| phi((t + 0.5) / self.s) - phi((t - 0.5) / self.s))
+                (t.abs() <= self.reach).then(|| phi((t + 0.5) / self.s) - phi((t - 0.5) / self.s))
             })
             .collect()
     }
