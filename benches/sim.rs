@@ -9,7 +9,9 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::{Isometry3, Translation3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use teachless::sim::{CellRenderer, OffscreenRenderer, Scene, SensorMode, TwinWorld};
+use teachless::sim::{
+    compose_burst, CellRenderer, LinearImage, OffscreenRenderer, Scene, SensorMode, TwinWorld,
+};
 
 /// Simulated moves of the twin's arm, each to its settled end, alternating between two goals:
 /// a 3 mm linear step of the tool tip at 20 mm/s (what an approach step of the teach does),
@@ -79,6 +81,21 @@ fn bench(c: &mut Criterion) {
         })
     });
     let draw = twin.draw_burst(&mut rng, 0.0, (0.0, 0.0));
+    // The sensor alone (blink, vibration, flicker, noise, Bayer and demosaic) on one camera's
+    // two lens images, as 8-bit renders made linear.
+    let linear = |led_on: bool| {
+        let img = twin.render_clean(0, &truth, led_on).unwrap();
+        LinearImage {
+            width: img.width(),
+            height: img.height(),
+            data: img.as_raw().iter().map(|&x| x as f32).collect(),
+        }
+    };
+    let (off, on) = (linear(false), linear(true));
+    let fps = twin.cameras[0].fps;
+    c.bench_function("compose_burst_10_frames_one_camera", |b| {
+        b.iter(|| black_box(compose_burst(&off, &on, &twin.scene, fps, black_box(&draw))))
+    });
     c.bench_function("stereo_burst_10_frames", |b| {
         b.iter(|| {
             for cam in 0..2 {

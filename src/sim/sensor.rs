@@ -173,45 +173,62 @@ pub fn compose_burst(
             // mosaic, demosaiced; a colour sensor samples all three.
             let channels = if sensor.bayer { 1 } else { 3 };
             let mut raw = vec![0u8; channels * w * h];
-            // Someone crossing the view hides what is behind them (their centre this frame).
             let crossing = draw
                 .passer_by
                 .map(|c| (c, c.centre_px(k, led.burst_frames, w, h)));
+            // Per row, in passes over plain slices (no per-pixel branching): the room's light
+            // on the still scene everywhere, the LED's light in its box, the passer-by where
+            // they are, then noise — each pixel's arithmetic and its draws in pixel order as
+            // one loop would make them.
+            let mut signal = vec![0f32; channels * w];
+            let site_of = |u: usize, v: usize| if sensor.bayer { site_channel(u, v) } else { 0 };
             for v in 0..h {
-                let crossing_row =
-                    crossing.filter(|(c, at)| (v as f64 - at.1).abs() <= c.radius_px + 1.0);
                 let r0 = 3 * w * clampi(v as isize + iv, h);
                 let r1 = 3 * w * clampi(v as isize + iv + 1, h);
-                let lit_row = lit && v + 2 >= v0 && v <= v1 + 2;
-                let out = &mut raw[channels * v * w..channels * (v + 1) * w];
+                let (off0, off1) = (&off.data[r0..r0 + 3 * w], &off.data[r1..r1 + 3 * w]);
+                let tap = |d0: &[f32], d1: &[f32], x0: usize, x1: usize, c: usize| {
+                    wa * d0[x0 + c] + wb * d0[x1 + c] + wc * d1[x0 + c] + wd * d1[x1 + c]
+                };
                 for (u, (&(x0, x1), px)) in
-                    xs.iter().zip(out.chunks_exact_mut(channels)).enumerate()
+                    xs.iter().zip(signal.chunks_exact_mut(channels)).enumerate()
                 {
-                    let lit_px = lit_row && u + 2 >= u0 && u <= u1 + 2;
-                    let site = if sensor.bayer { site_channel(u, v) } else { 0 };
-                    let cover = crossing_row.map_or(0.0, |(c, at)| c.coverage(at, u, v));
+                    let site = site_of(u, v);
                     for (k, o) in px.iter_mut().enumerate() {
-                        let c = site + k;
-                        let tap = |d: &[f32]| {
-                            wa * d[r0 + x0 + c]
-                                + wb * d[r0 + x1 + c]
-                                + wc * d[r1 + x0 + c]
-                                + wd * d[r1 + x1 + c]
-                        };
-                        let a = tap(&off.data);
-                        let mut signal = if lit_px {
-                            g * a + f * (tap(&on.data) - a)
-                        } else {
-                            g * a
-                        };
-                        if cover > 0.0 {
-                            let dn = crossing_row.map_or(0.0, |(c, _)| c.dn as f32);
-                            signal = cover * dn * g + (1.0 - cover) * signal;
-                        }
-                        let sigma = (read2 + shot * signal.max(0.0)).sqrt();
-                        // Round half up after clamping (no libm call on baseline x86-64).
-                        *o = ((signal + sigma * gauss()).clamp(0.0, sat) + 0.5) as u8;
+                        *o = g * tap(off0, off1, x0, x1, site + k);
                     }
+                }
+                if lit && v + 2 >= v0 && v <= v1 + 2 {
+                    let (on0, on1) = (&on.data[r0..r0 + 3 * w], &on.data[r1..r1 + 3 * w]);
+                    let us = u0.saturating_sub(2)..(u1 + 3).min(w);
+                    for u in us {
+                        let (x0, x1) = xs[u];
+                        let site = site_of(u, v);
+                        for k in 0..channels {
+                            let c = site + k;
+                            let a = tap(off0, off1, x0, x1, c);
+                            signal[channels * u + k] = g * a + f * (tap(on0, on1, x0, x1, c) - a);
+                        }
+                    }
+                }
+                // Someone crossing the view hides what is behind them (their centre this frame).
+                if let Some((c, at)) =
+                    crossing.filter(|(c, at)| (v as f64 - at.1).abs() <= c.radius_px + 1.0)
+                {
+                    let dn = c.dn as f32;
+                    for (u, px) in signal.chunks_exact_mut(channels).enumerate() {
+                        let cover = c.coverage(at, u, v);
+                        if cover > 0.0 {
+                            for o in px.iter_mut() {
+                                *o = cover * dn * g + (1.0 - cover) * *o;
+                            }
+                        }
+                    }
+                }
+                let out = &mut raw[channels * v * w..channels * (v + 1) * w];
+                for (o, &s) in out.iter_mut().zip(&signal) {
+                    let sigma = (read2 + shot * s.max(0.0)).sqrt();
+                    // Round half up after clamping (no libm call on baseline x86-64).
+                    *o = ((s + sigma * gauss()).clamp(0.0, sat) + 0.5) as u8;
                 }
             }
             if sensor.bayer {
