@@ -758,3 +758,57 @@ fn a_steeply_seen_covered_cue_is_fitted_on_its_uncovered_arc() {
     eprintln!("steeply seen covered cue: {worst:.3} px from its projected centre");
     assert!(worst < 0.15, "covered cue {worst:.3} px off");
 }
+
+#[test]
+fn a_view_redrawn_where_the_arm_moved_is_the_full_redraw() {
+    // Each camera keeps its last LED-off view and redraws only the rectangle the moved links
+    // cover (src/sim/render_cache.rs). Reference: the same vertices drawn whole by a renderer
+    // of its own and remapped whole, at small and large moves, back and forth. Vignetting
+    // off, so that the clean frame is that remap rounded to grey levels.
+    use teachless::sim::{DistortionMap, Lamp, OffscreenRenderer, RENDER_SCALE};
+    let Some((twin, _)) = twin_with(7, &[("optics.vignetting_corner".into(), 0.0)]) else {
+        return;
+    };
+    let fixture = twin.nominal_bf_from_pf();
+    let home = twin.scene.robot.home_joints_deg.map(f64::to_radians);
+    let nudge = |q: &[f64; 6], by: [f64; 6]| {
+        let mut q = *q;
+        q.iter_mut().zip(by).for_each(|(a, d)| *a += d.to_radians());
+        q
+    };
+    let poses = [
+        home,
+        nudge(&home, [0.2, -0.1, 0.15, 0.3, -0.2, 0.5]),
+        nudge(&home, [0.2, -0.1, 0.15, 0.3, -0.2, 0.5]),
+        nudge(&home, [-25.0, 10.0, -5.0, 20.0, 15.0, -40.0]),
+        home,
+    ];
+    let lamp = Lamp::of(&twin.scene.lighting);
+    let bg = twin.scene.lighting.background_rgb.map(|x| x as f32);
+    for cam in 0..twin.cameras.len() {
+        let c = &twin.scene.cameras[cam];
+        let map = DistortionMap::new(
+            &twin.cameras[cam].true_model,
+            c.width,
+            c.height,
+            RENDER_SCALE,
+        )
+        .unwrap();
+        let gpu = OffscreenRenderer::new(map.view.width, map.view.height).unwrap();
+        for (i, q) in poses.iter().enumerate() {
+            let truth = twin.truth(q, &fixture, None::<&mut ChaCha8Rng>).unwrap();
+            let cached = twin.render_clean(cam, &truth, false).unwrap();
+            let verts = map
+                .view
+                .vertices(&twin.drawables(&truth, false).unwrap(), &lamp);
+            let full = map.apply_linear(&gpu.render(&verts, bg).unwrap()).to_rgb8();
+            let differ = cached
+                .as_raw()
+                .iter()
+                .zip(full.as_raw())
+                .filter(|(a, b)| a != b)
+                .count();
+            assert_eq!(differ, 0, "camera {cam}, pose {i}: {differ} samples differ");
+        }
+    }
+}

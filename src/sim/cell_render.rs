@@ -14,11 +14,13 @@
 use image::RgbImage;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use rand::Rng;
+use std::sync::Mutex;
 
 use super::cue_cover::CueCover;
 use super::distortion::DistortionMap;
 use super::gpu::OffscreenRenderer;
 use super::led_reflection::{add_mirror_image, glossy_facets, mirror_images, Gloss, MirrorImage};
+use super::render_cache::RenderCache;
 use super::scene::Scene;
 use super::sensor::{compose_burst, BurstDraw, LinearImage};
 use super::view::{Drawable, Lamp};
@@ -70,6 +72,8 @@ pub struct TwinCamera {
     /// Frames per second.
     pub fps: f64,
     render: Option<(DistortionMap, OffscreenRenderer)>,
+    /// The last LED-off view, so that the next redraws only what moved.
+    cache: Mutex<RenderCache>,
     /// The lens's relative illumination per sensor pixel (row-major), if it vignettes.
     vignetting: Option<Vec<f32>>,
 }
@@ -159,6 +163,7 @@ impl CellRenderer {
                 true_model,
                 fps: c.fps,
                 render,
+                cache: Mutex::default(),
                 vignetting,
             });
         }
@@ -438,7 +443,15 @@ impl CellRenderer {
         let lamp = Lamp::of(&self.scene.lighting);
         let bg = self.scene.lighting.background_rgb.map(|x| x as f32);
         let off_verts = map.view.vertices(&self.drawables(truth, false)?, &lamp);
-        let mut off = map.apply_linear(&gpu.render(&off_verts, bg)?);
+        let mut off = {
+            // A panic elsewhere while it was held may have left it half-updated: start over.
+            let mut cache = c.cache.lock().unwrap_or_else(|poisoned| {
+                let mut g = poisoned.into_inner();
+                *g = RenderCache::default();
+                g
+            });
+            cache.view(gpu, map, off_verts, bg)?
+        };
         let mut on = off.clone();
         if let Some(uv) = c.true_model.project(&truth.led_bf) {
             // The LED's image: its radius in px plus the 2 × 2 sub-pixel footprint and a margin.

@@ -24,6 +24,8 @@ pub struct DistortionMap {
     height: u32,
     /// 4 bilinear taps per sensor pixel, row-major.
     taps: Vec<Tap>,
+    /// Per sensor row, the render rows its taps read (`first..end`).
+    row_spans: Vec<(u32, u32)>,
 }
 
 /// One bilinear sample of the render: the index of its top-left pixel and the weights.
@@ -81,7 +83,7 @@ impl DistortionMap {
         };
         // Precomputed taps: the render position clamped so that its 2 × 2 neighbourhood is in
         // the image (the margin keeps real rays well inside).
-        let taps = lin
+        let taps: Vec<Tap> = lin
             .iter()
             .map(|&(x, y)| {
                 let x = to_render(x, ou).clamp(0.0, (rw - 2) as f32);
@@ -93,12 +95,22 @@ impl DistortionMap {
                     fy: y - y0 as f32,
                 }
             })
+            .collect::<Vec<Tap>>();
+        let row_spans = taps
+            .chunks(4 * width as usize)
+            .map(|row| {
+                row.iter().fold((u32::MAX, 0), |(lo, hi), t| {
+                    let y = t.index / rw;
+                    (lo.min(y), hi.max(y + 2))
+                })
+            })
             .collect();
         Ok(DistortionMap {
             view,
             width,
             height,
             taps,
+            row_spans,
         })
     }
 
@@ -158,6 +170,38 @@ impl DistortionMap {
         }
     }
 
+    /// Redoes, in `out` (the remap of an earlier render of the same size), the sensor pixels
+    /// that sample the rectangle `(x, y, w, h)` of `render`, the only one that changed. Each
+    /// pixel is as [`DistortionMap::apply_linear`] makes it.
+    pub fn update_linear(
+        &self,
+        render: &RgbImage,
+        rect: (u32, u32, u32, u32),
+        out: &mut LinearImage,
+    ) {
+        let rw = render.width() as usize;
+        let raw = render.as_raw();
+        let (x0, y0, x1, y1) = (rect.0, rect.1, rect.0 + rect.2, rect.1 + rect.3);
+        let n = self.width as usize;
+        for (v, &(lo, hi)) in self.row_spans.iter().enumerate() {
+            if hi <= y0 || lo >= y1 {
+                continue;
+            }
+            let taps = &self.taps[4 * v * n..][..4 * n];
+            for (u, t4) in taps.chunks_exact(4).enumerate() {
+                // A tap reads the 2 × 2 render pixels from its index.
+                let touched = t4.iter().any(|t| {
+                    let (x, y) = (t.index % rw as u32, t.index / rw as u32);
+                    x + 1 >= x0 && x < x1 && y + 1 >= y0 && y < y1
+                });
+                if touched {
+                    let i = 3 * (v * n + u);
+                    out.data[i..i + 3].copy_from_slice(&sample(raw, rw, t4));
+                }
+            }
+        }
+    }
+
     /// The sensor image: each pixel the mean of its four sub-pixel samples of `render`.
     pub fn apply(&self, render: &RgbImage) -> RgbImage {
         self.apply_linear(render).to_rgb8()
@@ -181,21 +225,7 @@ impl DistortionMap {
             .for_each(|(v, out_row)| {
                 let taps = &self.taps[4 * v * self.width as usize..][..4 * self.width as usize];
                 for (px, t4) in out_row.chunks_exact_mut(3).zip(taps.chunks_exact(4)) {
-                    let mut acc = [0f32; 3];
-                    for t in t4 {
-                        let i = 3 * t.index as usize;
-                        let j = i + 3 * rw;
-                        let (fx, fy) = (t.fx, t.fy);
-                        for (c, a) in acc.iter_mut().enumerate() {
-                            let top = raw[i + c] as f32 * (1.0 - fx) + raw[i + 3 + c] as f32 * fx;
-                            let bottom =
-                                raw[j + c] as f32 * (1.0 - fx) + raw[j + 3 + c] as f32 * fx;
-                            *a += top * (1.0 - fy) + bottom * fy;
-                        }
-                    }
-                    for (p, a) in px.iter_mut().zip(acc) {
-                        *p = a / 4.0;
-                    }
+                    px.copy_from_slice(&sample(raw, rw, t4));
                 }
             });
         LinearImage {
@@ -204,4 +234,21 @@ impl DistortionMap {
             data,
         }
     }
+}
+
+/// One sensor pixel: the mean of the bilinear samples of its four taps in `raw` (an RGB
+/// render `rw` pixels wide), per channel.
+fn sample(raw: &[u8], rw: usize, t4: &[Tap]) -> [f32; 3] {
+    let mut acc = [0f32; 3];
+    for t in t4 {
+        let i = 3 * t.index as usize;
+        let j = i + 3 * rw;
+        let (fx, fy) = (t.fx, t.fy);
+        for (c, a) in acc.iter_mut().enumerate() {
+            let top = raw[i + c] as f32 * (1.0 - fx) + raw[i + 3 + c] as f32 * fx;
+            let bottom = raw[j + c] as f32 * (1.0 - fx) + raw[j + 3 + c] as f32 * fx;
+            *a += top * (1.0 - fy) + bottom * fy;
+        }
+    }
+    acc.map(|a| a / 4.0)
 }

@@ -14,6 +14,7 @@ mod occlusion;
 mod optics;
 mod passer_by;
 mod physics;
+mod render_cache;
 mod scene;
 mod scene_document;
 mod sensor;
