@@ -181,6 +181,7 @@ pub fn compose_burst(
             // they are, then noise — each pixel's arithmetic and its draws in pixel order as
             // one loop would make them.
             let mut signal = vec![0f32; channels * w];
+            let (mut sigma, mut normals) = (signal.clone(), signal.clone());
             let site_of = |u: usize, v: usize| if sensor.bayer { site_channel(u, v) } else { 0 };
             for v in 0..h {
                 let r0 = 3 * w * clampi(v as isize + iv, h);
@@ -189,12 +190,35 @@ pub fn compose_burst(
                 let tap = |d0: &[f32], d1: &[f32], x0: usize, x1: usize, c: usize| {
                     wa * d0[x0 + c] + wb * d0[x1 + c] + wc * d1[x0 + c] + wd * d1[x1 + c]
                 };
-                for (u, (&(x0, x1), px)) in
-                    xs.iter().zip(signal.chunks_exact_mut(channels)).enumerate()
-                {
+                // Columns whose taps need no clamping read two neighbouring pixels of two
+                // rows: plain zipped slices. The few at the borders go through `xs`.
+                let (ua, ub) = (
+                    (-iu).clamp(0, w as isize) as usize,
+                    (w as isize - 1 - iu).clamp(0, w as isize) as usize,
+                );
+                let (ua, ub) = (ua.min(ub), ub);
+                for u in (0..ua).chain(ub..w) {
+                    let (x0, x1) = xs[u];
                     let site = site_of(u, v);
-                    for (k, o) in px.iter_mut().enumerate() {
-                        *o = g * tap(off0, off1, x0, x1, site + k);
+                    for k in 0..channels {
+                        signal[channels * u + k] = g * tap(off0, off1, x0, x1, site + k);
+                    }
+                }
+                if ub > ua {
+                    let x0 = 3 * (ua as isize + iu) as usize;
+                    let n = 3 * (ub - ua);
+                    let taps = off0[x0..x0 + n]
+                        .chunks_exact(3)
+                        .zip(off0[x0 + 3..x0 + 3 + n].chunks_exact(3))
+                        .zip(off1[x0..x0 + n].chunks_exact(3))
+                        .zip(off1[x0 + 3..x0 + 3 + n].chunks_exact(3));
+                    let out = signal[channels * ua..channels * ub].chunks_exact_mut(channels);
+                    for (j, (px, (((a, b), c), d))) in out.zip(taps).enumerate() {
+                        let site = site_of(ua + j, v);
+                        for (k, o) in px.iter_mut().enumerate() {
+                            let ch = (site + k).min(2);
+                            *o = g * (wa * a[ch] + wb * b[ch] + wc * c[ch] + wd * d[ch]);
+                        }
                     }
                 }
                 if lit && v + 2 >= v0 && v <= v1 + 2 {
@@ -224,11 +248,17 @@ pub fn compose_burst(
                         }
                     }
                 }
+                // Noise: the spreads and the final values vectorise; the draws are a chain.
+                for (sg, &x) in sigma.iter_mut().zip(&signal) {
+                    *sg = (read2 + shot * x.max(0.0)).sqrt();
+                }
+                for z in normals.iter_mut() {
+                    *z = gauss();
+                }
                 let out = &mut raw[channels * v * w..channels * (v + 1) * w];
-                for (o, &s) in out.iter_mut().zip(&signal) {
-                    let sigma = (read2 + shot * s.max(0.0)).sqrt();
+                for (((o, &x), &sg), &z) in out.iter_mut().zip(&signal).zip(&sigma).zip(&normals) {
                     // Round half up after clamping (no libm call on baseline x86-64).
-                    *o = ((s + sigma * gauss()).clamp(0.0, sat) + 0.5) as u8;
+                    *o = ((x + sg * z).clamp(0.0, sat) + 0.5) as u8;
                 }
             }
             if sensor.bayer {
