@@ -700,14 +700,14 @@ fn a_partly_covered_cue_is_found_at_its_centre_or_not_at_all() {
     eprintln!(
         "covered cue: {covered} views, not found in {missed}, found at worst {worst_covered:.3} px, median {median:.3}, {rms:.4} px per coordinate; clean cues worst {worst_clean:.3} px; {spurious} spurious cues"
     );
-    // Measured (seed 5, 20 placements × 2 cameras): not found in 4 of 40 views, found within
-    // 0.476 px at worst (median 0.117); the clean cues 0.163 px. Before the detector's arcs
-    // (`consensus_ellipse`) the worst was 0.98 px. Nothing is found 1–5 px from a cue, nothing
-    // where no cue is.
+    // Measured (seed 5, 20 placements × 2 cameras): not found in 1 of 40 views, found within
+    // 0.288 px at worst (median 0.112); the clean cues 0.163 px. Before the detector's arcs
+    // (`consensus_ellipse`) the worst was 0.98 px; with arcs scored by their inliers alone,
+    // 0.476 px and 4 views missed. Nothing is found 1–5 px from a cue, nothing where no cue is.
     assert_eq!(covered, 40);
-    assert!(missed <= 8, "covered cue not found in {missed} of 40 views");
+    assert!(missed <= 3, "covered cue not found in {missed} of 40 views");
     assert!(
-        worst_covered < 0.72,
+        worst_covered < 0.5,
         "covered cue found {worst_covered} px off"
     );
     assert!(median < 0.18, "covered cue median {median} px");
@@ -733,30 +733,39 @@ fn a_partly_covered_cue_is_found_at_its_centre_or_not_at_all() {
 /// in every frame of the left camera). With arcs leaving out 6/16 too: measured 0.07 px.
 #[test]
 fn a_steeply_seen_covered_cue_is_fitted_on_its_uncovered_arc() {
-    let colour = [("sensor.bayer".to_string(), 0.0)];
-    let Some((twin, mut rng)) = twin_with(16490336266968443936, &colour) else {
-        return;
-    };
-    // As `teachless render` and the twin place the fixture.
-    let placed = twin.random_bf_from_pf(&mut rng);
-    let fixture = teachless::sim::settle_fixture(&twin.scene, &placed, 0.01)
-        .unwrap()
-        .bf_from_pf;
-    let q = twin.scene.robot.home_joints_deg.map(f64::to_radians);
-    let truth = twin.truth(&q, &fixture, Some(&mut rng)).unwrap();
-    let cover = truth.cue_cover.expect("this placement has a covered cue");
-    let mut worst = 0.0f64;
-    for (i, cam) in twin.cameras.iter().enumerate() {
-        let (frames, _, _) = burst_and_leds(&twin, i, &truth, &mut rng);
-        let want = cam.true_model.project(&truth.cues_bf[cover.cue]).unwrap();
-        let e = cues_in_burst(&frames)
-            .iter()
-            .map(|d| (d - want).norm())
-            .fold(f64::INFINITY, f64::min);
-        worst = worst.max(e);
+    // The placement of a rendered study trial (seed 16490336266968443936) whose covered cue
+    // is seen steeply by both cameras; on both sensors.
+    for bayer in [0.0, 1.0] {
+        let sensor = [("sensor.bayer".to_string(), bayer)];
+        let Some((twin, mut rng)) = twin_with(16490336266968443936, &sensor) else {
+            return;
+        };
+        // As `teachless render` and the twin place the fixture.
+        let placed = twin.random_bf_from_pf(&mut rng);
+        let fixture = teachless::sim::settle_fixture(&twin.scene, &placed, 0.01)
+            .unwrap()
+            .bf_from_pf;
+        let q = twin.scene.robot.home_joints_deg.map(f64::to_radians);
+        let truth = twin.truth(&q, &fixture, Some(&mut rng)).unwrap();
+        let cover = truth.cue_cover.expect("this placement has a covered cue");
+        let mut worst = 0.0f64;
+        for (i, cam) in twin.cameras.iter().enumerate() {
+            let (frames, _, _) = burst_and_leds(&twin, i, &truth, &mut rng);
+            let want = cam.true_model.project(&truth.cues_bf[cover.cue]).unwrap();
+            let e = cues_in_burst(&frames)
+                .iter()
+                .map(|d| (d - want).norm())
+                .fold(f64::INFINITY, f64::min);
+            worst = worst.max(e);
+        }
+        eprintln!(
+            "steeply seen covered cue (bayer {bayer}): {worst:.3} px from its projected centre"
+        );
+        assert!(
+            worst < 0.15,
+            "covered cue {worst:.3} px off (bayer {bayer})"
+        );
     }
-    eprintln!("steeply seen covered cue: {worst:.3} px from its projected centre");
-    assert!(worst < 0.15, "covered cue {worst:.3} px off");
 }
 
 #[test]

@@ -430,19 +430,24 @@ fn ray_edge(
 /// Edge points within this of an ellipse (px) count as on it, when fits are compared.
 const INLIER_PX: f64 = 0.3;
 
-/// The ellipse most of the outline's points lie on: the fit of all points, or of the points
-/// of one of the arcs that leave out a contiguous part of it ([`GAPS_SIXTEENTHS`], from
-/// [`WINDOWS`] places around it) — whichever has most points within [`INLIER_PX`] (ties: the
-/// fit of all), refitted to those. An occlusion takes a contiguous bite out of a cue's rim (a drop of glue, dust, a
-/// passer-by's edge), whose edge points lie inside the true ellipse and pull a fit of all of
-/// them inwards; the arc that leaves the bite out fits the rim alone, and every rim point is
-/// on it. A clean outline keeps the fit of all its points.
+/// The ellipse the outline's rim lies on: the fit of all points, or of the points of one of
+/// the arcs that leave out a contiguous part of it ([`GAPS_SIXTEENTHS`], from [`WINDOWS`]
+/// places around it) — whichever scores best (ties: the fit of all), refitted to its points
+/// within [`INLIER_PX`]. An occlusion takes a contiguous bite out of a cue's rim (a drop of
+/// glue, dust, a passer-by's edge: each darker than the white print), whose edge points lie
+/// inside the true ellipse and pull a fit of all of them inwards; the arc that leaves the
+/// bite out fits the rim alone, and every rim point is on it. So a fit scores the points on it
+/// less those clearly outside it: a bite cannot put a point outside the rim, and a fit too
+/// small or off-centre leaves rim points there. A clean outline keeps the fit of all its
+/// points.
 ///
 /// (Tried before: RANSAC over 5-point fits, one point from each fifth of the outline, and one
 /// from each of 5 of 8 sectors; at a cue radius of 4–5 px the 5-point fits were too noisy to
 /// tell the rim from a bite, and a glue drop over 18 % of the rim moved the centre by up to
 /// 0.98 and 0.66 px. Arcs leaving out 3/16 alone: a cue seen steeply, whose rays from the
-/// centre meet the drop over a third of the outline, 1.2 px off.)
+/// centre meet the drop over a third of the outline, 1.2 px off. The points on a fit alone as
+/// the score: on Bayer frames of that cue (6 × 3.5 px), a fit 1 px off with 15 rim points
+/// outside it had two points more on it than the right one, which has none outside.)
 fn consensus_ellipse(pts: &[Vector2<f64>]) -> Option<EllipseFit> {
     let n = pts.len();
     let inliers = |f: &EllipseFit| {
@@ -450,7 +455,12 @@ fn consensus_ellipse(pts: &[Vector2<f64>]) -> Option<EllipseFit> {
             .filter(|p| f.distance(p).abs() < INLIER_PX)
             .count()
     };
-    let mut best = fit_ellipse(pts).map(|f| (inliers(&f), f));
+    // Positive distances are outside the ellipse (the conic is normalised to a + c = 1).
+    let score = |f: &EllipseFit| {
+        let outside = pts.iter().filter(|p| f.distance(p) >= INLIER_PX).count();
+        inliers(f) as i64 - outside as i64
+    };
+    let mut best = fit_ellipse(pts).map(|f| (score(&f), f));
     for sixteenths in GAPS_SIXTEENTHS {
         let gap = (sixteenths * n).div_ceil(16);
         if n < 2 * gap + 5 {
@@ -460,14 +470,15 @@ fn consensus_ellipse(pts: &[Vector2<f64>]) -> Option<EllipseFit> {
             let start = w * n / WINDOWS;
             let arc: Vec<Vector2<f64>> = (gap..n).map(|k| pts[(start + k) % n]).collect();
             if let Some(f) = fit_ellipse(&arc) {
-                let count = inliers(&f);
-                if best.as_ref().is_none_or(|(b, _)| count > *b) {
-                    best = Some((count, f));
+                let s = score(&f);
+                if best.as_ref().is_none_or(|(b, _)| s > *b) {
+                    best = Some((s, f));
                 }
             }
         }
     }
-    let (count, f) = best?;
+    let (_, f) = best?;
+    let count = inliers(&f);
     if count < 5 || count == n {
         return Some(f);
     }
