@@ -82,6 +82,8 @@ const CUE_ORDER_STREAM: u64 = 0xC0E5_0DE4_5EED_0001;
 pub(super) struct Epoch {
     draw: BurstDraw,
     used: Vec<bool>,
+    /// Bursts made for the cameras that have not captured yet (rendered mode).
+    made: Vec<Option<Vec<image::RgbImage>>>,
 }
 
 impl std::fmt::Debug for TwinWorld {

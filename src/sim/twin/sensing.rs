@@ -30,10 +30,41 @@ impl TwinWorld {
     /// A burst of camera `cam` (rendered mode only), exposed with the other cameras' (one
     /// synchronised exposure: the first capture of each camera shares the blink phase,
     /// vibration and drift, a second capture or a move starts a new one); the clock advances
-    /// by a burst's frames once per exposure.
+    /// by a burst's frames once per exposure. The first capture of an exposure makes the other
+    /// cameras' bursts of it alongside (on the other core), kept for their captures: each
+    /// burst is what it would be alone, so only the wall time changes.
     pub fn capture_burst(&mut self, cam: usize) -> Result<Vec<RgbImage>> {
         let draw = self.burst_draw(cam)?;
-        self.cell.render_burst(cam, &self.truth, &draw)
+        let e = self.epoch.as_mut().expect("burst_draw sets it");
+        if let Some(frames) = e.made.get_mut(cam).and_then(Option::take) {
+            return Ok(frames);
+        }
+        let first = e.used.iter().filter(|&&u| u).count() == 1;
+        let base = e.draw;
+        let others: Vec<(usize, BurstDraw)> = if first {
+            (0..self.cell.cameras.len())
+                .filter(|&j| j != cam)
+                .map(|j| (j, self.camera_draw(&base, j)))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let (cell, truth) = (&self.cell, &self.truth);
+        let (mine, theirs) = rayon::join(
+            || cell.render_burst(cam, truth, &draw),
+            || {
+                use rayon::prelude::*;
+                others
+                    .par_iter()
+                    .map(|(j, d)| (*j, cell.render_burst(*j, truth, d).ok()))
+                    .collect::<Vec<_>>()
+            },
+        );
+        let e = self.epoch.as_mut().expect("burst_draw sets it");
+        for (j, frames) in theirs {
+            e.made[j] = frames;
+        }
+        mine
     }
 
     /// The burst draw of camera `cam`: the current epoch's if this camera has not used it,
@@ -49,19 +80,28 @@ impl TwinWorld {
             let drift = self.drift();
             let draw = self.cell.draw_burst(&mut self.rng, self.clock_s, drift);
             self.clock_s += self.cell.scene.led.burst_frames as f64 / fps;
+            let n = self.cell.cameras.len();
             self.epoch = Some(Epoch {
                 draw,
-                used: vec![false; self.cell.cameras.len()],
+                used: vec![false; n],
+                made: vec![None; n],
             });
         }
         let e = self.epoch.as_mut().expect("set above");
         e.used[cam] = true;
-        let mut draw = e.draw;
+        let base = e.draw;
+        Ok(self.camera_draw(&base, cam))
+    }
+
+    /// Camera `cam`'s share of an exposure's draw: its own noise stream, and a passer-by
+    /// seen with its disparity.
+    fn camera_draw(&self, base: &BurstDraw, cam: usize) -> BurstDraw {
+        let mut draw = *base;
         draw.noise_seed ^= (cam as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
         if let Some(p) = &mut draw.passer_by {
             p.shift_u_px = cam as f64 * self.cell.scene.passer_by.disparity_px;
         }
-        Ok(draw)
+        draw
     }
 
     /// Every LED candidate camera `cam` sees (px): the LED unless it is hidden or off the
