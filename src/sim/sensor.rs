@@ -182,6 +182,7 @@ pub fn compose_burst(
             // one loop would make them.
             let mut signal = vec![0f32; channels * w];
             let (mut sigma, mut normals) = (signal.clone(), signal.clone());
+            let mut interp = vec![0f32; 3 * w];
             let site_of = |u: usize, v: usize| if sensor.bayer { site_channel(u, v) } else { 0 };
             for v in 0..h {
                 let r0 = 3 * w * clampi(v as isize + iv, h);
@@ -205,19 +206,28 @@ pub fn compose_burst(
                     }
                 }
                 if ub > ua {
+                    // All three channels of the run, as contiguous slices (this vectorises),
+                    // then each pixel's own channel.
                     let x0 = 3 * (ua as isize + iu) as usize;
                     let n = 3 * (ub - ua);
+                    let run = &mut interp[..n];
                     let taps = off0[x0..x0 + n]
-                        .chunks_exact(3)
-                        .zip(off0[x0 + 3..x0 + 3 + n].chunks_exact(3))
-                        .zip(off1[x0..x0 + n].chunks_exact(3))
-                        .zip(off1[x0 + 3..x0 + 3 + n].chunks_exact(3));
-                    let out = signal[channels * ua..channels * ub].chunks_exact_mut(channels);
-                    for (j, (px, (((a, b), c), d))) in out.zip(taps).enumerate() {
-                        let site = site_of(ua + j, v);
-                        for (k, o) in px.iter_mut().enumerate() {
-                            let ch = (site + k).min(2);
-                            *o = g * (wa * a[ch] + wb * b[ch] + wc * c[ch] + wd * d[ch]);
+                        .iter()
+                        .zip(&off0[x0 + 3..x0 + 3 + n])
+                        .zip(&off1[x0..x0 + n])
+                        .zip(&off1[x0 + 3..x0 + 3 + n]);
+                    for (o, (((a, b), c), d)) in run.iter_mut().zip(taps) {
+                        *o = g * (wa * a + wb * b + wc * c + wd * d);
+                    }
+                    if channels == 3 {
+                        signal[3 * ua..3 * ub].copy_from_slice(run);
+                    } else {
+                        for (j, (o, px)) in signal[ua..ub]
+                            .iter_mut()
+                            .zip(run.chunks_exact(3))
+                            .enumerate()
+                        {
+                            *o = px[site_of(ua + j, v).min(2)];
                         }
                     }
                 }
