@@ -56,10 +56,27 @@ fn bench(c: &mut Criterion) {
     let truth = twin
         .truth(&q, &twin.nominal_bf_from_pf(), None::<&mut ChaCha8Rng>)
         .unwrap();
+    // Each camera redraws only what moved since its last view (src/sim/render_cache.rs): the
+    // pair and burst benchmarks alternate between two poses of the arm a small step apart
+    // (every joint by 0.1–0.3°, about the tool's few millimetres of an approach step), as the
+    // rehearsal's bursts do; the same pose again would measure the cache alone.
+    let mut q2 = q;
+    for (a, d) in q2.iter_mut().zip([0.2, -0.1, 0.15, 0.3, -0.2, 0.3]) {
+        *a += f64::to_radians(d);
+    }
+    let stepped = twin
+        .truth(&q2, &twin.nominal_bf_from_pf(), None::<&mut ChaCha8Rng>)
+        .unwrap();
+    let poses = [truth.clone(), stepped];
+    let mut turn = 0usize;
     c.bench_function("stereo_pair_render_readback_distort", |b| {
         b.iter(|| {
+            turn += 1;
             for cam in 0..2 {
-                black_box(twin.render_clean(cam, black_box(&truth), true).unwrap());
+                black_box(
+                    twin.render_clean(cam, black_box(&poses[turn % 2]), true)
+                        .unwrap(),
+                );
             }
         })
     });
@@ -98,8 +115,12 @@ fn bench(c: &mut Criterion) {
     });
     c.bench_function("stereo_burst_10_frames", |b| {
         b.iter(|| {
+            turn += 1;
             for cam in 0..2 {
-                black_box(twin.render_burst(cam, black_box(&truth), &draw).unwrap());
+                black_box(
+                    twin.render_burst(cam, black_box(&poses[turn % 2]), &draw)
+                        .unwrap(),
+                );
             }
         })
     });

@@ -200,3 +200,42 @@ fn led_among_candidates(
     }
     led
 }
+
+#[test]
+fn a_burst_made_alongside_the_other_cameras_is_the_one_made_alone() {
+    // The first capture of an exposure makes the other camera's burst too (on the other
+    // core) and keeps it for that camera's capture. Reference: the same twin asked in the
+    // other order, where that camera's burst is made by its own capture.
+    let world = || match TwinWorld::new(scene(), 9, SensorMode::Rendered) {
+        Ok(w) => Some(w),
+        Err(e @ teachless::Error::NoGraphicsAdapter(_)) => {
+            assert!(std::env::var_os("CI").is_none(), "CI must render: {e}");
+            eprintln!("note: {e}; skipping");
+            None
+        }
+        Err(e) => panic!("{e}"),
+    };
+    let (Some(mut a), Some(mut b)) = (world(), world()) else {
+        return;
+    };
+    let a0 = a.capture_burst(0).unwrap();
+    let a1 = a.capture_burst(1).unwrap();
+    let b1 = b.capture_burst(1).unwrap();
+    let b0 = b.capture_burst(0).unwrap();
+    assert!(
+        a0 == b0,
+        "camera 0's burst depends on the order of the captures"
+    );
+    assert!(
+        a1 == b1,
+        "camera 1's burst depends on the order of the captures"
+    );
+    assert!(a0 != a1, "the two cameras see different frames");
+    // A second capture of a camera is a new exposure: new frames, for both.
+    let a0_next = a.capture_burst(0).unwrap();
+    let a1_next = a.capture_burst(1).unwrap();
+    assert!(a0_next != a0 && a1_next != a1);
+    let s = scene();
+    let burst_s = s.led.burst_frames as f64 / s.cameras[0].fps;
+    assert!((a.clock_s() - b.clock_s() - burst_s).abs() < 1e-12);
+}

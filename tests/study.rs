@@ -359,12 +359,14 @@ fn a_small_study_shows_the_gain_over_the_baseline_and_the_ablation() {
 }
 
 // Measured by `a_small_study_shows_the_gain_over_the_baseline_and_the_ablation` (20 analytic
-// trials, seed 1), mm; with the LED's analytic noise of the Bayer sensor (0.077 px; at
-// 0.048 px they were 1.063, 1.691, 1.692, 2.100).
-const P95_MM: f64 = 1.541;
-const BASELINE_P95_MM: f64 = 2.383;
-const NO_REFIT_P95_MM: f64 = 2.382;
-const SPREAD_MM: f64 = 3.946;
+// trials, seed 1), mm; with the analytic covered cue of the fiducial detector's arcs scored
+// against points outside the fit (0.106 px, missed in 2.5 % of bursts: every trial's draws
+// changed with it). Before: 1.541, 2.383, 2.382, 3.946 (covered cue 0.121 px, missed in
+// 10 %); 200 trials moved less (p95 1.71 → 1.84 mm, baseline 2.61 → 2.70: docs/results.md).
+const P95_MM: f64 = 1.822;
+const BASELINE_P95_MM: f64 = 2.097;
+const NO_REFIT_P95_MM: f64 = 2.097;
+const SPREAD_MM: f64 = 4.330;
 
 /// Bad study input, each a reproduction from the hostile-input review: a clear error naming
 /// what is wrong, and nothing left behind.
