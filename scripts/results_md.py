@@ -120,7 +120,9 @@ def duration(ns):
 def main():
     out = sys.argv[1]
     commit = sh("git", "rev-parse", "--short=12", "HEAD")
-    dirty = sh("git", "status", "--porcelain", "--untracked-files=no")
+    # The page itself (the last run's, about to be replaced) does not make the tree dirty.
+    dirty = sh("git", "status", "--porcelain", "--untracked-files=no", "--", ".",
+               ":(exclude)docs/results.md")
     if dirty and dirty != "unknown":
         commit += " (with uncommitted changes)"
     print("# Results")
