@@ -8,7 +8,7 @@
 //! which gives those pixels exactly as a full draw does (each pixel's fragments and the depth
 //! test do not depend on the scissor). The lens remap is redone for the sensor pixels that
 //! sample that rectangle only. The frames are bit-identical to full redraws
-//! (`tests/sim_render.rs` checks it on moves of the arm).
+//! (`tests/sim_twin.rs` checks it on moves of the arm).
 //!
 //! A full redraw is made when the triangle count or the background changed, and when a
 //! changed triangle crosses the camera's plane (its projection is then unbounded).
