@@ -56,6 +56,8 @@ impl TwinWorld {
                 use rayon::prelude::*;
                 others
                     .par_iter()
+                    // A failure is not kept: that camera's own capture draws again and
+                    // reports it.
                     .map(|(j, d)| (*j, cell.render_burst(*j, truth, d).ok()))
                     .collect::<Vec<_>>()
             },
