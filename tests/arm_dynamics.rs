@@ -10,10 +10,12 @@
 use std::path::Path;
 
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use rapier3d::prelude::SharedShape;
 use teachless::error::Error;
 use teachless::robot::{RobotErrorModel, SerialChain, TrueRobot};
 use teachless::sim::{
-    ArmDynamics, Hold, JointMove, JointTrajectory, Scene, SensorMode, ServoSpec, TwinWorld,
+    ArmDynamics, ContactChecks, Hold, JointMove, JointTrajectory, Obstacle, Scene, SensorMode,
+    ServoSpec, TwinWorld,
 };
 
 fn scene() -> Scene {
@@ -266,4 +268,89 @@ fn servo_keys_are_checked_by_name() {
         .unwrap_err()
         .to_string()
         .contains("robot.servo.step_s"));
+}
+
+/// One joint-1 swing of the arm from HOME past a ball of radius 5 cm whose centre lies
+/// `out_m` radially outward of where the wrist passes, with contacts checked as `checks` says:
+/// the outcome (the move's duration, or the collision's link and joints) and the end joints.
+fn swing_past_ball(out_m: f64, checks: ContactChecks) -> (String, [f64; 6]) {
+    let robot = true_robot();
+    let spec = ServoSpec::default();
+    let tip = Vector3::new(0.0, 0.0, 0.15);
+    let probe = ArmDynamics::new(&robot.chain, &HOME, &tip, &[], &spec).unwrap();
+    // The wrist (joint 6's body) at HOME, turned half-way through the swing about BF z
+    // (joint 1's axis), pushed out radially.
+    let wrist = probe.link_bodies()[5].0.translation.vector;
+    let half = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.25) * wrist;
+    let radial = Vector3::new(half.x, half.y, 0.0).normalize();
+    let ball = Obstacle {
+        name: "ball".into(),
+        shape: SharedShape::ball(0.05),
+        bf_from_obstacle: Isometry3::translation(
+            half.x + out_m * radial.x,
+            half.y + out_m * radial.y,
+            half.z,
+        ),
+    };
+    let mut arm = ArmDynamics::new(&robot.chain, &HOME, &tip, &[ball], &spec).unwrap();
+    arm.set_contact_checks(checks);
+    let mut goal = HOME;
+    goal[0] += 0.5;
+    let mv = JointMove::new(&HOME, &goal, &speeds(&robot.chain), 1.0, &spec);
+    let outcome = match arm.run(&mv, |_, _| {}) {
+        Ok(o) => format!("moved in {} s", o.duration_s),
+        Err(Error::Collision {
+            link, joints_deg, ..
+        }) => format!("{link} hit at {joints_deg:?}"),
+        Err(e) => panic!("{e}"),
+    };
+    (outcome, arm.joints())
+}
+
+#[test]
+fn contacts_checked_only_where_they_may_touch_are_those_found_by_checking_every_step() {
+    // The reference is the plain method: every arm shape against every obstacle at every
+    // physics step (parry's exact intersection test, what rapier's sensors did). The default
+    // skips a pair while its last clearance exceeds how far the shape can have moved; it must
+    // find the same first touch at the same step, and miss none, over offsets from a ball the
+    // wrist runs through to one it passes by.
+    let mut touched = 0;
+    let mut cleared = 0;
+    let mut last_touch = None;
+    let mut first_clear = None;
+    for k in 0..24 {
+        let out_m = 0.01 * k as f64;
+        let lazy = swing_past_ball(out_m, ContactChecks::WhereTheyMayTouch);
+        let every = swing_past_ball(out_m, ContactChecks::EveryStep);
+        assert_eq!(lazy, every, "{out_m} m out");
+        if lazy.0.starts_with("moved") {
+            cleared += 1;
+            first_clear.get_or_insert(out_m);
+        } else {
+            touched += 1;
+            last_touch = Some(out_m);
+        }
+    }
+    assert!(
+        touched >= 3 && cleared >= 3,
+        "{touched} touched, {cleared} cleared"
+    );
+    // At the edge: bisect to 20 µm between the last offset that touches and the first that
+    // clears; both methods agree on each side of it.
+    let (mut lo, mut hi) = (last_touch.unwrap(), first_clear.unwrap());
+    assert!(lo < hi);
+    while hi - lo > 20e-6 {
+        let mid = 0.5 * (lo + hi);
+        let lazy = swing_past_ball(mid, ContactChecks::WhereTheyMayTouch);
+        assert_eq!(
+            lazy,
+            swing_past_ball(mid, ContactChecks::EveryStep),
+            "{mid} m out"
+        );
+        if lazy.0.starts_with("moved") {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
 }

@@ -28,8 +28,8 @@ mod view;
 
 pub use analytic::{analytic_cues, analytic_led};
 pub use arm_dynamics::{
-    ArmDynamics, Hold, JointMove, JointTrajectory, MoveOutcome, Obstacle, SampledPath, ServoSpec,
-    FELT_TIP_M,
+    ArmDynamics, ContactChecks, Hold, JointMove, JointTrajectory, MoveOutcome, Obstacle,
+    SampledPath, ServoSpec, CLEARANCE_MARGIN_M, FELT_TIP_M,
 };
 pub use bystander::Bystander;
 pub use cell_render::{CellRenderer, CellTruth, TwinCamera, RENDER_SCALE};

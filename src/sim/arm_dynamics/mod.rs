@@ -16,10 +16,11 @@
 //! revolute coordinate unwrapped, so joint 6's ±400° range needs no special care; the angle is
 //! read back from the link's rotation and unwrapped against the previous step's.
 //!
-//! The colliders are sensors: rapier reports intersections, no contact forces act (the arm
-//! is stopped on the first one, as a real controller's collision detection would). The tool's
-//! last few millimetres (the felt tip that must touch the part to draw) are not a collider;
-//! their touching is the ink ([`super::physics::PartSurface::ink`]).
+//! The collision shapes exert no force: they are tested against the cell after every step
+//! (`collision.rs`) and the arm is stopped on the first touch, as a real controller's collision
+//! detection would. The tool's last few millimetres (the felt tip that must touch the part to
+//! draw) are not a collision shape; their touching is the ink
+//! ([`super::physics::PartSurface::ink`]).
 //!
 //! Rapier works in f32: angles of a few radians resolve to ~0.5 µrad, poses to micrometres.
 
@@ -30,8 +31,8 @@ mod trajectory;
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
 
-use collision::{shape_of, z_from_y, ARM_GROUP, OBSTACLE_GROUP};
-pub use collision::{Obstacle, FELT_TIP_M};
+use collision::{shape_of, z_from_y, ArmShape, CollisionWatch};
+pub use collision::{ContactChecks, Obstacle, CLEARANCE_MARGIN_M, FELT_TIP_M};
 pub use servo::ServoSpec;
 pub use trajectory::{Hold, JointMove, JointTrajectory, MoveOutcome, SampledPath};
 
@@ -52,9 +53,8 @@ pub struct ArmDynamics {
     ccd: CCDSolver,
     params: IntegrationParameters,
     joints: Vec<MultibodyJointHandle>,
-    /// Per arm collider: the link it belongs to.
-    arm_colliders: Vec<(ColliderHandle, String)>,
-    obstacles: Vec<(ColliderHandle, String)>,
+    /// The arm's collision shapes and the cell's obstacles.
+    watch: CollisionWatch,
     q: [f64; 6],
     integral: [f64; 6],
     clock_s: f64,
@@ -87,9 +87,37 @@ impl ArmDynamics {
             )));
         }
         let mut bodies = RigidBodySet::new();
-        let mut colliders = ColliderSet::new();
+        let colliders = ColliderSet::new();
         let mut multibodies = MultibodyJointSet::new();
         let base = bodies.insert(RigidBodyBuilder::fixed().build());
+        // The collision shapes in the URDF's order, with the moving body (1..=6) each rides on.
+        let mut shapes: Vec<(usize, String, Isometry3<f64>, SharedShape)> = Vec::new();
+        let felt_cut = tip_tool0_m.norm() - FELT_TIP_M;
+        for l in &chain.links {
+            if l.after_joints == 0 {
+                continue;
+            }
+            for c in &l.collisions {
+                let Some(mut shape) = shape_of(&c.shape) else {
+                    continue;
+                };
+                let mut link_from_shape = c.link_from_shape;
+                if l.name == "tool" {
+                    // Trim the tool's collider short of the felt tip.
+                    if let Shape::Cylinder { radius, length } = c.shape {
+                        let top = c.link_from_shape.translation.vector.z + length / 2.0;
+                        if top > felt_cut {
+                            let bottom = top - length;
+                            let new_len = (felt_cut - bottom).max(1e-3);
+                            link_from_shape.translation.vector.z = bottom + new_len / 2.0;
+                            shape = SharedShape::cylinder((new_len / 2.0) as f32, radius as f32);
+                        }
+                    }
+                }
+                let pose = l.fixed_from * link_from_shape * z_from_y();
+                shapes.push((l.after_joints, l.name.clone(), pose, shape));
+            }
+        }
         let mut link_bodies = vec![base];
         let mut joints = Vec::with_capacity(6);
         let w = 2.0 * std::f64::consts::PI * spec.bandwidth_hz;
@@ -114,9 +142,17 @@ impl ArmDynamics {
             if mprops.mass() <= 0.0 {
                 mprops = MassProperties::new(Point3::origin(), 0.01, Vector3::repeat(1e-5));
             }
+            // The body's mass properties summed as rapier sums them over massless attached
+            // colliders and then the additional ones (an earlier version attached the
+            // collision shapes as colliders: this keeps its dynamics to the last bit).
+            let mut summed = MassProperties::default();
+            for (_, _, pose, _) in shapes.iter().filter(|s| s.0 == i + 1) {
+                summed += MassProperties::default().transform_by(&pose.cast::<f32>());
+            }
+            summed += mprops;
             let body = bodies.insert(
                 RigidBodyBuilder::dynamic()
-                    .additional_mass_properties(mprops)
+                    .additional_mass_properties(summed)
                     // The feedforward cancels all but this fraction of the weight.
                     .gravity_scale(spec.gravity_model_error as Real)
                     .can_sleep(false)
@@ -145,48 +181,12 @@ impl ArmDynamics {
             joints.push(handle);
             link_bodies.push(body);
         }
-        let mut arm_colliders = Vec::new();
-        let felt_cut = tip_tool0_m.norm() - FELT_TIP_M;
-        for l in &chain.links {
-            if l.after_joints == 0 {
-                continue;
-            }
-            for c in &l.collisions {
-                let Some(mut shape) = shape_of(&c.shape) else {
-                    continue;
-                };
-                let mut link_from_shape = c.link_from_shape;
-                if l.name == "tool" {
-                    // Trim the tool's collider short of the felt tip.
-                    if let Shape::Cylinder { radius, length } = c.shape {
-                        let top = c.link_from_shape.translation.vector.z + length / 2.0;
-                        if top > felt_cut {
-                            let bottom = top - length;
-                            let new_len = (felt_cut - bottom).max(1e-3);
-                            link_from_shape.translation.vector.z = bottom + new_len / 2.0;
-                            shape = SharedShape::cylinder((new_len / 2.0) as f32, radius as f32);
-                        }
-                    }
-                }
-                let pose = l.fixed_from * link_from_shape * z_from_y();
-                let collider = ColliderBuilder::new(shape)
-                    .position(pose.cast::<f32>())
-                    .density(0.0)
-                    .sensor(true)
-                    .collision_groups(InteractionGroups::new(
-                        ARM_GROUP,
-                        OBSTACLE_GROUP,
-                        InteractionTestMode::And,
-                    ))
-                    .build();
-                let h = colliders.insert_with_parent(
-                    collider,
-                    link_bodies[l.after_joints],
-                    &mut bodies,
-                );
-                arm_colliders.push((h, l.name.clone()));
-            }
-        }
+        let arm_shapes = shapes
+            .into_iter()
+            .map(|(k, link, pose, shape)| {
+                ArmShape::new(link, link_bodies[k], pose.cast::<f32>(), shape)
+            })
+            .collect();
         let mut world = ArmDynamics {
             spec: spec.clone(),
             bodies,
@@ -207,15 +207,14 @@ impl ArmDynamics {
                 ..Default::default()
             },
             joints,
-            arm_colliders,
-            obstacles: Vec::new(),
+            watch: CollisionWatch::new(arm_shapes),
             q: *q0,
             integral: [0.0; 6],
             clock_s: 0.0,
         };
         world.set_obstacles(obstacles);
         world.place(q0);
-        // Let the contacts be found at the start pose; the arm must start clear.
+        // The arm must start clear.
         world.step_once(q0, &[0.0; 6]);
         world.check_contacts_except(&[])?;
         Ok(world)
@@ -271,6 +270,8 @@ impl ArmDynamics {
         mb.forward_kinematics(&self.bodies, false);
         mb.update_rigid_bodies(&mut self.bodies, false);
         self.q = *q;
+        self.watch.forget();
+        self.watch.update(&self.bodies);
     }
 
     /// Reads every joint angle (rad) from its link's rotation, unwrapped against the last
@@ -325,6 +326,7 @@ impl ArmDynamics {
             &(),
         );
         self.clock_s += self.spec.step_s;
+        self.watch.update(&self.bodies);
         let q = self.read_joints();
         // PI position loop: the set-point offset b grows as ω_i ∫ e dt.
         let ki = 2.0 * std::f64::consts::PI * self.spec.integral_hz;
