@@ -35,8 +35,9 @@ pub fn demosaic_bilinear(raw: &[u8], width: u32, height: u32) -> RgbImage {
         return out;
     }
     let buf: &mut [u8] = &mut out;
-    // Interior rows work on three row slices (one bounds check per row, not per tap: this
-    // runs on every frame of the twin's Bayer sensor); the border ring mirrors.
+    // Interior rows work on three row slices, in passes over whole rows of sums (these
+    // vectorise; this runs on every frame of the twin's Bayer sensor); the border ring mirrors.
+    let mut sums = RowSums::new(w);
     for v in 1..h.saturating_sub(1) {
         let (up, row, down) = (
             &raw[(v - 1) * w..v * w],
@@ -44,11 +45,8 @@ pub fn demosaic_bilinear(raw: &[u8], width: u32, height: u32) -> RgbImage {
             &raw[(v + 1) * w..(v + 2) * w],
         );
         let o = &mut buf[3 * v * w..3 * (v + 1) * w];
-        if v % 2 == 0 {
-            interior_row::<true>(up, row, down, o);
-        } else {
-            interior_row::<false>(up, row, down, o);
-        }
+        sums.fill(up, row, down);
+        sums.interior_row(row, v % 2 == 0, o);
     }
     let border = (0..w).flat_map(|u| [(u, 0), (u, h - 1)]);
     let sides = (1..h.saturating_sub(1)).flat_map(|v| [(0, v), (w - 1, v)]);
@@ -59,35 +57,103 @@ pub fn demosaic_bilinear(raw: &[u8], width: u32, height: u32) -> RgbImage {
     out
 }
 
-/// The interior pixels (columns 1 to w − 2) of one row of the demosaic, from the mosaic rows
-/// above, at and below it. A red row (even v) holds red at even columns, green at odd ones; a
-/// blue row green at even, blue at odd. The row's kind is a constant, so the column loop has
-/// no branch on the site.
-fn interior_row<const RED_ROW: bool>(up: &[u8], row: &[u8], down: &[u8], o: &mut [u8]) {
-    let w = row.len();
-    let x = |r: &[u8], j: usize| r[j] as u32;
-    for u in 1..w - 1 {
-        let own = row[u];
-        let row2 = x(row, u - 1) + x(row, u + 1);
-        let col2 = x(up, u) + x(down, u);
-        // Red sites at (even, even), blue at (odd, odd): the column's parity is the row's.
-        let px = if (u % 2 == 0) == RED_ROW {
-            let diag = avg(
-                x(up, u - 1) + x(up, u + 1) + x(down, u - 1) + x(down, u + 1),
-                4,
-            );
-            let green = avg(row2 + col2, 4);
-            if RED_ROW {
-                [own, green, diag]
-            } else {
-                [diag, green, own]
+/// One interior row's neighbour means, each over the whole row (index = column; columns 0
+/// and w − 1 unused): along the row, along the column, the four edge and the four diagonal
+/// neighbours, each rounded half up as [`avg`] does.
+struct RowSums {
+    row2: Vec<u8>,
+    col2: Vec<u8>,
+    edge4: Vec<u8>,
+    diag4: Vec<u8>,
+    /// up + down per column (u16: the sum of two samples).
+    vertical: Vec<u16>,
+}
+
+impl RowSums {
+    fn new(w: usize) -> Self {
+        RowSums {
+            row2: vec![0; w],
+            col2: vec![0; w],
+            edge4: vec![0; w],
+            diag4: vec![0; w],
+            vertical: vec![0; w],
+        }
+    }
+
+    /// The means of the row `row` between `up` and `down`.
+    fn fill(&mut self, up: &[u8], row: &[u8], down: &[u8]) {
+        let w = row.len();
+        if w < 3 {
+            return;
+        }
+        // Indexed loops over slices cut to one length: no bounds checks, and they vectorise.
+        let (vertical, up, down) = (&mut self.vertical[..w], &up[..w], &down[..w]);
+        for i in 0..w {
+            vertical[i] = up[i] as u16 + down[i] as u16;
+        }
+        let col2 = &mut self.col2[..w];
+        for i in 0..w {
+            col2[i] = ((vertical[i] + 1) >> 1) as u8;
+        }
+        let n = w - 2;
+        let (left, right) = (&row[..n], &row[2..2 + n]);
+        let (vl, vm, vr) = (&vertical[..n], &vertical[1..1 + n], &vertical[2..2 + n]);
+        let (row2, edge4, diag4) = (
+            &mut self.row2[1..1 + n],
+            &mut self.edge4[1..1 + n],
+            &mut self.diag4[1..1 + n],
+        );
+        for i in 0..n {
+            let h = left[i] as u16 + right[i] as u16;
+            row2[i] = ((h + 1) >> 1) as u8;
+            edge4[i] = ((h + vm[i] + 2) >> 2) as u8;
+            diag4[i] = ((vl[i] + vr[i] + 2) >> 2) as u8;
+        }
+    }
+
+    /// The interior pixels (columns 1 to w − 2) of one row of the demosaic into `o` (the
+    /// row's RGB bytes). A red row holds red at even columns, green at odd ones; a blue row
+    /// green at even, blue at odd: red sites at (even, even), blue at (odd, odd).
+    fn interior_row(&self, row: &[u8], red_row: bool, o: &mut [u8]) {
+        let w = row.len();
+        if w < 3 {
+            return;
+        }
+        let px = |u: usize| -> [u8; 3] {
+            let colour_site = (u % 2 == 0) == red_row;
+            match (colour_site, red_row) {
+                (true, true) => [row[u], self.edge4[u], self.diag4[u]],
+                (true, false) => [self.diag4[u], self.edge4[u], row[u]],
+                (false, true) => [self.row2[u], row[u], self.col2[u]],
+                (false, false) => [self.col2[u], row[u], self.row2[u]],
             }
-        } else if RED_ROW {
-            [avg(row2, 2), own, avg(col2, 2)]
-        } else {
-            [avg(col2, 2), own, avg(row2, 2)]
         };
-        o[3 * u..3 * u + 3].copy_from_slice(&px);
+        // Column 1, then pairs (even, odd) with no branch on the site, then the last odd one.
+        o[3..6].copy_from_slice(&px(1));
+        let pairs_end = 2 + (w - 3) / 2 * 2;
+        let k = (pairs_end - 2) / 2;
+        let out = &mut o[6..6 + 6 * k];
+        let (r, r2, c2, e4, d4) = (
+            &row[2..2 + 2 * k],
+            &self.row2[2..2 + 2 * k],
+            &self.col2[2..2 + 2 * k],
+            &self.edge4[2..2 + 2 * k],
+            &self.diag4[2..2 + 2 * k],
+        );
+        if red_row {
+            for j in 0..k {
+                let (e, d) = (2 * j, 2 * j + 1);
+                out[6 * j..6 * j + 6].copy_from_slice(&[r[e], e4[e], d4[e], r2[d], r[d], c2[d]]);
+            }
+        } else {
+            for j in 0..k {
+                let (e, d) = (2 * j, 2 * j + 1);
+                out[6 * j..6 * j + 6].copy_from_slice(&[c2[e], r[e], r2[e], d4[d], e4[d], r[d]]);
+            }
+        }
+        if pairs_end < w - 1 {
+            o[3 * pairs_end..3 * pairs_end + 3].copy_from_slice(&px(pairs_end));
+        }
     }
 }
 
@@ -173,8 +239,22 @@ mod tests {
     /// mirrored neighbours are the plain ones inside), on odd and even sizes.
     #[test]
     fn the_fast_interior_is_the_per_pixel_rule() {
-        for (w, h) in [(8usize, 6usize), (9, 7), (2, 2), (3, 1), (1, 4)] {
-            let raw: Vec<u8> = (0..w * h).map(|i| (i * 97 % 256) as u8).collect();
+        let sizes = [
+            (8usize, 6usize),
+            (9, 7),
+            (2, 2),
+            (3, 1),
+            (1, 4),
+            (3, 3),
+            (4, 4),
+            (65, 48),
+        ];
+        for (w, h) in sizes {
+            // Every byte value, in an order with no short period (97 and 256 are coprime;
+            // the xor breaks the rows' alignment).
+            let raw: Vec<u8> = (0..w * h)
+                .map(|i| ((i * 97 % 256) ^ (i / w * 31 % 256)) as u8)
+                .collect();
             let fast = demosaic_bilinear(&raw, w as u32, h as u32);
             for v in 0..h {
                 for u in 0..w {
