@@ -322,6 +322,75 @@ fn a_module_name_that_rapid_would_refuse_is_an_error() {
         .unwrap_err()
         .to_string();
     assert!(err.contains("2fast") && err.contains("identifier"), "{err}");
+    // Reserved words in any case (RAPID ignores case; the list is the kernel manual's), and
+    // the names the module itself declares: each was written out as the module's name.
+    for (name, want) in [
+        ("ENDMODULE", "reserved"),
+        ("PROC", "reserved"),
+        ("TRUE", "reserved"),
+        ("If", "reserved"),
+        ("error", "reserved"),
+        ("Continue", "reserved"),
+        ("main", "module's own `main`"),
+        ("TGLUE", "module's own `tGlue`"),
+    ] {
+        let options = RapidOptions {
+            module_name: name.into(),
+            ..RapidOptions::default()
+        };
+        let err = rapid_module(&program, &arm(), &options)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains(name) && err.contains(want), "{name}: {err}");
+    }
+    // A name next to a reserved word is fine.
+    let options = RapidOptions {
+        module_name: "ProcGlue".into(),
+        ..RapidOptions::default()
+    };
+    assert!(rapid_module(&program, &arm(), &options).is_ok());
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// Target ids whose RAPID names would be one name to RAPID (case-insensitive) or one of the
+/// module's own names or a reserved word are refused, naming the target: `Bead01` beside
+/// `bead01`, and `Approach`, were written as duplicate declarations; `roc` would declare
+/// `proc`.
+#[test]
+fn target_names_that_rapid_would_read_as_one_or_as_a_keyword_are_refused() {
+    let (_, out) = rehearsed();
+    let program = TaughtProgram::load(&out.join("program/program.json")).unwrap();
+    let options = RapidOptions::default();
+    let second = program.targets[1].id.clone();
+    for (first, second, want) in [
+        ("Bead01", "bead01", "target `Bead01`'s"),
+        ("Approach", second.as_str(), "the module's own `pApproach`"),
+        ("retreat", second.as_str(), "the module's own `pRetreat`"),
+        ("roc", second.as_str(), "reserved word"),
+    ] {
+        let mut p = program.clone();
+        p.targets[0].id = first.into();
+        p.targets[1].id = second.into();
+        let err = rapid_module(&p, &arm(), &options).unwrap_err().to_string();
+        assert!(err.contains(want), "{first}, {second}: {err}");
+    }
+    // The taught ids themselves export, and every declared name is unique in any case.
+    let text = rapid_module(&program, &arm(), &options).unwrap();
+    let mut seen = std::collections::HashSet::new();
+    for line in text
+        .lines()
+        .filter(|l| l.trim_start().starts_with("CONST robtarget"))
+    {
+        let name = line
+            .split_whitespace()
+            .nth(2)
+            .unwrap()
+            .split(":=")
+            .next()
+            .unwrap();
+        assert!(seen.insert(name.to_ascii_uppercase()), "{name} twice");
+    }
+    assert_eq!(seen.len(), program.targets.len() + 2);
     let _ = std::fs::remove_dir_all(&out);
 }
 

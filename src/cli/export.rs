@@ -36,7 +36,9 @@ pub struct ExportArgs {
     /// The scene: the robot's URDF and the `[teach]` parameters.
     #[arg(long, default_value = "scenes/glue_cell.toml")]
     pub scene: PathBuf,
-    /// The RAPID module's name.
+    /// The RAPID module's name: a RAPID identifier, not a reserved word nor one of the names the
+    /// module declares (tGlue, wFixture, vBead, vApproach, zBead, pApproach, pRetreat, main), in
+    /// any case.
     #[arg(long, default_value = "TeachlessGlue")]
     pub module: String,
 }

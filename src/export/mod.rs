@@ -6,6 +6,6 @@ mod rapid;
 
 pub use poses::{pose_rows, poses_csv, poses_json, PoseRow};
 pub use rapid::{
-    rapid_module, robtarget_name, write_program_exports, RapidOptions, RAPID_IDENTIFIER_MAX,
-    RAPID_STRING_MAX,
+    is_rapid_reserved, rapid_module, robtarget_name, write_program_exports, RapidOptions,
+    RAPID_IDENTIFIER_MAX, RAPID_RESERVED_WORDS, RAPID_STRING_MAX,
 };

@@ -95,6 +95,39 @@ pub const RAPID_STRING_MAX: usize = 80;
 /// The longest identifier RAPID accepts (characters).
 pub const RAPID_IDENTIFIER_MAX: usize = 32;
 
+/// RAPID's reserved words (RAPID kernel manual, "Reserved words": RobotWare 6's list, with
+/// RobotWare 8's BREAK and CONTINUE). RAPID is case-insensitive: none may name anything, in
+/// any case.
+#[rustfmt::skip]
+pub const RAPID_RESERVED_WORDS: [&str; 59] = [
+    "ALIAS", "AND", "BACKWARD", "BREAK", "CASE", "CONNECT", "CONST", "CONTINUE", "DEFAULT", "DIV",
+    "DO", "ELSE", "ELSEIF", "ENDFOR", "ENDFUNC", "ENDIF", "ENDMODULE", "ENDPROC", "ENDRECORD",
+    "ENDTEST", "ENDTRAP", "ENDWHILE", "ERROR", "EXIT", "FALSE", "FOR", "FROM", "FUNC", "GOTO",
+    "IF", "INOUT", "LOCAL", "MOD", "MODULE", "NOSTEPIN", "NOT", "NOVIEW", "OR", "PERS", "PROC",
+    "RAISE", "READONLY", "RECORD", "RETRY", "RETURN", "STEP", "SYSMODULE", "TEST", "THEN", "TO",
+    "TRAP", "TRUE", "TRYNEXT", "UNDO", "VAR", "VIEWONLY", "WHILE", "WITH", "XOR",
+];
+
+/// Whether `s` is one of [`RAPID_RESERVED_WORDS`], in any case.
+pub fn is_rapid_reserved(s: &str) -> bool {
+    RAPID_RESERVED_WORDS
+        .iter()
+        .any(|w| w.eq_ignore_ascii_case(s))
+}
+
+/// The names the module declares besides one robtarget per target: a target's name must
+/// differ from each of them in any case.
+const FIXED_NAMES: [&str; 8] = [
+    "tGlue",
+    "wFixture",
+    "vBead",
+    "vApproach",
+    "zBead",
+    "pApproach",
+    "pRetreat",
+    "main",
+];
+
 /// A RAPID identifier for `id`: letters, digits and `_`, starting with a letter, at most 32
 /// characters, prefixed `p`.
 pub fn robtarget_name(id: &str) -> String {
@@ -153,6 +186,27 @@ pub fn rapid_module(
             && s.chars().next().is_some_and(|c| c.is_ascii_alphabetic())
             && s.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
     };
+    if is_rapid_reserved(&options.module_name) {
+        return Err(Error::InvalidArgument {
+            name: "module name".into(),
+            message: format!(
+                "`{}` is a RAPID reserved word (RAPID ignores case): choose another name",
+                options.module_name
+            ),
+        });
+    }
+    if let Some(fixed) = FIXED_NAMES
+        .iter()
+        .find(|n| n.eq_ignore_ascii_case(&options.module_name))
+    {
+        return Err(Error::InvalidArgument {
+            name: "module name".into(),
+            message: format!(
+                "`{}` is the name of the module's own `{fixed}` (RAPID ignores case): choose another name",
+                options.module_name
+            ),
+        });
+    }
     if !valid_ident(&options.module_name) {
         return Err(Error::InvalidArgument {
             name: "module name".into(),
@@ -167,14 +221,29 @@ pub fn rapid_module(
         arm.forward(&q0, "tool0")?.inverse() * arm.forward(&q0, &program.tip_frame)?;
     let bf_from_pf = program.fixture.bf_from_pf;
     let pf_from_bf = bf_from_pf.inverse();
-    let mut names = std::collections::HashSet::new();
+    // RAPID names are case-insensitive: `pBead01` and `pbead01` are one name, and a target
+    // named `Approach` would declare `pApproach` a second time.
+    let mut names: std::collections::HashMap<String, String> = FIXED_NAMES
+        .iter()
+        .chain(std::iter::once(&options.module_name.as_str()))
+        .map(|n| (n.to_ascii_uppercase(), format!("the module's own `{n}`")))
+        .collect();
     for t in &program.targets {
-        if !names.insert(robtarget_name(&t.id)) {
+        let name = robtarget_name(&t.id);
+        if is_rapid_reserved(&name) {
             return Err(Error::InvalidArgument {
                 name: format!("target `{}`", t.id),
                 message: format!(
-                    "its RAPID name `{}` clashes with another target's",
-                    robtarget_name(&t.id)
+                    "its RAPID name `{name}` is a RAPID reserved word (RAPID ignores case): rename the target"
+                ),
+            });
+        }
+        if let Some(other) = names.insert(name.to_ascii_uppercase(), format!("target `{}`'s", t.id))
+        {
+            return Err(Error::InvalidArgument {
+                name: format!("target `{}`", t.id),
+                message: format!(
+                    "its RAPID name `{name}` is {other} in RAPID, which ignores case: rename the target"
                 ),
             });
         }
