@@ -439,3 +439,59 @@ fn a_controller_that_only_answers_earlier_requests_ends_within_its_timeout_namin
     );
     assert!(waited < Duration::from_secs(3), "took {waited:?}");
 }
+
+/// The controller's link path (`virtual-controller --link PATH`): a regular file there was
+/// replaced by the link and deleted on exit (found in review). Now anything at the path but a
+/// link to a pseudo-terminal that a controller made is refused and left as it was; a stale
+/// link of an earlier run is replaced, and removed when the controller stops.
+#[test]
+fn the_controller_link_never_replaces_what_is_not_its_own() {
+    let twin = Arc::new(Mutex::new(
+        TwinWorld::new(
+            teachless::sim::Scene::load(&scene()).unwrap(),
+            1,
+            SensorMode::Analytic,
+        )
+        .unwrap(),
+    ));
+    let dir = std::env::temp_dir().join(format!("teachless-link-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    // A regular file, and a link to one.
+    let file = dir.join("program.json");
+    std::fs::write(&file, "taught").unwrap();
+    let other = dir.join("to-the-program");
+    std::os::unix::fs::symlink(&file, &other).unwrap();
+    for path in [&file, &other] {
+        let vc = twin_controller(twin.clone(), path, None, FaultSpec::default()).unwrap();
+        let err = ControllerThread::spawn(vc).unwrap_err().to_string();
+        assert!(
+            err.contains(&path.display().to_string()) && err.contains("not a link"),
+            "{err}"
+        );
+        // And through `serve` itself (the command's path).
+        let vc = twin_controller(twin.clone(), path, None, FaultSpec::default()).unwrap();
+        let stop = std::sync::atomic::AtomicBool::new(true);
+        assert!(vc.serve(&stop).is_err());
+    }
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "taught");
+    assert_eq!(std::fs::read_link(&other).unwrap(), file);
+    // A stale link of an earlier controller: replaced, and gone after the stop.
+    let link = dir.join("robot");
+    std::os::unix::fs::symlink("/dev/pts/999999", &link).unwrap();
+    let vc = twin_controller(twin.clone(), &link, None, FaultSpec::default()).unwrap();
+    let mut thread = ControllerThread::spawn(vc).unwrap();
+    let now = std::fs::read_link(&link).unwrap();
+    assert!(
+        now != Path::new("/dev/pts/999999") && now.starts_with("/dev/"),
+        "{now:?}"
+    );
+    let client = ControllerClient::connect(LinkConfig::new(&link)).unwrap();
+    drop(client);
+    thread.finish().unwrap();
+    assert!(
+        std::fs::symlink_metadata(&link).is_err(),
+        "the link was left"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

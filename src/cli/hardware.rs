@@ -25,7 +25,9 @@ pub struct VirtualControllerArgs {
     /// The scene whose twin the controller moves.
     #[arg(long, default_value = "scenes/glue_cell.toml")]
     pub scene: PathBuf,
-    /// Where to create the serial device (a link to a new pseudo-terminal).
+    /// Where to create the serial device (a link to a new pseudo-terminal). The path must be
+    /// free or hold a link an earlier controller made; anything else there is refused and left
+    /// as it is. The link is removed when the controller stops.
     #[arg(long)]
     pub link: PathBuf,
     /// Answer as the controller of a recorded run did (its folder from `run --record`, with

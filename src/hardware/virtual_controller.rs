@@ -57,12 +57,52 @@ struct Line {
     _device: TTYPort,
 }
 
+/// Whether `path` is a link a virtual controller made: a symbolic link to a pseudo-terminal
+/// device (`/dev/pts/N` on Linux, `/dev/ttysN` on macOS), perhaps left by an earlier run.
+fn is_controller_link(path: &Path) -> bool {
+    std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_symlink())
+        && std::fs::read_link(path).is_ok_and(|t| {
+            t.starts_with("/dev/pts/") || t.to_string_lossy().starts_with("/dev/ttys")
+        })
+}
+
+/// Refuses `path` for the controller's link when something else is there: only a free path,
+/// or a link an earlier controller made, may be (re)placed. (A regular file there was
+/// replaced by the link, and deleted on exit.)
+fn check_link_path(path: &Path) -> Result<()> {
+    match std::fs::symlink_metadata(path) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+        Err(e) => Err(Error::Io {
+            path: path.to_path_buf(),
+            source: e,
+        }),
+        Ok(_) if is_controller_link(path) => Ok(()),
+        Ok(_) => Err(Error::InvalidArgument {
+            name: "link".into(),
+            message: format!(
+                "{} exists and is not a link to a pseudo-terminal that a virtual controller made: \
+                 choose a free path (it was left as it is)",
+                path.display()
+            ),
+        }),
+    }
+}
+
+/// Removes `path` if it is a link a virtual controller made; leaves anything else.
+fn remove_controller_link(path: &Path) {
+    if is_controller_link(path) {
+        let _ = std::fs::remove_file(path);
+    }
+}
+
 /// Creates a pty and points `link` at its device (atomically: a temporary link, renamed).
+/// `link` must be free or a link a controller made ([`check_link_path`]).
 fn open_line(link: &Path) -> Result<Line> {
     let io = |e: std::io::Error| Error::Io {
         path: link.to_path_buf(),
         source: e,
     };
+    check_link_path(link)?;
     let (mut master, device) = TTYPort::pair().map_err(|e| Error::Link {
         port: link.display().to_string(),
         message: format!("cannot create a pseudo-terminal: {e}"),
@@ -75,7 +115,8 @@ fn open_line(link: &Path) -> Result<Line> {
         message: "the pseudo-terminal has no device name".into(),
     })?;
     let tmp = link.with_extension("tmp-link");
-    let _ = std::fs::remove_file(&tmp);
+    check_link_path(&tmp)?;
+    remove_controller_link(&tmp);
     std::os::unix::fs::symlink(&name, &tmp).map_err(io)?;
     std::fs::rename(&tmp, link).map_err(io)?;
     Ok(Line {
@@ -169,7 +210,7 @@ impl VirtualController {
         }
         self.stats.corrupted_bytes = self.faults.corrupted_bytes;
         self.stats.dropped_messages = self.faults.dropped_messages;
-        let _ = std::fs::remove_file(&self.link);
+        remove_controller_link(&self.link);
         Ok(self.stats)
     }
 
@@ -264,7 +305,9 @@ impl ControllerThread {
     /// Starts `controller` serving; returns once its link exists.
     pub fn spawn(controller: VirtualController) -> Result<Self> {
         let link = controller.link.clone();
-        let _ = std::fs::remove_file(&link);
+        check_link_path(&link)?;
+        // A stale link of an earlier run: gone, so that the new one's appearing is the sign.
+        remove_controller_link(&link);
         let stop = Arc::new(AtomicBool::new(false));
         let s = stop.clone();
         let handle = std::thread::Builder::new()
