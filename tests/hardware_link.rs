@@ -137,16 +137,21 @@ fn a_controller_gone_for_good_ends_with_a_clear_error_within_the_timeout() {
     assert!(started.elapsed() < Duration::from_secs(3));
 }
 
-/// A hardware cell on a virtual controller of a fresh twin, behind `safety`.
-fn guarded_cell(name: &str, safety: Safety) -> (GuardedCell<SerialCell>, ControllerThread) {
-    let twin = Arc::new(Mutex::new(
+/// A fresh twin of the default scene with the analytic sensor, seed 1.
+fn analytic_twin() -> Arc<Mutex<TwinWorld>> {
+    Arc::new(Mutex::new(
         TwinWorld::new(
             teachless::sim::Scene::load(&scene()).unwrap(),
             1,
             SensorMode::Analytic,
         )
         .unwrap(),
-    ));
+    ))
+}
+
+/// A hardware cell on a virtual controller of a fresh twin, behind `safety`.
+fn guarded_cell(name: &str, safety: Safety) -> (GuardedCell<SerialCell>, ControllerThread) {
+    let twin = analytic_twin();
     let link = std::env::temp_dir().join(format!("teachless-{name}-{}", std::process::id()));
     let vc = twin_controller(twin.clone(), &link, None, FaultSpec::default()).unwrap();
     let thread = ControllerThread::spawn(vc).unwrap();
@@ -446,14 +451,7 @@ fn a_controller_that_only_answers_earlier_requests_ends_within_its_timeout_namin
 /// link of an earlier run is replaced, and removed when the controller stops.
 #[test]
 fn the_controller_link_never_replaces_what_is_not_its_own() {
-    let twin = Arc::new(Mutex::new(
-        TwinWorld::new(
-            teachless::sim::Scene::load(&scene()).unwrap(),
-            1,
-            SensorMode::Analytic,
-        )
-        .unwrap(),
-    ));
+    let twin = analytic_twin();
     let dir = std::env::temp_dir().join(format!("teachless-link-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
