@@ -5,7 +5,7 @@
 # work: run before and after a change, on the same toolchain. The benchmarks' times in
 # docs/results.md stay the record of speed; these counts only say whether a change did less.
 #
-#   scripts/instructions.sh        every workload (about 3 min on 2 cores)
+#   scripts/instructions.sh        every workload (about a minute on 2 cores, once built)
 #
 # Prints one line per workload: its name, instructions per call, and the calls counted.
 # Needs valgrind (Debian: valgrind) and python3; builds the release binary and benchmarks.
@@ -13,7 +13,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 command -v valgrind >/dev/null || { echo "scripts/instructions.sh needs valgrind" >&2; exit 2; }
 cargo build --release --quiet
-cargo bench --no-run --quiet 2>/dev/null
+cargo bench --no-run --quiet
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 

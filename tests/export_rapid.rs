@@ -11,7 +11,9 @@ use std::path::PathBuf;
 
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use teachless::engine::{Motion, TaughtProgram};
-use teachless::export::{pose_rows, poses_csv, rapid_module, RapidOptions};
+use teachless::export::{
+    is_rapid_reserved, pose_rows, poses_csv, rapid_module, robtarget_name, RapidOptions,
+};
 use teachless::robot::{OpwArm, SerialChain};
 use teachless::sim::SensorMode;
 use teachless::study::{rehearse, RehearsalOptions, RehearsalReport};
@@ -374,23 +376,40 @@ fn target_names_that_rapid_would_read_as_one_or_as_a_keyword_are_refused() {
         let err = rapid_module(&p, &arm(), &options).unwrap_err().to_string();
         assert!(err.contains(want), "{first}, {second}: {err}");
     }
-    // The taught ids themselves export, and every declared name is unique in any case.
+    // The taught ids themselves export, and every name the module declares (the module, its
+    // data, its PROC) is unique in any case and not a reserved word. Read from the text, so a
+    // name added to the module is covered: a target renamed into any declared robtarget name
+    // that is not its own (pApproach, pRetreat, another target's) is refused.
     let text = rapid_module(&program, &arm(), &options).unwrap();
+    let mut declared = Vec::new();
+    for line in text.lines().map(str::trim_start) {
+        let words: Vec<&str> = line.split_whitespace().collect();
+        let name = match words.as_slice() {
+            ["MODULE", name, ..] => *name,
+            ["CONST" | "PERS", _, decl, ..] => decl.split(":=").next().unwrap(),
+            ["PROC", decl, ..] => decl.split('(').next().unwrap(),
+            _ => continue,
+        };
+        assert!(!is_rapid_reserved(name), "{name} is reserved");
+        declared.push(name.to_string());
+    }
     let mut seen = std::collections::HashSet::new();
-    for line in text
-        .lines()
-        .filter(|l| l.trim_start().starts_with("CONST robtarget"))
-    {
-        let name = line
-            .split_whitespace()
-            .nth(2)
-            .unwrap()
-            .split(":=")
-            .next()
-            .unwrap();
+    for name in &declared {
         assert!(seen.insert(name.to_ascii_uppercase()), "{name} twice");
     }
-    assert_eq!(seen.len(), program.targets.len() + 2);
+    // The module, tGlue, wFixture, vBead, vApproach, zBead, pApproach, a robtarget per target,
+    // pRetreat, main.
+    assert_eq!(declared.len(), program.targets.len() + 9, "{declared:?}");
+    let own = robtarget_name(&program.targets[0].id);
+    for name in declared.iter().filter(|n| n.starts_with('p') && **n != own) {
+        let mut p = program.clone();
+        p.targets[0].id = name[1..].to_ascii_lowercase();
+        assert!(
+            rapid_module(&p, &arm(), &options).is_err(),
+            "a target named {} was exported",
+            &name[1..]
+        );
+    }
     let _ = std::fs::remove_dir_all(&out);
 }
 
