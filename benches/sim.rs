@@ -9,8 +9,10 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::{Isometry3, Translation3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use teachless::engine::{PixelWindow, LED_WINDOW_MARGIN_PX, NOMINAL_GATE_PX};
 use teachless::sim::{
-    compose_burst, CellRenderer, LinearImage, OffscreenRenderer, Scene, SensorMode, TwinWorld,
+    compose_burst, compose_burst_in, CellRenderer, LinearImage, OffscreenRenderer, Scene,
+    SensorMode, TwinWorld,
 };
 
 /// Simulated moves of the twin's arm, each to its settled end, alternating between two goals:
@@ -112,6 +114,37 @@ fn bench(c: &mut Criterion) {
     let fps = twin.cameras[0].fps;
     c.bench_function("compose_burst_10_frames_one_camera", |b| {
         b.iter(|| black_box(compose_burst(&off, &on, &twin.scene, fps, black_box(&draw))))
+    });
+    // What an LED observation reads: each camera's burst in the window around the LED that
+    // the engine asks for (160 × 160 px, its smallest; see `PixelWindow::around`).
+    let windows: Vec<PixelWindow> = (0..2)
+        .map(|cam| {
+            let uv = twin.cameras[cam].true_model.project(&truth.led_bf).unwrap();
+            PixelWindow::around(&uv, NOMINAL_GATE_PX + LED_WINDOW_MARGIN_PX, 640, 480).unwrap()
+        })
+        .collect();
+    c.bench_function("compose_burst_10_frames_one_camera_led_window", |b| {
+        b.iter(|| {
+            black_box(compose_burst_in(
+                &off,
+                &on,
+                &twin.scene,
+                fps,
+                black_box(&draw),
+                &windows[0],
+            ))
+        })
+    });
+    c.bench_function("stereo_burst_10_frames_led_window", |b| {
+        b.iter(|| {
+            turn += 1;
+            for (cam, window) in windows.iter().enumerate() {
+                black_box(
+                    twin.render_burst_in(cam, black_box(&poses[turn % 2]), &draw, window)
+                        .unwrap(),
+                );
+            }
+        })
     });
     c.bench_function("stereo_burst_10_frames", |b| {
         b.iter(|| {

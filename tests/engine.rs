@@ -164,25 +164,27 @@ fn rendered_rehearsal_end_to_end() {
             && !r.reteach.as_ref().unwrap().triggered_without_move
     );
     // The quick start's figures (seed 2012; every effect of the harsh twin on: the room light
-    // flickering 25 %, the LED's mirror image on the glossy plate, the Bayer sensor;
-    // docs/results.md): p95 1.32 mm against 1.68 mm for the baseline, orientation within
-    // 0.145°, 1.61 mm after the re-teach, the drawn path on the bend 0.74 mm RMS with circular
-    // moves against 0.96 mm with straight ones. Bounds at 1.5×. (Without the Bayer sensor:
-    // 0.75, 1.49, 0.155°, 0.83, 0.34 / 0.62 mm; in steady light without mirror images and
-    // Bayer: 0.64, 1.34, 0.156°, 0.72 mm.)
+    // flickering 25 %, the LED's mirror images, the lamp's highlights, the Bayer sensor, the
+    // lens's vignetting and bloom, a glue drop on a cue; the LED read in its window;
+    // docs/results.md): p95 0.450 mm against 0.818 mm for the baseline, orientation within
+    // 0.155°, 0.456 mm after the re-teach, the drawn path on the bend 0.174 mm RMS with
+    // circular moves against 0.490 mm with straight ones. Bounds at 1.5×. (On whole frames,
+    // before the window: 0.449, 0.818, 0.155°.)
     let s = &r.summary;
-    // The mirror images were seen and refused (measured: 478 candidates in 880 bursts), and
-    // no LED sighting lost to them (measured: none).
+    // The mirror images that fall in the window the LED is read in (its gate and a margin:
+    // 160 px a side at least) were seen and refused (measured: 7 candidates in 882 bursts; on
+    // whole frames, before the window, 478 in 880), and no LED sighting lost to them
+    // (measured: none).
     let v = &r.vision;
-    assert!(v.led_candidates_rejected >= 250, "{v:?}");
+    assert!(v.led_candidates_rejected >= 4, "{v:?}");
     assert!(v.led_missed * 50 <= v.led_bursts, "{v:?}");
-    assert!(s.p95_error_mm <= 1.95, "p95 {}", s.p95_error_mm);
-    assert!(s.max_error_deg <= 0.22, "orientation {}°", s.max_error_deg);
+    assert!(s.p95_error_mm <= 0.68, "p95 {}", s.p95_error_mm);
+    assert!(s.max_error_deg <= 0.23, "orientation {}°", s.max_error_deg);
     let reteach = r.reteach.as_ref().unwrap().p95_error_mm;
-    assert!(reteach <= 2.4, "re-teach p95 {reteach}");
+    assert!(reteach <= 0.68, "re-teach p95 {reteach}");
     let arcs = r.arcs.as_ref().unwrap();
     assert!(
-        arcs.arcs.rms_mm <= 1.1 && arcs.arcs.rms_mm < arcs.lines.rms_mm,
+        arcs.arcs.rms_mm <= 0.26 && arcs.arcs.rms_mm < arcs.lines.rms_mm,
         "{:?} against {:?}",
         arcs.arcs,
         arcs.lines

@@ -821,3 +821,131 @@ fn a_view_redrawn_where_the_arm_moved_is_the_full_redraw() {
         }
     }
 }
+
+/// A burst read out in a window (the LED observations' area of interest) has, in every pixel,
+/// what the whole frame has there: compared with the sensor's noise off (so that the two are
+/// deterministic), with someone walking past and the room light flickering, on a Bayer and a
+/// full-colour sensor, at windows in the middle, at the image's corners and with an odd corner.
+/// With the noise on, the LED is found in the window where the whole frame finds it.
+#[test]
+fn a_burst_read_out_in_a_window_has_the_whole_frames_pixels_there() {
+    use teachless::engine::{PixelWindow, LED_WINDOW_MARGIN_PX, NOMINAL_GATE_PX};
+    let quiet = [
+        ("sensor.read_noise_dn".to_string(), 0.0),
+        ("sensor.shot_noise_dn2_per_dn".to_string(), 0.0),
+        ("passer_by.probability".to_string(), 1.0),
+    ];
+    for bayer in [true, false] {
+        let mut scene = Scene::load_with(
+            &Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/glue_cell.toml"),
+            &quiet,
+        )
+        .unwrap();
+        scene.sensor.bayer = bayer;
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let twin = match CellRenderer::new(scene, &mut rng) {
+            Ok(t) => t,
+            Err(e @ teachless::Error::NoGraphicsAdapter(_)) => {
+                assert!(std::env::var_os("CI").is_none(), "{e}");
+                eprintln!("note: {e}; skipping");
+                return;
+            }
+            Err(e) => panic!("{e}"),
+        };
+        let fixture = twin.nominal_bf_from_pf();
+        let q = LED_FACING_POSES_DEG[1].map(f64::to_radians);
+        let truth = twin.truth(&q, &fixture, None::<&mut ChaCha8Rng>).unwrap();
+        for cam in 0..twin.cameras.len() {
+            let (w, h) = (
+                twin.scene.cameras[cam].width,
+                twin.scene.cameras[cam].height,
+            );
+            let led = twin.cameras[cam].true_model.project(&truth.led_bf).unwrap();
+            let windows = [
+                PixelWindow::around(&led, NOMINAL_GATE_PX + LED_WINDOW_MARGIN_PX, w, h).unwrap(),
+                PixelWindow::around(&nalgebra::Vector2::new(0.0, 0.0), 10.0, w, h).unwrap(),
+                PixelWindow::around(&nalgebra::Vector2::new(w as f64, h as f64), 10.0, w, h)
+                    .unwrap(),
+                PixelWindow {
+                    u0: 101,
+                    v0: 57,
+                    width: 123,
+                    height: 77,
+                },
+            ];
+            let start_s = rng.random_range(0.0..10.0);
+            let draw = twin.draw_burst(&mut rng, start_s, (0.3, -0.2));
+            let whole = twin.render_burst(cam, &truth, &draw).unwrap();
+            for win in windows {
+                let part = twin.render_burst_in(cam, &truth, &draw, &win).unwrap();
+                // A Bayer window's corner moves down to even; the demosaic at its edge has
+                // only the window's pixels: compared one pixel in from it.
+                let (u0, v0) = if bayer {
+                    (win.u0 & !1, win.v0 & !1)
+                } else {
+                    (win.u0, win.v0)
+                };
+                let edge = u32::from(bayer);
+                for (k, (a, b)) in whole.iter().zip(&part).enumerate() {
+                    assert_eq!(b.width(), win.u0 + win.width - u0, "{win:?}");
+                    assert_eq!(b.height(), win.v0 + win.height - v0, "{win:?}");
+                    for y in edge..b.height() - edge {
+                        for x in edge..b.width() - edge {
+                            assert_eq!(
+                                b.get_pixel(x, y),
+                                a.get_pixel(u0 + x, v0 + y),
+                                "bayer {bayer}, camera {cam}, frame {k}, window {win:?}, \
+                                 pixel ({x}, {y})"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+    // With the noise on: the LED where the whole frame finds it, to the noise's scatter.
+    let Some((twin, mut rng)) = twin(3) else {
+        return;
+    };
+    let fixture = twin.nominal_bf_from_pf();
+    let options = LedOptions {
+        bayer: twin.scene.sensor.bayer,
+        ..LedOptions::default()
+    };
+    let mut worst = 0.0f64;
+    for q_deg in LED_FACING_POSES_DEG {
+        let q = q_deg.map(f64::to_radians);
+        let truth = twin.truth(&q, &fixture, None::<&mut ChaCha8Rng>).unwrap();
+        for cam in 0..twin.cameras.len() {
+            let (w, h) = (
+                twin.scene.cameras[cam].width,
+                twin.scene.cameras[cam].height,
+            );
+            let led = twin.cameras[cam].true_model.project(&truth.led_bf).unwrap();
+            let win = PixelWindow::around(&led, 24.0, w, h).unwrap();
+            let draw = twin.draw_burst(&mut rng, 1.0, (0.0, 0.0));
+            let find = |frames: Vec<image::RgbImage>, offset: nalgebra::Vector2<f64>| {
+                let refs: Vec<&image::RgbImage> = frames.iter().collect();
+                let found = detect_leds(&refs, &options).unwrap();
+                found
+                    .iter()
+                    .map(|d| d.uv + offset)
+                    .find(|uv| (uv - led).norm() < 1.0)
+            };
+            let a = find(
+                twin.render_burst(cam, &truth, &draw).unwrap(),
+                Default::default(),
+            )
+            .expect("the LED in the whole frame");
+            let b = find(
+                twin.render_burst_in(cam, &truth, &draw, &win).unwrap(),
+                win.offset_px(),
+            )
+            .expect("the LED in the window");
+            worst = worst.max((a - b).norm());
+        }
+    }
+    eprintln!("LED in a window vs in the whole frame: {worst:.3} px apart at worst");
+    // Measured 0.060 px (seed 3; the two bursts' noise draws differ).
+    assert!(worst < 0.1, "{worst} px");
+}

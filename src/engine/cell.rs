@@ -5,6 +5,7 @@
 use image::RgbImage;
 use nalgebra::{Isometry3, Vector2, Vector3};
 
+use super::pixel_window::PixelWindow;
 use super::samples::SampleStage;
 use crate::camera::Pinhole;
 use crate::error::Result;
@@ -262,6 +263,17 @@ pub trait Cell {
     /// LED among them. Default: [`leds_in_burst`] on a captured burst (full-colour frames).
     fn observe_leds(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
         leds_in_burst(&self.capture_burst(cam)?, false)
+    }
+
+    /// As [`Cell::observe_leds`], for an engine that will look only within `window` (px, CS_i
+    /// of the full image; [`PixelWindow::around`] the LED's predicted image and its gate). A
+    /// camera that can read out an area of interest exposes only the window, and so sees only
+    /// what is in it; one that reads whole frames may report candidates anywhere (the engine
+    /// gates them). Positions are in the full image's CS_i either way. Default: the whole
+    /// frame's candidates ([`Cell::observe_leds`]).
+    fn observe_leds_in(&mut self, cam: usize, window: &PixelWindow) -> Result<Vec<Vector2<f64>>> {
+        let _ = window;
+        self.observe_leds(cam)
     }
 
     /// The cues' image positions in camera `cam` (px), any order, the ones not seen left out.

@@ -15,6 +15,7 @@ mod detection;
 mod fixture_estimate;
 mod led_choice;
 mod path_moves;
+mod pixel_window;
 mod preplan;
 mod program;
 mod repeat;
@@ -36,6 +37,7 @@ pub use led_choice::{
     MIN_GATE_PX, NOMINAL_GATE_PX,
 };
 pub use path_moves::path_moves;
+pub use pixel_window::{PixelWindow, LED_WINDOW_MARGIN_PX, LED_WINDOW_MIN_SIDE_PX};
 pub use preplan::{PreplanReport, KEEP_OUT_MARGIN_M};
 pub use program::{ProgramCamera, SkippedTarget, TaughtProgram, TaughtTarget, PROGRAM_VERSION};
 pub use repeat::RepeatOutcome;
@@ -254,10 +256,12 @@ impl Engine {
     ) -> Result<Vec<Option<Vector2<f64>>>> {
         let mut candidates = Vec::with_capacity(self.models.len());
         for cam in 0..self.models.len() {
-            let mut c = self.still_leds(cell, cam)?;
+            // Only the gate around the LED's predicted image is looked at.
+            let window = self.led_window(cam, led_bf, gate_px);
+            let mut c = self.still_leds(cell, cam, window.as_ref())?;
             self.vision.led_bursts += 1;
             if c.is_empty() {
-                c = self.still_leds(cell, cam)?;
+                c = self.still_leds(cell, cam, window.as_ref())?;
                 self.vision.led_bursts += 1;
             }
             candidates.push(c);
@@ -283,13 +287,33 @@ impl Engine {
         Ok(choice.uv_px)
     }
 
-    /// Camera `cam`'s LED candidates from a burst of one still view: a burst whose view
-    /// changed between frames ([`Error::ViewChanged`]: someone walking past) is captured again,
-    /// up to [`VIEW_CHANGE_RETRIES`] times, each counted; then the error stands.
-    fn still_leds(&mut self, cell: &mut dyn Cell, cam: usize) -> Result<Vec<Vector2<f64>>> {
+    /// The window of camera `cam`'s image (px) that holds every candidate `choose_led` can
+    /// keep for an LED the robot reports at `led_bf` (m): the gate `gate_px` around its
+    /// predicted image, plus [`LED_WINDOW_MARGIN_PX`]. None (the whole frame) when the
+    /// current model does not project it.
+    fn led_window(&self, cam: usize, led_bf: &Vector3<f64>, gate_px: f64) -> Option<PixelWindow> {
+        let c = &self.setup.cameras[cam];
+        let uv = self.models[cam].project(led_bf)?;
+        PixelWindow::around(&uv, gate_px + LED_WINDOW_MARGIN_PX, c.width, c.height)
+    }
+
+    /// Camera `cam`'s LED candidates from a burst of one still view, read in `window` (None:
+    /// the whole frame): a burst whose view changed between frames ([`Error::ViewChanged`]:
+    /// someone walking past) is captured again, up to [`VIEW_CHANGE_RETRIES`] times, each
+    /// counted; then the error stands.
+    fn still_leds(
+        &mut self,
+        cell: &mut dyn Cell,
+        cam: usize,
+        window: Option<&PixelWindow>,
+    ) -> Result<Vec<Vector2<f64>>> {
         let mut tries = 0;
         loop {
-            match cell.observe_leds(cam) {
+            let seen = match window {
+                Some(w) => cell.observe_leds_in(cam, w),
+                None => cell.observe_leds(cam),
+            };
+            match seen {
                 Err(Error::ViewChanged { .. }) if tries < VIEW_CHANGE_RETRIES => {
                     tries += 1;
                     self.vision.led_bursts_view_changed += 1;

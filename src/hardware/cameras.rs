@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use image::RgbImage;
 use nalgebra::Vector2;
 
-use crate::engine::{cues_in_burst, leds_in_burst};
+use crate::engine::{cues_in_burst, leds_in_burst, PixelWindow};
 use crate::error::{Error, Result};
 use crate::vision::write_png;
 
@@ -26,6 +26,14 @@ pub trait CameraSource: Send {
     fn observe_leds(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
         let bayer = self.bayer(cam);
         leds_in_burst(&self.capture_burst(cam)?, bayer)
+    }
+
+    /// Camera `cam`'s LED candidates (px, the full image's CS_i) for an engine that looks only
+    /// within `window` ([`Cell::observe_leds_in`](crate::engine::Cell::observe_leds_in));
+    /// default: the whole frame's ([`CameraSource::observe_leds`]).
+    fn observe_leds_in(&mut self, cam: usize, window: &PixelWindow) -> Result<Vec<Vector2<f64>>> {
+        let _ = window;
+        self.observe_leds(cam)
     }
 
     /// The cues' image positions (px); default: the detector on a burst.

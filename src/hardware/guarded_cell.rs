@@ -10,7 +10,7 @@ use image::RgbImage;
 use nalgebra::{Isometry3, Vector2};
 
 use super::safety::Safety;
-use crate::engine::{Cell, CellSetup, PathMove};
+use crate::engine::{Cell, CellSetup, PathMove, PixelWindow};
 use crate::error::{Error, Result};
 use crate::robot::{Joints, OpwArm};
 
@@ -190,6 +190,9 @@ impl<C: Cell> Cell for GuardedCell<C> {
     }
     fn observe_leds(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
         self.inner.observe_leds(cam)
+    }
+    fn observe_leds_in(&mut self, cam: usize, window: &PixelWindow) -> Result<Vec<Vector2<f64>>> {
+        self.inner.observe_leds_in(cam, window)
     }
     fn observe_cues(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
         self.inner.observe_cues(cam)

@@ -11,7 +11,7 @@ use nalgebra::{Isometry3, Vector2};
 use super::cameras::{record_burst, CameraSource};
 use super::client::{ControllerClient, LinkStats};
 use super::message::{joints_from_wire, joints_to_wire, Request, WireJoints, WirePose};
-use crate::engine::{Cell, CellSetup, PathMove};
+use crate::engine::{Cell, CellSetup, PathMove, PixelWindow};
 use crate::error::{Error, Result};
 use crate::robot::{Joints, OpwArm};
 
@@ -262,6 +262,14 @@ impl Cell for SerialCell {
             return crate::engine::leds_in_burst(&self.capture_burst(cam)?, bayer);
         }
         self.cameras.observe_leds(cam)
+    }
+
+    fn observe_leds_in(&mut self, cam: usize, window: &PixelWindow) -> Result<Vec<Vector2<f64>>> {
+        // A recording keeps whole bursts, for replay with any window.
+        if self.recording.is_some() {
+            return self.observe_leds(cam);
+        }
+        self.cameras.observe_leds_in(cam, window)
     }
 
     fn observe_cues(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {

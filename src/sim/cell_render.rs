@@ -22,9 +22,10 @@ use super::gpu::OffscreenRenderer;
 use super::led_reflection::{add_mirror_image, glossy_facets, mirror_images, Gloss, MirrorImage};
 use super::render_cache::RenderCache;
 use super::scene::Scene;
-use super::sensor::{compose_burst, BurstDraw, LinearImage};
+use super::sensor::{compose_burst, compose_burst_in, BurstDraw, LinearImage};
 use super::view::{Drawable, Lamp};
 use crate::camera::Cahvor;
+use crate::engine::PixelWindow;
 use crate::error::Result;
 use crate::robot::{SerialChain, Shape, TrueRobot};
 
@@ -432,12 +433,36 @@ impl CellRenderer {
         ))
     }
 
+    /// [`CellRenderer::render_burst`] read out in `window` (px) only
+    /// ([`compose_burst_in`]): what the engine's LED observations read.
+    pub fn render_burst_in(
+        &self,
+        cam: usize,
+        truth: &CellTruth,
+        draw: &BurstDraw,
+        window: &PixelWindow,
+    ) -> Result<Vec<RgbImage>> {
+        let (off, on) = self.lens_images(cam, truth)?;
+        Ok(compose_burst_in(
+            &off,
+            &on,
+            &self.scene,
+            self.cameras[cam].fps,
+            draw,
+            window,
+        ))
+    }
+
     /// The images the lens of camera `cam` forms at `truth`, LED off and LED on, in grey
     /// levels before the sensor: the LED-off view drawn whole, the LED-on view only around the
     /// LED (nothing else differs) with the halo of the LED's true brightness
     /// ([`OpticsSpec::add_bloom`](super::OpticsSpec::add_bloom)) and its mirror images added,
     /// both dimmed by the lens's vignetting.
-    fn lens_images(&self, cam: usize, truth: &CellTruth) -> Result<(LinearImage, LinearImage)> {
+    pub(crate) fn lens_images(
+        &self,
+        cam: usize,
+        truth: &CellTruth,
+    ) -> Result<(LinearImage, LinearImage)> {
         let c = &self.cameras[cam];
         let (map, gpu) = c.renderer()?;
         let lamp = Lamp::of(&self.scene.lighting);

@@ -48,7 +48,7 @@ pub use scene::{
     CameraPose, CameraSpec, FixtureSpec, LedSpec, LightingSpec, RobotSpec, Scene, SensorSpec,
     TableSpec, VibrationSpec,
 };
-pub use sensor::{compose_burst, on_fraction, BurstDraw, LinearImage};
+pub use sensor::{compose_burst, compose_burst_in, on_fraction, BurstDraw, LinearImage};
 pub use twin::{SensorMode, TwinWorld};
 #[cfg(unix)]
 pub use twin_cameras::TwinCameras;

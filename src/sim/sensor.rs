@@ -25,6 +25,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
 use super::scene::Scene;
+use crate::engine::PixelWindow;
 use crate::vision::{demosaic_bilinear, site_channel};
 
 /// A linear RGB image in grey levels (0..255 scale, unclipped), row-major, 3 floats a pixel.
@@ -98,24 +99,59 @@ pub fn compose_burst(
     fps: f64,
     draw: &BurstDraw,
 ) -> Vec<RgbImage> {
+    let window = PixelWindow::full(off.width, off.height);
+    compose_burst_in(off, on, scene, fps, draw, &window)
+}
+
+/// [`compose_burst`] read out in `window` only (an area-of-interest readout; it must lie in
+/// the images): frames of the window's size whose every pixel gets the light, blink,
+/// vibration and passer-by of the same pixel of a whole frame; its noise draws are the
+/// window's own stream (a whole frame's draws in the same order when `window` is the whole
+/// image, so that case is [`compose_burst`] to the bit). A Bayer window's corner is on an
+/// even column and row, so its sites are the whole sensor's
+/// ([`PixelWindow::around`] keeps it so); an odd corner is moved down to one.
+pub fn compose_burst_in(
+    off: &LinearImage,
+    on: &LinearImage,
+    scene: &Scene,
+    fps: f64,
+    draw: &BurstDraw,
+    window: &PixelWindow,
+) -> Vec<RgbImage> {
     let (lighting, led, sensor, vibration) =
         (&scene.lighting, &scene.led, &scene.sensor, &scene.vibration);
     use rayon::prelude::*;
     let (w, h) = (off.width as usize, off.height as usize);
-    // The LED's light: non-zero only in a small box; kept as a sparse difference.
+    // The window's columns wu0..wu1 and rows wv0..wv1, inside the image.
+    let (mut wu0, mut wv0) = (window.u0 as usize, window.v0 as usize);
+    if sensor.bayer {
+        wu0 &= !1;
+        wv0 &= !1;
+    }
+    let wu0 = wu0.min(w.saturating_sub(1));
+    let wv0 = wv0.min(h.saturating_sub(1));
+    let wu1 = (window.u0 as usize + window.width as usize).clamp(wu0 + 1, w);
+    let wv1 = (window.v0 as usize + window.height as usize).clamp(wv0 + 1, h);
+    let ww = wu1 - wu0;
+    // The LED's light: non-zero only in a small box; kept as a sparse difference. Only the
+    // part the window's pixels can sample (the vibration moves the taps by ≤ 2 px) counts.
+    let (su0, sv0) = (wu0.saturating_sub(3), wv0.saturating_sub(3));
+    let (su1, sv1) = ((wu1 + 3).min(w), (wv1 + 3).min(h));
     let (mut u0, mut v0, mut u1, mut v1) = (w, h, 0usize, 0usize);
-    for (i, (a, b)) in off
-        .data
-        .chunks_exact(3)
-        .zip(on.data.chunks_exact(3))
-        .enumerate()
-    {
-        if a.iter().zip(b).any(|(x, y)| (x - y).abs() > 0.25) {
-            let (u, v) = (i % w, i / w);
-            u0 = u0.min(u);
-            v0 = v0.min(v);
-            u1 = u1.max(u);
-            v1 = v1.max(v);
+    for v in sv0..sv1 {
+        let row = 3 * v * w;
+        let (a_row, b_row) = (
+            &off.data[row + 3 * su0..row + 3 * su1],
+            &on.data[row + 3 * su0..row + 3 * su1],
+        );
+        for (j, (a, b)) in a_row.chunks_exact(3).zip(b_row.chunks_exact(3)).enumerate() {
+            if a.iter().zip(b).any(|(x, y)| (x - y).abs() > 0.25) {
+                let u = su0 + j;
+                u0 = u0.min(u);
+                v0 = v0.min(v);
+                u1 = u1.max(u);
+                v1 = v1.max(v);
+            }
         }
     }
     let lit = u0 <= u1;
@@ -155,7 +191,8 @@ pub fn compose_burst(
             let (iu, fu) = ((-du).floor() as isize, (-du - (-du).floor()) as f32);
             let (iv, fv) = ((-dv).floor() as isize, (-dv - (-dv).floor()) as f32);
             let clampi = |x: isize, n: usize| x.clamp(0, n as isize - 1) as usize;
-            let xs: Vec<(usize, usize)> = (0..w)
+            // Taps of the window's columns (xs[u − wu0]).
+            let xs: Vec<(usize, usize)> = (wu0..wu1)
                 .map(|u| {
                     (
                         3 * clampi(u as isize + iu, w),
@@ -172,7 +209,7 @@ pub fn compose_burst(
             // A Bayer sensor samples one channel per pixel (its site's): the frame is that
             // mosaic, demosaiced; a colour sensor samples all three.
             let channels = if sensor.bayer { 1 } else { 3 };
-            let mut raw = vec![0u8; channels * w * h];
+            let mut raw = vec![0u8; channels * ww * (wv1 - wv0)];
             let crossing = draw
                 .passer_by
                 .map(|c| (c, c.centre_px(k, led.burst_frames, w, h)));
@@ -180,11 +217,11 @@ pub fn compose_burst(
             // on the still scene everywhere, the LED's light in its box, the passer-by where
             // they are, then noise — each pixel's arithmetic and its draws in pixel order as
             // one loop would make them.
-            let mut signal = vec![0f32; channels * w];
+            let mut signal = vec![0f32; channels * ww];
             let (mut sigma, mut normals) = (signal.clone(), signal.clone());
-            let mut interp = vec![0f32; 3 * w];
+            let mut interp = vec![0f32; 3 * ww];
             let site_of = |u: usize, v: usize| if sensor.bayer { site_channel(u, v) } else { 0 };
-            for v in 0..h {
+            for v in wv0..wv1 {
                 let r0 = 3 * w * clampi(v as isize + iv, h);
                 let r1 = 3 * w * clampi(v as isize + iv + 1, h);
                 let (off0, off1) = (&off.data[r0..r0 + 3 * w], &off.data[r1..r1 + 3 * w]);
@@ -194,15 +231,15 @@ pub fn compose_burst(
                 // Columns whose taps need no clamping read two neighbouring pixels of two
                 // rows: plain zipped slices. The few at the borders go through `xs`.
                 let (ua, ub) = (
-                    (-iu).clamp(0, w as isize) as usize,
-                    (w as isize - 1 - iu).clamp(0, w as isize) as usize,
+                    (-iu).clamp(wu0 as isize, wu1 as isize) as usize,
+                    (w as isize - 1 - iu).clamp(wu0 as isize, wu1 as isize) as usize,
                 );
                 let (ua, ub) = (ua.min(ub), ub);
-                for u in (0..ua).chain(ub..w) {
-                    let (x0, x1) = xs[u];
+                for u in (wu0..ua).chain(ub..wu1) {
+                    let (x0, x1) = xs[u - wu0];
                     let site = site_of(u, v);
                     for k in 0..channels {
-                        signal[channels * u + k] = g * tap(off0, off1, x0, x1, site + k);
+                        signal[channels * (u - wu0) + k] = g * tap(off0, off1, x0, x1, site + k);
                     }
                 }
                 if ub > ua {
@@ -220,9 +257,9 @@ pub fn compose_burst(
                         *o = g * (wa * a + wb * b + wc * c + wd * d);
                     }
                     if channels == 3 {
-                        signal[3 * ua..3 * ub].copy_from_slice(run);
+                        signal[3 * (ua - wu0)..3 * (ub - wu0)].copy_from_slice(run);
                     } else {
-                        for (j, (o, px)) in signal[ua..ub]
+                        for (j, (o, px)) in signal[ua - wu0..ub - wu0]
                             .iter_mut()
                             .zip(run.chunks_exact(3))
                             .enumerate()
@@ -233,14 +270,15 @@ pub fn compose_burst(
                 }
                 if lit && v + 2 >= v0 && v <= v1 + 2 {
                     let (on0, on1) = (&on.data[r0..r0 + 3 * w], &on.data[r1..r1 + 3 * w]);
-                    let us = u0.saturating_sub(2)..(u1 + 3).min(w);
+                    let us = u0.saturating_sub(2).max(wu0)..(u1 + 3).min(wu1);
                     for u in us {
-                        let (x0, x1) = xs[u];
+                        let (x0, x1) = xs[u - wu0];
                         let site = site_of(u, v);
                         for k in 0..channels {
                             let c = site + k;
                             let a = tap(off0, off1, x0, x1, c);
-                            signal[channels * u + k] = g * a + f * (tap(on0, on1, x0, x1, c) - a);
+                            signal[channels * (u - wu0) + k] =
+                                g * a + f * (tap(on0, on1, x0, x1, c) - a);
                         }
                     }
                 }
@@ -249,8 +287,8 @@ pub fn compose_burst(
                     crossing.filter(|(c, at)| (v as f64 - at.1).abs() <= c.radius_px + 1.0)
                 {
                     let dn = c.dn as f32;
-                    for (u, px) in signal.chunks_exact_mut(channels).enumerate() {
-                        let cover = c.coverage(at, u, v);
+                    for (j, px) in signal.chunks_exact_mut(channels).enumerate() {
+                        let cover = c.coverage(at, wu0 + j, v);
                         if cover > 0.0 {
                             for o in px.iter_mut() {
                                 *o = cover * dn * g + (1.0 - cover) * *o;
@@ -265,16 +303,18 @@ pub fn compose_burst(
                 for z in normals.iter_mut() {
                     *z = gauss();
                 }
-                let out = &mut raw[channels * v * w..channels * (v + 1) * w];
+                let row = v - wv0;
+                let out = &mut raw[channels * row * ww..channels * (row + 1) * ww];
                 for (((o, &x), &sg), &z) in out.iter_mut().zip(&signal).zip(&sigma).zip(&normals) {
                     // Round half up after clamping (no libm call on baseline x86-64).
                     *o = ((x + sg * z).clamp(0.0, sat) + 0.5) as u8;
                 }
             }
+            let (ow, oh) = (ww as u32, (wv1 - wv0) as u32);
             if sensor.bayer {
-                demosaic_bilinear(&raw, w as u32, h as u32)
+                demosaic_bilinear(&raw, ow, oh)
             } else {
-                RgbImage::from_raw(w as u32, h as u32, raw).expect("w × h × 3 samples")
+                RgbImage::from_raw(ow, oh, raw).expect("window × 3 samples")
             }
         })
         .collect()

@@ -5,6 +5,7 @@ use image::RgbImage;
 use nalgebra::Vector2;
 
 use super::twin_cell::{lock_twin, SharedTwin};
+use crate::engine::PixelWindow;
 use crate::error::Result;
 use crate::hardware::CameraSource;
 
@@ -21,6 +22,9 @@ impl CameraSource for TwinCameras {
     }
     fn observe_leds(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
         lock_twin(&self.0).observe_leds(cam)
+    }
+    fn observe_leds_in(&mut self, cam: usize, window: &PixelWindow) -> Result<Vec<Vector2<f64>>> {
+        lock_twin(&self.0).observe_leds_in(cam, window)
     }
     fn observe_cues(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
         lock_twin(&self.0).observe_cues(cam)

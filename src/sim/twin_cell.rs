@@ -8,7 +8,7 @@ use image::RgbImage;
 use nalgebra::{Isometry3, Vector2};
 
 use super::twin::TwinWorld;
-use crate::engine::{Cell, CellSetup, PathMove};
+use crate::engine::{Cell, CellSetup, PathMove, PixelWindow};
 use crate::error::Result;
 use crate::robot::{Joints, OpwArm};
 
@@ -52,6 +52,10 @@ impl Cell for TwinWorld {
 
     fn observe_leds(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
         TwinWorld::observe_leds(self, cam)
+    }
+
+    fn observe_leds_in(&mut self, cam: usize, window: &PixelWindow) -> Result<Vec<Vector2<f64>>> {
+        TwinWorld::observe_leds_in(self, cam, window)
     }
 
     fn observe_cues(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
@@ -119,6 +123,9 @@ impl Cell for SharedTwinCell {
     }
     fn observe_leds(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
         Cell::observe_leds(&mut *lock_twin(&self.twin), cam)
+    }
+    fn observe_leds_in(&mut self, cam: usize, window: &PixelWindow) -> Result<Vec<Vector2<f64>>> {
+        Cell::observe_leds_in(&mut *lock_twin(&self.twin), cam, window)
     }
     fn observe_cues(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
         Cell::observe_cues(&mut *lock_twin(&self.twin), cam)

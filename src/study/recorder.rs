@@ -12,7 +12,7 @@ use image::{Delay, Frame, Rgb, RgbImage, RgbaImage};
 use nalgebra::{Isometry3, Vector2, Vector3};
 
 use crate::atomic_file::write_atomic;
-use crate::engine::{Cell, CellSetup, PathMove, SampleStage};
+use crate::engine::{Cell, CellSetup, PathMove, PixelWindow, SampleStage};
 use crate::error::{Error, Result};
 use crate::robot::{Joints, OpwArm};
 use crate::sim::{lock_twin, Bystander, SharedTwin, TwinWorld};
@@ -169,6 +169,9 @@ impl Cell for Recorder {
     }
     fn observe_leds(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
         self.inner.observe_leds(cam)
+    }
+    fn observe_leds_in(&mut self, cam: usize, window: &PixelWindow) -> Result<Vec<Vector2<f64>>> {
+        self.inner.observe_leds_in(cam, window)
     }
     fn observe_cues(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
         self.inner.observe_cues(cam)

@@ -12,7 +12,9 @@ mod led;
 mod overlay;
 
 pub use bayer::{demosaic_bilinear, mosaic_of, site_channel};
-pub use burst_stats::{BurstStats, GAIN_TOLERANCE, MAX_BURST_FRAMES};
+pub use burst_stats::{
+    BurstStats, GAIN_TOLERANCE, MAX_BURST_FRAMES, VIEW_CHANGE_DN, VIEW_CHANGE_FRACTION,
+};
 pub use ellipse_fit::{fit_ellipse, EllipseFit};
 pub use fiducial::{detect_fiducials, FiducialDetection, FiducialOptions};
 pub use frame_io::{read_frame, write_png};

@@ -26,7 +26,7 @@ use super::arm_dynamics::{ArmDynamics, Hold, MoveOutcome};
 use super::cell_render::{CellRenderer, CellTruth};
 use super::physics::{cell_obstacles, settle_fixture, InkDot, PartSurface};
 use super::scene::Scene;
-use super::sensor::BurstDraw;
+use super::sensor::{BurstDraw, LinearImage};
 use crate::engine::CellSetup;
 use crate::error::Result;
 use crate::robot::{controller_resolution, Joints, OpwArm, SerialChain};
@@ -82,8 +82,9 @@ const CUE_ORDER_STREAM: u64 = 0xC0E5_0DE4_5EED_0001;
 pub(super) struct Epoch {
     draw: BurstDraw,
     used: Vec<bool>,
-    /// Bursts made for the cameras that have not captured yet (rendered mode).
-    made: Vec<Option<Vec<image::RgbImage>>>,
+    /// The lens images (LED off, LED on) made for the cameras that have not captured yet
+    /// (rendered mode).
+    lens: Vec<Option<(LinearImage, LinearImage)>>,
 }
 
 impl std::fmt::Debug for TwinWorld {

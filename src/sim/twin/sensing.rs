@@ -7,9 +7,9 @@ use rand::seq::SliceRandom;
 
 use super::super::analytic::{analytic_cues, analytic_led, analytic_noise};
 use super::super::occlusion::line_of_sight_blocked;
-use super::super::sensor::BurstDraw;
+use super::super::sensor::{compose_burst_in, BurstDraw};
 use super::{Epoch, SensorMode, TwinWorld};
-use crate::engine::{cues_in_burst, leds_in_burst};
+use crate::engine::{cues_in_burst, leds_in_burst, PixelWindow};
 use crate::error::{Error, Result};
 
 /// The analytic sensor's line of sight to the LED ends this far (m) short of the LED's surface,
@@ -30,43 +30,83 @@ impl TwinWorld {
     /// A burst of camera `cam` (rendered mode only), exposed with the other cameras' (one
     /// synchronised exposure: the first capture of each camera shares the blink phase,
     /// vibration and drift, a second capture or a move starts a new one); the clock advances
-    /// by a burst's frames once per exposure. The first capture of an exposure makes the other
-    /// cameras' bursts of it alongside (on the other core), kept for their captures: each
-    /// burst is what it would be alone, so only the wall time changes.
+    /// by a burst's frames once per exposure. The first capture of an exposure has the lens
+    /// images of the other cameras made alongside (on the other core), kept for their
+    /// captures: each burst is what it would be alone, so only the wall time changes.
     pub fn capture_burst(&mut self, cam: usize) -> Result<Vec<RgbImage>> {
+        self.capture_window(cam, None)
+    }
+
+    /// As [`TwinWorld::capture_burst`], read out in `window` only (the area of interest of an
+    /// industrial camera): frames of the window's size, the same light, blink, vibration and
+    /// noise statistics in each of its pixels as a whole frame's (the noise draws are the
+    /// window's own).
+    pub fn capture_burst_in(&mut self, cam: usize, window: &PixelWindow) -> Result<Vec<RgbImage>> {
+        self.capture_window(cam, Some(window))
+    }
+
+    fn capture_window(
+        &mut self,
+        cam: usize,
+        window: Option<&PixelWindow>,
+    ) -> Result<Vec<RgbImage>> {
         let draw = self.burst_draw(cam)?;
-        let e = self.epoch.as_mut().expect("burst_draw sets it");
-        if let Some(frames) = e.made.get_mut(cam).and_then(Option::take) {
-            return Ok(frames);
-        }
-        let first = e.used.iter().filter(|&&u| u).count() == 1;
-        let base = e.draw;
-        let others: Vec<(usize, BurstDraw)> = if first {
-            (0..self.cell.cameras.len())
-                .filter(|&j| j != cam)
-                .map(|j| (j, self.camera_draw(&base, j)))
-                .collect()
-        } else {
-            Vec::new()
+        let (width, height) = {
+            let c = &self.cell.scene.cameras[cam];
+            (c.width, c.height)
         };
-        let (cell, truth) = (&self.cell, &self.truth);
-        let (mine, theirs) = rayon::join(
-            || cell.render_burst(cam, truth, &draw),
-            || {
-                use rayon::prelude::*;
-                others
-                    .par_iter()
-                    // A failure is not kept: that camera's own capture draws again and
-                    // reports it.
-                    .map(|(j, d)| (*j, cell.render_burst(*j, truth, d).ok()))
-                    .collect::<Vec<_>>()
-            },
-        );
-        let e = self.epoch.as_mut().expect("burst_draw sets it");
-        for (j, frames) in theirs {
-            e.made[j] = frames;
+        let window = window.copied().unwrap_or(PixelWindow::full(width, height));
+        if window.width == 0
+            || window.height == 0
+            || window.u0 + window.width > width
+            || window.v0 + window.height > height
+        {
+            return Err(Error::InvalidArgument {
+                name: "window".into(),
+                message: format!(
+                    "{window:?} is not inside camera {cam}'s {width} × {height} image"
+                ),
+            });
         }
-        mine
+        let e = self.epoch.as_mut().expect("burst_draw sets it");
+        let lens = match e.lens.get_mut(cam).and_then(Option::take) {
+            Some(lens) => lens,
+            None => {
+                let first = e.used.iter().filter(|&&u| u).count() == 1;
+                let others: Vec<usize> = if first {
+                    (0..self.cell.cameras.len()).filter(|&j| j != cam).collect()
+                } else {
+                    Vec::new()
+                };
+                let (cell, truth) = (&self.cell, &self.truth);
+                let (mine, theirs) = rayon::join(
+                    || cell.lens_images(cam, truth),
+                    || {
+                        use rayon::prelude::*;
+                        others
+                            .par_iter()
+                            // A failure is not kept: that camera's own capture draws again
+                            // and reports it.
+                            .map(|&j| (j, cell.lens_images(j, truth).ok()))
+                            .collect::<Vec<_>>()
+                    },
+                );
+                let e = self.epoch.as_mut().expect("burst_draw sets it");
+                for (j, images) in theirs {
+                    e.lens[j] = images;
+                }
+                mine?
+            }
+        };
+        let fps = self.camera(cam)?.fps;
+        Ok(compose_burst_in(
+            &lens.0,
+            &lens.1,
+            &self.cell.scene,
+            fps,
+            &draw,
+            &window,
+        ))
     }
 
     /// The burst draw of camera `cam`: the current epoch's if this camera has not used it,
@@ -86,7 +126,7 @@ impl TwinWorld {
             self.epoch = Some(Epoch {
                 draw,
                 used: vec![false; n],
-                made: vec![None; n],
+                lens: vec![None; n],
             });
         }
         let e = self.epoch.as_mut().expect("set above");
@@ -149,6 +189,28 @@ impl TwinWorld {
                 out.shuffle(&mut self.cue_order_rng);
                 Ok(out)
             }
+        }
+    }
+
+    /// As [`TwinWorld::observe_leds`], the rendered frames read out in `window` only (px, the
+    /// full image's CS_i; see [`crate::engine::Cell::observe_leds_in`]): the candidates in
+    /// it, in the full image's coordinates. The analytic sensor reports what it reports for
+    /// the whole frame (it makes no pixels).
+    pub fn observe_leds_in(
+        &mut self,
+        cam: usize,
+        window: &PixelWindow,
+    ) -> Result<Vec<Vector2<f64>>> {
+        match self.mode {
+            SensorMode::Rendered => {
+                let frames = self.capture_burst_in(cam, window)?;
+                let offset = window.offset_px();
+                Ok(leds_in_burst(&frames, self.cell.scene.sensor.bayer)?
+                    .into_iter()
+                    .map(|uv| uv + offset)
+                    .collect())
+            }
+            SensorMode::Analytic => self.observe_leds(cam),
         }
     }
 
