@@ -949,3 +949,89 @@ fn a_burst_read_out_in_a_window_has_the_whole_frames_pixels_there() {
     // Measured 0.060 px (seed 3; the two bursts' noise draws differ).
     assert!(worst < 0.1, "{worst} px");
 }
+
+/// A view made only in a window (an LED observation's) redraws only the part of the moved
+/// links' rectangle inside it and leaves the rest stale (src/sim/render_cache.rs): in the
+/// window it is the full redraw, and a whole view asked for after windowed ones elsewhere is
+/// the full redraw everywhere. Windows that follow the LED, a fixed one the arm sweeps through,
+/// and whole views between them; reference as in the test above.
+#[test]
+fn a_view_made_only_in_a_window_is_the_full_redraw_there() {
+    use teachless::engine::PixelWindow;
+    use teachless::sim::{DistortionMap, Lamp, OffscreenRenderer, RENDER_SCALE};
+    let Some((twin, _)) = twin_with(7, &[("optics.vignetting_corner".into(), 0.0)]) else {
+        return;
+    };
+    let fixture = twin.nominal_bf_from_pf();
+    let home = twin.scene.robot.home_joints_deg.map(f64::to_radians);
+    let nudge = |by: [f64; 6]| {
+        let mut q = home;
+        q.iter_mut().zip(by).for_each(|(a, d)| *a += d.to_radians());
+        q
+    };
+    // (pose, window: None whole, Some(true) around the LED, Some(false) the fixed one)
+    let steps = [
+        (home, None),
+        (nudge([0.2, -0.1, 0.15, 0.3, -0.2, 0.5]), Some(true)),
+        (nudge([-3.0, 2.0, 1.0, 5.0, -4.0, 8.0]), Some(false)),
+        (nudge([-8.0, 4.0, -2.0, 10.0, 5.0, -20.0]), Some(true)),
+        (nudge([-8.0, 4.0, -2.0, 10.0, 5.0, -20.0]), Some(false)),
+        (nudge([-25.0, 10.0, -5.0, 20.0, 15.0, -40.0]), None),
+        (nudge([-20.0, 8.0, -4.0, 15.0, 10.0, -30.0]), Some(true)),
+        (home, Some(false)),
+        (home, None),
+    ];
+    let lamp = Lamp::of(&twin.scene.lighting);
+    let bg = twin.scene.lighting.background_rgb.map(|x| x as f32);
+    for cam in 0..twin.cameras.len() {
+        let c = &twin.scene.cameras[cam];
+        let map = DistortionMap::new(
+            &twin.cameras[cam].true_model,
+            c.width,
+            c.height,
+            RENDER_SCALE,
+        )
+        .unwrap();
+        let gpu = OffscreenRenderer::new(map.view.width, map.view.height).unwrap();
+        let fixed = PixelWindow::around(
+            &nalgebra::Vector2::new(c.width as f64 * 0.45, c.height as f64 * 0.4),
+            60.0,
+            c.width,
+            c.height,
+        )
+        .unwrap();
+        for (i, (q, which)) in steps.iter().enumerate() {
+            let truth = twin.truth(q, &fixture, None::<&mut ChaCha8Rng>).unwrap();
+            let verts = map
+                .view
+                .vertices(&twin.drawables(&truth, false).unwrap(), &lamp);
+            let full = map.apply_linear(&gpu.render(&verts, bg).unwrap()).to_rgb8();
+            let (made, want) = match which {
+                None => (twin.render_clean(cam, &truth, false).unwrap(), full),
+                Some(led) => {
+                    let win = if *led {
+                        let uv = twin.cameras[cam].true_model.project(&truth.led_bf).unwrap();
+                        PixelWindow::around(&uv, 60.0, c.width, c.height).unwrap()
+                    } else {
+                        fixed
+                    };
+                    let crop =
+                        image::imageops::crop_imm(&full, win.u0, win.v0, win.width, win.height)
+                            .to_image();
+                    (
+                        twin.render_clean_in(cam, &truth, false, &win).unwrap(),
+                        crop,
+                    )
+                }
+            };
+            let differ = made
+                .as_raw()
+                .iter()
+                .zip(want.as_raw())
+                .filter(|(a, b)| a != b)
+                .count();
+            assert_eq!(made.dimensions(), want.dimensions());
+            assert_eq!(differ, 0, "camera {cam}, step {i}: {differ} samples differ");
+        }
+    }
+}

@@ -239,3 +239,49 @@ fn a_burst_made_alongside_the_other_cameras_is_the_one_made_alone() {
     let burst_s = s.led.burst_frames as f64 / s.cameras[0].fps;
     assert!((a.clock_s() - b.clock_s() - burst_s).abs() < 1e-12);
 }
+
+#[test]
+fn a_window_made_alongside_the_other_cameras_is_the_one_made_alone() {
+    // The first windowed capture of an exposure makes the other camera's lens images around
+    // where it sees the LED, wider than the window (src/sim/twin/sensing.rs). Its own window
+    // there is read from them; one they do not hold is made at its capture. Either way the
+    // burst is the one the camera makes when it is asked first.
+    use teachless::engine::PixelWindow;
+    let world = || match TwinWorld::new(scene(), 9, SensorMode::Rendered) {
+        Ok(w) => Some(w),
+        Err(e @ teachless::Error::NoGraphicsAdapter(_)) => {
+            assert!(std::env::var_os("CI").is_none(), "CI must render: {e}");
+            eprintln!("note: {e}; skipping");
+            None
+        }
+        Err(e) => panic!("{e}"),
+    };
+    let Some(probe) = world() else {
+        return;
+    };
+    let models = probe.true_camera_models();
+    let led = |cam: usize| models[cam].project(&probe.truth().led_bf).unwrap();
+    let window = |uv: nalgebra::Vector2<f64>| PixelWindow::around(&uv, 60.0, 640, 480).unwrap();
+    let near = [window(led(0)), window(led(1))];
+    // 25 px off the LED (a nominal model's prediction): still held; across the image: not.
+    let off = window(led(1) + nalgebra::Vector2::new(25.0, -20.0));
+    let far = window(nalgebra::Vector2::new(80.0, 400.0));
+    for second in [near[1], off, far] {
+        let (Some(mut a), Some(mut b)) = (world(), world()) else {
+            return;
+        };
+        let a0 = a.capture_burst_in(0, &near[0]).unwrap();
+        let a1 = a.capture_burst_in(1, &second).unwrap();
+        let b1 = b.capture_burst_in(1, &second).unwrap();
+        let b0 = b.capture_burst_in(0, &near[0]).unwrap();
+        assert!(
+            a0 == b0,
+            "camera 0's window depends on the order ({second:?})"
+        );
+        assert!(
+            a1 == b1,
+            "camera 1's window depends on the order ({second:?})"
+        );
+        assert_eq!(a1[0].dimensions(), (second.width, second.height));
+    }
+}

@@ -411,8 +411,25 @@ impl CellRenderer {
     /// mirror images and bloom, vignetting: [`crate::sim::OpticsSpec`]), rounded to 8-bit grey
     /// levels.
     pub fn render_clean(&self, cam: usize, truth: &CellTruth, led_on: bool) -> Result<RgbImage> {
-        let (off, on) = self.lens_images(cam, truth)?;
+        let (off, on) = self.lens_images(cam, truth, None)?;
         Ok(if led_on { on } else { off }.to_rgb8())
+    }
+
+    /// [`CellRenderer::render_clean`] made only in `window` (px), which it returns (the
+    /// window's size): as a window's LED observation makes it.
+    pub fn render_clean_in(
+        &self,
+        cam: usize,
+        truth: &CellTruth,
+        led_on: bool,
+        window: &PixelWindow,
+    ) -> Result<RgbImage> {
+        let (off, on) = self.lens_images(cam, truth, Some(window))?;
+        let whole = if led_on { on } else { off }.to_rgb8();
+        Ok(
+            image::imageops::crop_imm(&whole, window.u0, window.v0, window.width, window.height)
+                .to_image(),
+        )
     }
 
     /// A burst of camera `cam` at `truth`: the two images the lens forms (LED off, LED on;
@@ -423,7 +440,7 @@ impl CellRenderer {
         truth: &CellTruth,
         draw: &BurstDraw,
     ) -> Result<Vec<RgbImage>> {
-        let (off, on) = self.lens_images(cam, truth)?;
+        let (off, on) = self.lens_images(cam, truth, None)?;
         Ok(compose_burst(
             &off,
             &on,
@@ -442,7 +459,7 @@ impl CellRenderer {
         draw: &BurstDraw,
         window: &PixelWindow,
     ) -> Result<Vec<RgbImage>> {
-        let (off, on) = self.lens_images(cam, truth)?;
+        let (off, on) = self.lens_images(cam, truth, Some(window))?;
         Ok(compose_burst_in(
             &off,
             &on,
@@ -457,16 +474,36 @@ impl CellRenderer {
     /// levels before the sensor: the LED-off view drawn whole, the LED-on view only around the
     /// LED (nothing else differs) with the halo of the LED's true brightness
     /// ([`OpticsSpec::add_bloom`](super::OpticsSpec::add_bloom)) and its mirror images added,
-    /// both dimmed by the lens's vignetting.
+    /// both dimmed by the lens's vignetting. With `window`, the images are right only where a
+    /// burst read out in it samples them ([`compose_burst_in`]: the window and the reach of
+    /// the vibration's taps around it); elsewhere they hold whatever the camera's last view
+    /// left there.
     pub(crate) fn lens_images(
         &self,
         cam: usize,
         truth: &CellTruth,
+        window: Option<&PixelWindow>,
     ) -> Result<(LinearImage, LinearImage)> {
         let c = &self.cameras[cam];
         let (map, gpu) = c.renderer()?;
         let lamp = Lamp::of(&self.scene.lighting);
         let bg = self.scene.lighting.background_rgb.map(|x| x as f32);
+        let (sw, sh) = (
+            self.scene.cameras[cam].width,
+            self.scene.cameras[cam].height,
+        );
+        // The sensor pixels a burst in the window reads: the window and, around it, as far
+        // as the vibration and the drift move its bilinear taps.
+        let read = window.map(|win| {
+            let v = &self.scene.vibration;
+            let reach = (v.amplitude_px.abs() + v.drift_px.abs()).ceil() as u32 + 2;
+            let (u0, v0) = (win.u0.saturating_sub(reach), win.v0.saturating_sub(reach));
+            let (u1, v1) = (
+                (win.u0 + win.width + reach).min(sw),
+                (win.v0 + win.height + reach).min(sh),
+            );
+            (u0, v0, u1 - u0, v1 - v0)
+        });
         let off_verts = map.view.vertices(&self.drawables(truth, false)?, &lamp);
         let mut off = {
             // A panic elsewhere while it was held may have left it half-updated: start over.
@@ -475,7 +512,7 @@ impl CellRenderer {
                 *g = RenderCache::default();
                 g
             });
-            cache.view(gpu, map, off_verts, bg)?
+            cache.view(gpu, map, off_verts, bg, read.map(|r| map.render_rect(r)))?
         };
         let mut on = off.clone();
         if let Some(uv) = c.true_model.project(&truth.led_bf) {
@@ -514,9 +551,15 @@ impl CellRenderer {
             }
         }
         if let Some(v) = &c.vignetting {
+            let (u0, v0, rw, rh) = read.unwrap_or((0, 0, sw, sh));
+            let (u0, v0, rw, rh) = (u0 as usize, v0 as usize, rw as usize, rh as usize);
+            let n = sw as usize;
             for img in [&mut off, &mut on] {
-                for (px, g) in img.data.chunks_exact_mut(3).zip(v) {
-                    px.iter_mut().for_each(|x| *x *= g);
+                for row in v0..v0 + rh {
+                    let (a, b) = (row * n + u0, row * n + u0 + rw);
+                    for (px, g) in img.data[3 * a..3 * b].chunks_exact_mut(3).zip(&v[a..b]) {
+                        px.iter_mut().for_each(|x| *x *= g);
+                    }
                 }
             }
         }

@@ -12,6 +12,12 @@
 //!
 //! A full redraw is made when the triangle count or the background changed, and when a
 //! changed triangle crosses the camera's plane (its projection is then unbounded).
+//!
+//! A view may be asked for only where it will be read (the window an LED observation reads
+//! out): then only the changed rectangle's part inside it is drawn again, and the rest of that
+//! rectangle is remembered as stale, drawn again when a later view reads it. Every render pixel
+//! outside the stale rectangle is always what a full draw of the last vertices gives, and every
+//! remapped pixel is the remap of the render as it is.
 
 use image::RgbImage;
 
@@ -111,29 +117,80 @@ struct Last {
     background: [f32; 3],
     render: RgbImage,
     linear: LinearImage,
+    /// Render pixels (`x, y, w, h`) that may not show `vertices` yet (module docs).
+    stale: Option<Rect>,
+}
+
+/// A rectangle of render pixels: `x, y, w, h`.
+pub(crate) type Rect = (u32, u32, u32, u32);
+
+/// The smallest rectangle holding both.
+fn union(a: Rect, b: Rect) -> Rect {
+    let (x0, y0) = (a.0.min(b.0), a.1.min(b.1));
+    let (x1, y1) = ((a.0 + a.2).max(b.0 + b.2), (a.1 + a.3).max(b.1 + b.3));
+    (x0, y0, x1 - x0, y1 - y0)
+}
+
+/// Their common part, if any.
+fn intersection(a: Rect, b: Rect) -> Option<Rect> {
+    let (x0, y0) = (a.0.max(b.0), a.1.max(b.1));
+    let (x1, y1) = ((a.0 + a.2).min(b.0 + b.2), (a.1 + a.3).min(b.1 + b.3));
+    (x1 > x0 && y1 > y0).then(|| (x0, y0, x1 - x0, y1 - y0))
+}
+
+/// Whether `outer` holds all of `inner`.
+fn holds(outer: Rect, inner: Rect) -> bool {
+    inner.0 >= outer.0
+        && inner.1 >= outer.1
+        && inner.0 + inner.2 <= outer.0 + outer.2
+        && inner.1 + inner.3 <= outer.1 + outer.3
 }
 
 impl RenderCache {
     /// The remapped LED-off view of `vertices` over `background`: redrawn only where it
-    /// differs from the last one (module docs).
+    /// differs from the last one (module docs). With `read` (render pixels), the view is
+    /// right only in the sensor pixels that sample nothing but `read`
+    /// ([`DistortionMap::render_rect`] gives it for a sensor rectangle); without, everywhere.
     pub(crate) fn view(
         &mut self,
         gpu: &OffscreenRenderer,
         map: &DistortionMap,
         vertices: Vec<ClipVertex>,
         background: [f32; 3],
+        read: Option<Rect>,
     ) -> Result<LinearImage> {
         let (w, h) = gpu.size();
         let dirty = match &self.last {
             Some(l) if l.background == background => dirty_rect(&l.vertices, &vertices, w, h),
             _ => Dirty::All,
         };
+        // What may differ from a full draw of `vertices`: the change, and what was left stale.
+        let stale = self.last.as_ref().and_then(|l| l.stale);
+        let dirty = match (dirty, stale) {
+            (Dirty::All, _) => Dirty::All,
+            (Dirty::Nothing, None) => Dirty::Nothing,
+            (Dirty::Nothing, Some(s)) => Dirty::Rect(s.0, s.1, s.2, s.3),
+            (Dirty::Rect(x, y, rw, rh), s) => {
+                let r = s.map_or((x, y, rw, rh), |s| union(s, (x, y, rw, rh)));
+                Dirty::Rect(r.0, r.1, r.2, r.3)
+            }
+        };
         match (dirty, self.last.as_mut()) {
             (Dirty::Nothing, Some(l)) => l.vertices = vertices,
             (Dirty::Rect(x, y, rw, rh), Some(l)) => {
-                let region = gpu.render_region(&vertices, background, (x, y, rw, rh))?;
-                image::imageops::replace(&mut l.render, &region, x as i64, y as i64);
-                map.update_linear(&l.render, (x, y, rw, rh), &mut l.linear);
+                let changed = (x, y, rw, rh);
+                // Only what will be read is drawn; the rest stays stale.
+                let (draw, stale) = match read {
+                    None => (Some(changed), None),
+                    Some(r) if holds(r, changed) => (Some(changed), None),
+                    Some(r) => (intersection(changed, r), Some(changed)),
+                };
+                if let Some(d) = draw {
+                    let region = gpu.render_region(&vertices, background, d)?;
+                    image::imageops::replace(&mut l.render, &region, d.0 as i64, d.1 as i64);
+                    map.update_linear(&l.render, d, &mut l.linear);
+                }
+                l.stale = stale;
                 l.vertices = vertices;
             }
             _ => {
@@ -144,6 +201,7 @@ impl RenderCache {
                     background,
                     render,
                     linear,
+                    stale: None,
                 });
             }
         }

@@ -82,9 +82,16 @@ const CUE_ORDER_STREAM: u64 = 0xC0E5_0DE4_5EED_0001;
 pub(super) struct Epoch {
     draw: BurstDraw,
     used: Vec<bool>,
-    /// The lens images (LED off, LED on) made for the cameras that have not captured yet
-    /// (rendered mode).
-    lens: Vec<Option<(LinearImage, LinearImage)>>,
+    /// The lens images made for the cameras that have not captured yet (rendered mode).
+    lens: Vec<Option<Lens>>,
+}
+
+/// A camera's lens images (LED off, LED on), made alongside another camera's capture.
+pub(super) struct Lens {
+    off: LinearImage,
+    on: LinearImage,
+    /// The window they are right in (None: everywhere).
+    covers: Option<crate::engine::PixelWindow>,
 }
 
 impl std::fmt::Debug for TwinWorld {

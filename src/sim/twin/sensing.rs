@@ -8,13 +8,26 @@ use rand::seq::SliceRandom;
 use super::super::analytic::{analytic_cues, analytic_led, analytic_noise};
 use super::super::occlusion::line_of_sight_blocked;
 use super::super::sensor::{compose_burst_in, BurstDraw};
-use super::{Epoch, SensorMode, TwinWorld};
+use super::{Epoch, Lens, SensorMode, TwinWorld};
 use crate::engine::{cues_in_burst, leds_in_burst, PixelWindow};
 use crate::error::{Error, Result};
 
 /// The analytic sensor's line of sight to the LED ends this far (m) short of the LED's surface,
 /// so that the LED's own mount does not count as hiding it.
 pub(super) const LED_SIGHT_MARGIN_M: f64 = 0.002;
+
+/// How much wider (px, each side) than the first camera's window the other cameras' lens
+/// images made alongside it are: the engine centres each window on its own models'
+/// prediction, which the nominal models put up to about 30 px from the true image.
+const ALONGSIDE_WINDOW_MARGIN_PX: f64 = 40.0;
+
+/// Whether `outer` holds every pixel of `inner`.
+fn window_holds(outer: &PixelWindow, inner: &PixelWindow) -> bool {
+    inner.u0 >= outer.u0
+        && inner.v0 >= outer.v0
+        && inner.u0 + inner.width <= outer.u0 + outer.width
+        && inner.v0 + inner.height <= outer.v0 + outer.height
+}
 
 impl TwinWorld {
     /// What a bystander sees of the cell now (the TRUE state: for pictures, not for the
@@ -40,7 +53,7 @@ impl TwinWorld {
     /// As [`TwinWorld::capture_burst`], read out in `window` only (the area of interest of an
     /// industrial camera): frames of the window's size, the same light, blink, vibration and
     /// noise statistics in each of its pixels as a whole frame's (the noise draws are the
-    /// window's own).
+    /// window's own). Only the window's pixels are drawn, remapped and composed.
     pub fn capture_burst_in(&mut self, cam: usize, window: &PixelWindow) -> Result<Vec<RgbImage>> {
         self.capture_window(cam, Some(window))
     }
@@ -55,7 +68,8 @@ impl TwinWorld {
             let c = &self.cell.scene.cameras[cam];
             (c.width, c.height)
         };
-        let window = window.copied().unwrap_or(PixelWindow::full(width, height));
+        let asked = window.copied();
+        let window = asked.unwrap_or(PixelWindow::full(width, height));
         if window.width == 0
             || window.height == 0
             || window.u0 + window.width > width
@@ -69,25 +83,61 @@ impl TwinWorld {
             });
         }
         let e = self.epoch.as_mut().expect("burst_draw sets it");
-        let lens = match e.lens.get_mut(cam).and_then(Option::take) {
-            Some(lens) => lens,
+        // Lens images made alongside an earlier capture of this exposure, if they hold the
+        // window.
+        let made = e.lens.get_mut(cam).and_then(Option::take).filter(|l| {
+            l.covers
+                .is_none_or(|c| asked.is_some_and(|w| window_holds(&c, &w)))
+        });
+        let lens = match made {
+            Some(lens) => (lens.off, lens.on),
             None => {
                 let first = e.used.iter().filter(|&&u| u).count() == 1;
-                let others: Vec<usize> = if first {
-                    (0..self.cell.cameras.len()).filter(|&j| j != cam).collect()
+                // The other cameras' lens images, made alongside on the other core: whole for
+                // a whole frame; for a window, around where each camera sees the LED, wide
+                // enough for the window its own capture will ask for (the engine's gate
+                // around its prediction, good to some tens of pixels before the first fit).
+                // Only the wall time depends on it: a window they do not hold is made at its
+                // capture, and what is made is the same either way.
+                let others: Vec<(usize, Option<PixelWindow>)> = if first {
+                    (0..self.cell.cameras.len())
+                        .filter(|&j| j != cam)
+                        .filter_map(|j| match asked {
+                            None => Some((j, None)),
+                            Some(w) => {
+                                let c = &self.cell.cameras[j];
+                                let spec = &self.cell.scene.cameras[j];
+                                let uv = c.true_model.project(&self.truth.led_bf)?;
+                                let half =
+                                    w.width.max(w.height) as f64 / 2.0 + ALONGSIDE_WINDOW_MARGIN_PX;
+                                PixelWindow::around(&uv, half, spec.width, spec.height)
+                                    .map(|p| (j, Some(p)))
+                            }
+                        })
+                        .collect()
                 } else {
                     Vec::new()
                 };
                 let (cell, truth) = (&self.cell, &self.truth);
                 let (mine, theirs) = rayon::join(
-                    || cell.lens_images(cam, truth),
+                    || cell.lens_images(cam, truth, asked.as_ref()),
                     || {
                         use rayon::prelude::*;
                         others
                             .par_iter()
                             // A failure is not kept: that camera's own capture draws again
                             // and reports it.
-                            .map(|&j| (j, cell.lens_images(j, truth).ok()))
+                            .map(|(j, covers)| {
+                                let made = cell.lens_images(*j, truth, covers.as_ref()).ok();
+                                (
+                                    *j,
+                                    made.map(|(off, on)| Lens {
+                                        off,
+                                        on,
+                                        covers: *covers,
+                                    }),
+                                )
+                            })
                             .collect::<Vec<_>>()
                     },
                 );
@@ -126,7 +176,7 @@ impl TwinWorld {
             self.epoch = Some(Epoch {
                 draw,
                 used: vec![false; n],
-                lens: vec![None; n],
+                lens: (0..n).map(|_| None).collect(),
             });
         }
         let e = self.epoch.as_mut().expect("set above");
