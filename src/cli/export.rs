@@ -1,12 +1,16 @@
 //! `teachless export`: a taught program (program.json) as an ABB RAPID module, or its poses as
 //! JSON or CSV. The scene gives the controller's robot model (for the tool frame and the
-//! configuration data) and the `[teach]` speeds, standoff and arcs.
+//! configuration data) and the `[teach]` speeds, standoff and arcs. `export rapid-server`
+//! writes the controller's server module with a cell file's limits.
 
 use std::path::PathBuf;
 
 use crate::atomic_file::write_atomic;
 use crate::engine::TaughtProgram;
-use crate::export::{pose_rows, poses_csv, poses_json, rapid_module, RapidOptions};
+use crate::export::{
+    pose_rows, poses_csv, poses_json, rapid_module, rapid_server_module, RapidOptions,
+};
+use crate::hardware::CellFile;
 use crate::robot::{OpwArm, SerialChain};
 use crate::sim::Scene;
 
@@ -19,6 +23,9 @@ pub enum ExportFormat {
     Json,
     /// The poses as CSV.
     Csv,
+    /// The controller's RAPID server module (`TeachlessServer.mod`) with the `[safety]` of
+    /// `--cell`: its work zone and speed caps are the PC's.
+    RapidServer,
 }
 
 /// Arguments of `teachless export`.
@@ -27,9 +34,12 @@ pub struct ExportArgs {
     /// The format.
     #[arg(value_enum)]
     pub format: ExportFormat,
-    /// The taught program (program.json, as `rehearse` writes it).
+    /// The taught program (program.json, as `rehearse` writes it); not for `rapid-server`.
     #[arg(long)]
-    pub program: PathBuf,
+    pub program: Option<PathBuf>,
+    /// The live cell's file, whose `[safety]` the server module enforces (`rapid-server`).
+    #[arg(long, conflicts_with = "program")]
+    pub cell: Option<PathBuf>,
     /// Where to write.
     #[arg(long)]
     pub out: PathBuf,
@@ -45,16 +55,40 @@ pub struct ExportArgs {
 
 /// Runs `teachless export`.
 pub fn run(args: ExportArgs) -> anyhow::Result<()> {
+    if args.format == ExportFormat::RapidServer {
+        let cell_path = args
+            .cell
+            .as_ref()
+            .ok_or_else(|| anyhow::anyhow!("rapid-server needs --cell CELL.toml (its [safety])"))?;
+        let cell = CellFile::load(cell_path)?;
+        let safety = cell
+            .require_safety()
+            .map_err(|e| anyhow::anyhow!("{}: {e}", cell_path.display()))?;
+        let text = rapid_server_module(safety, &cell_path.display().to_string())?;
+        write_atomic(&args.out, text.as_bytes())?;
+        println!(
+            "wrote {} (work zone {:?}..{:?} mm, TCP at most {} mm/s, joints at most {} of their speed)",
+            args.out.display(),
+            safety.work_zone_min_mm,
+            safety.work_zone_max_mm,
+            safety.max_tcp_speed_mm_s,
+            safety.max_joint_speed_fraction
+        );
+        return Ok(());
+    }
+    let Some(program_path) = args.program.as_ref() else {
+        anyhow::bail!("this export needs --program program.json (the taught program)");
+    };
     let same = |a: &std::path::Path, b: &std::path::Path| {
         a == b
             || matches!((std::fs::canonicalize(a), std::fs::canonicalize(b)), (Ok(x), Ok(y)) if x == y)
     };
     anyhow::ensure!(
-        !same(&args.out, &args.program),
+        !same(&args.out, program_path),
         "--out {} is the program itself: the export would overwrite the taught program",
         args.out.display()
     );
-    let program = TaughtProgram::load(&args.program)?;
+    let program = TaughtProgram::load(program_path)?;
     let scene = Scene::load(&args.scene)?;
     let arm = OpwArm::new(SerialChain::from_urdf_file(
         &scene.resolve(&scene.robot.urdf),
@@ -63,7 +97,7 @@ pub fn run(args: ExportArgs) -> anyhow::Result<()> {
     for t in &program.targets {
         arm.chain
             .check_limits(&t.joints_rad)
-            .map_err(|e| anyhow::anyhow!("{}: target {:?}: {e}", args.program.display(), t.id))?;
+            .map_err(|e| anyhow::anyhow!("{}: target {:?}: {e}", program_path.display(), t.id))?;
     }
     let text = match args.format {
         ExportFormat::Rapid => {
@@ -75,6 +109,7 @@ pub fn run(args: ExportArgs) -> anyhow::Result<()> {
         }
         ExportFormat::Json => poses_json(&pose_rows(&program, &arm)),
         ExportFormat::Csv => poses_csv(&pose_rows(&program, &arm)),
+        ExportFormat::RapidServer => unreachable!("written above"),
     };
     write_atomic(&args.out, text.as_bytes())?;
     println!(
