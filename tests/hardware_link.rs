@@ -493,3 +493,96 @@ fn the_controller_link_never_replaces_what_is_not_its_own() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `teachless virtual-controller --cell CELL.toml` refuses what the RAPID server generated from
+/// that cell file refuses: a speed above the caps (`ER 3`), a linear move outside the work zone
+/// and a joint move that ends outside it (`ER 2`), before moving; it makes what is inside.
+#[test]
+fn the_virtual_controller_given_a_cell_file_refuses_what_the_rapid_server_does() {
+    use teachless::hardware::message::{joints_to_wire, Request, WirePose};
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let link = std::env::temp_dir().join(format!("teachless-vc-cell-{}", std::process::id()));
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_teachless"))
+        .current_dir(root)
+        .args([
+            "virtual-controller",
+            "--cell",
+            "scenes/abb_cell.toml",
+            "--link",
+        ])
+        .arg(&link)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let started = Instant::now();
+    while std::fs::symlink_metadata(&link).is_err() {
+        assert!(
+            started.elapsed() < Duration::from_secs(60),
+            "no link at {link:?}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let mut client = ControllerClient::connect(LinkConfig::new(&link)).unwrap();
+    let code = |r: teachless::Result<Vec<i64>>| match r {
+        Err(teachless::Error::Controller { code, .. }) => code,
+        Ok(_) => 0,
+        Err(e) => panic!("{e}"),
+    };
+    // The cell file's caps: 150 mm/s, half the joints' speed.
+    let speed = |mm_s: f64, fraction: f64| Request::SetSpeed {
+        tcp_dmm_s: (mm_s * 10.0) as i64,
+        joint_permille: (fraction * 1000.0) as i64,
+    };
+    assert_eq!(code(client.request(&speed(5000.0, 1.0))), 3);
+    assert_eq!(code(client.request(&speed(200.0, 0.2))), 3);
+    assert_eq!(code(client.request(&speed(100.0, 0.2))), 0);
+    // The tool: the tip frame (relative to the flange), as `run` sets it.
+    let arm = TwinWorld::new(
+        teachless::sim::Scene::load(&scene()).unwrap(),
+        1,
+        SensorMode::Analytic,
+    )
+    .unwrap()
+    .arm()
+    .clone();
+    let q0 = [0.0; 6];
+    let tool0_from_tip =
+        arm.forward(&q0, "tool0").unwrap().inverse() * arm.forward(&q0, "tool_tip").unwrap();
+    assert_eq!(
+        code(client.request(&Request::SetTool(WirePose::from_isometry(&tool0_from_tip)))),
+        0
+    );
+    let cell = CellFile::load(&root.join("scenes/abb_cell.toml")).unwrap();
+    let zone = cell.require_safety().unwrap().clone();
+    // A joint move that ends inside the zone is made; one that ends outside is refused.
+    let inside = [0.0, 20.0, 10.0, 0.0, 60.0, 0.0].map(f64::to_radians);
+    let outside = [90.0, 20.0, 10.0, 0.0, 60.0, 0.0].map(f64::to_radians);
+    let tip = |q: &[f64; 6]| arm.forward(q, "tool_tip").unwrap().translation.vector;
+    assert!(zone.contains(&tip(&inside)) && !zone.contains(&tip(&outside)));
+    assert_eq!(
+        code(client.request(&Request::MoveJoints(joints_to_wire(&inside)))),
+        0
+    );
+    assert_eq!(
+        code(client.request(&Request::MoveJoints(joints_to_wire(&outside)))),
+        2
+    );
+    // A linear move to y = 600 mm (the zone ends at 450) is refused; the arm has not moved.
+    let here = arm.forward(&inside, "tool_tip").unwrap();
+    let mut far = here;
+    far.translation.vector.y = 0.6;
+    assert_eq!(
+        code(client.request(&Request::MoveLinear(WirePose::from_isometry(&far)))),
+        2
+    );
+    let joints = client.request(&Request::GetJoints).unwrap();
+    assert_eq!(joints, joints_to_wire(&inside).to_vec());
+    // Stopped as Ctrl-C stops it: the link goes with it.
+    std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    let status = child.wait().unwrap();
+    assert!(status.success(), "{status:?}");
+    assert!(std::fs::symlink_metadata(&link).is_err());
+}

@@ -40,6 +40,11 @@ pub struct VirtualControllerArgs {
     /// Seed of the twin's draws (default: the scene's).
     #[arg(long)]
     pub seed: Option<u64>,
+    /// A live cell's file whose `[safety]` the controller enforces as the RAPID server does
+    /// (`ER 2` outside the work zone, a joint move's end pose included; `ER 3` above the speed
+    /// caps). Without it only the arm's own limits hold, and the controller says so.
+    #[arg(long)]
+    pub cell: Option<PathBuf>,
 }
 
 /// Arguments of `teachless run`.
@@ -75,7 +80,24 @@ pub fn run_virtual_controller(args: VirtualControllerArgs) -> anyhow::Result<()>
         seed,
         SensorMode::Analytic,
     )?));
-    let vc = twin_controller(twin, &args.link, None, faults)?;
+    let safety = match &args.cell {
+        Some(path) => {
+            let cell = CellFile::load(path)?;
+            Some(
+                cell.require_safety()
+                    .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
+                    .clone(),
+            )
+        }
+        None => {
+            eprintln!(
+                "note: no --cell: no work zone and no speed cap, only the arm's limits (the RAPID \
+                 server always has them; give the cell file to behave as it does)"
+            );
+            None
+        }
+    };
+    let vc = twin_controller(twin, &args.link, safety, faults)?;
     let stop = crate::interrupt::install("the virtual controller");
     eprintln!(
         "virtual controller serving at {} (Ctrl-C to stop)",

@@ -128,6 +128,18 @@ impl TwinExecutor {
             }
             Request::MoveJoints(j) => {
                 let q: Joints = joints_from_wire(j);
+                // Where the move ends, by the controller's own (nominal) kinematics, as the
+                // RAPID server's CalcRobT: the TCP of the tool set by TL, else the flange.
+                if let Some(s) = &self.safety {
+                    let frame = self.tool.clone().unwrap_or_else(|| "tool0".into());
+                    let end = lock_twin(&self.twin)
+                        .arm()
+                        .forward(&q, &frame)
+                        .map_err(|_| ControllerError::Unreachable)?;
+                    if !s.contains(&end.translation.vector) {
+                        return Err(ControllerError::OutsideWorkZone);
+                    }
+                }
                 let f = self.joint_fraction;
                 lock_twin(&self.twin)
                     .move_joints(&q, f)
