@@ -618,3 +618,61 @@ fn loaded_program_repeats_without_teaching() {
     }
     let _ = std::fs::remove_dir_all(&out);
 }
+
+#[path = "common/failing_cell.rs"]
+mod failing_cell;
+
+/// Every stage that ends in an error tells the cell to stop, once, and passes the error on;
+/// one that unwinds from a panic stops it too; one that succeeds does not. A motion fails in
+/// the preplan, mid-teach and in repeat's program run; the teach's handled failures (a target
+/// skipped) are not errors of the stage.
+#[test]
+fn the_engine_stops_the_cell_on_every_error() {
+    use failing_cell::{FailingCell, Failure};
+    let s = scene();
+    let targets = s.teach_targets().unwrap();
+    // Motions of a clean run: preplan, detection, three targets' teach, a program run.
+    let mut twin = analytic_twin(2012);
+    let mut clean = FailingCell::new(&mut twin, usize::MAX, Failure::Error);
+    let mut e = Engine::new(&mut clean, s.teach.clone()).unwrap();
+    e.preplan(&mut clean).unwrap();
+    let after_preplan = clean.motions;
+    e.detect(&mut clean).unwrap();
+    let program = e.teach(&mut clean, &targets[..3]).unwrap();
+    let after_teach = clean.motions;
+    e.run_program(&mut clean, &program).unwrap();
+    assert_eq!(clean.stops, 0, "a stop without an error");
+    assert!(after_preplan > 10 && after_teach > after_preplan + 10);
+
+    // The error is passed on and the cell told to stop, once; no motion after it.
+    let run = |fail_at: usize, failure: Failure| {
+        let mut twin = analytic_twin(2012);
+        let mut cell = FailingCell::new(&mut twin, fail_at, failure);
+        let mut e = Engine::new(&mut cell, s.teach.clone()).unwrap();
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            e.preplan(&mut cell)?;
+            e.detect(&mut cell)?;
+            let p = e.teach(&mut cell, &targets[..3])?;
+            e.repeat(&mut cell, &p, &targets[..3]).map(|_| ())
+        }));
+        (r, cell.motions, cell.stops, cell.stops_accepted)
+    };
+    for fail_at in [after_preplan / 2, (after_preplan + after_teach) / 2] {
+        let (r, motions, stops, accepted) = run(fail_at, Failure::Error);
+        let err = r.expect("no panic").expect_err("the injected failure");
+        assert!(err.to_string().contains("injected"), "{err}");
+        assert_eq!(
+            (motions, stops, accepted),
+            (fail_at + 1, 1, 1),
+            "failing at {fail_at}"
+        );
+    }
+    // In repeat: its program run is the last motion of the clean sequence plus repeat's own.
+    let (r, _, stops, _) = run(after_teach + 1, Failure::Error);
+    assert!(r.expect("no panic").is_err());
+    assert_eq!(stops, 1);
+    // A panic mid-teach unwinds through the guard, which stops the cell.
+    let (r, motions, stops, _) = run((after_preplan + after_teach) / 2, Failure::Panic);
+    assert!(r.is_err(), "the panic goes on");
+    assert_eq!((motions, stops), ((after_preplan + after_teach) / 2 + 1, 1));
+}

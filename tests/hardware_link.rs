@@ -586,3 +586,34 @@ fn the_virtual_controller_given_a_cell_file_refuses_what_the_rapid_server_does()
     assert!(status.success(), "{status:?}");
     assert!(std::fs::symlink_metadata(&link).is_err());
 }
+
+#[path = "common/failing_cell.rs"]
+mod failing_cell;
+
+/// A motion that fails mid-preplan on the hardware path: the engine tells the cell to stop,
+/// and the stop reaches the controller (the serial cell's `SS`, answered `OK`), after which
+/// nothing more moves.
+#[test]
+fn a_failure_mid_run_stops_the_controller() {
+    use failing_cell::{FailingCell, Failure};
+    let safety = Safety {
+        work_zone_min_mm: [-2000.0, -2000.0, -500.0],
+        work_zone_max_mm: [2000.0, 2000.0, 2000.0],
+        max_tcp_speed_mm_s: 1000.0,
+        max_joint_speed_fraction: 1.0,
+    };
+    let (mut hw, mut thread) = guarded_cell("stop-mid-run", safety);
+    let config = teachless::sim::Scene::load(&scene()).unwrap().teach;
+    let mut cell = FailingCell::new(&mut hw, 5, Failure::Error);
+    let mut engine = teachless::engine::Engine::new(&mut cell, config).unwrap();
+    let err = engine.preplan(&mut cell).unwrap_err();
+    assert!(err.to_string().contains("injected"), "{err}");
+    assert_eq!((cell.motions, cell.stops, cell.stops_accepted), (6, 1, 1));
+    assert!(engine
+        .notes()
+        .iter()
+        .any(|n| n.starts_with("stopped the robot")));
+    let stats = thread.finish().unwrap();
+    // The five motions before the failure, and none after it.
+    assert_eq!(stats.motions.len(), 5, "{stats:?}");
+}

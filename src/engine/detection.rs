@@ -16,6 +16,11 @@ impl Engine {
     /// Detection (paper section III-C): finds, matches and labels the cues in every camera and
     /// estimates the fixture pose with the current models.
     pub fn detect(&mut self, cell: &mut dyn Cell) -> Result<FixtureEstimate> {
+        self.guarded(cell, |e, cell| e.detect_unguarded(cell))
+    }
+
+    /// [`Engine::detect`] without the stop guard, for the stages that call it.
+    pub(super) fn detect_unguarded(&mut self, cell: &mut dyn Cell) -> Result<FixtureEstimate> {
         let f = self.detect_quietly(cell)?;
         let t = f.bf_from_pf.translation.vector;
         self.say(&format!(

@@ -20,6 +20,7 @@ mod preplan;
 mod program;
 mod repeat;
 mod samples;
+mod stop_guard;
 mod target;
 mod teach;
 mod vision_counts;

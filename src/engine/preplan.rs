@@ -39,6 +39,11 @@ impl Engine {
     /// each camera's CAHVOR model to the samples (nominal K and a pose fit to start, then the
     /// full model, equal weights).
     pub fn preplan(&mut self, cell: &mut dyn Cell) -> Result<PreplanReport> {
+        self.guarded(cell, |e, cell| e.preplan_unguarded(cell))
+    }
+
+    /// [`Engine::preplan`] without the stop guard, for the stages that call it.
+    pub(super) fn preplan_unguarded(&mut self, cell: &mut dyn Cell) -> Result<PreplanReport> {
         cell.stage_started(&SampleStage::Preplan);
         self.say("preplan: locating the cues with the nominal camera models");
         self.clear_view(cell)?;

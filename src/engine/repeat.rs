@@ -50,6 +50,15 @@ impl Engine {
     /// cue against the nearest detection (infinite if a camera sees no cue near it in
     /// [`super::CUE_TRIES`] bursts).
     pub fn cue_shift_px(&mut self, cell: &mut dyn Cell, program: &TaughtProgram) -> Result<f64> {
+        self.guarded(cell, |e, cell| e.cue_shift_px_unguarded(cell, program))
+    }
+
+    /// [`Engine::cue_shift_px`] without the stop guard, for the stages that call it.
+    pub(super) fn cue_shift_px_unguarded(
+        &mut self,
+        cell: &mut dyn Cell,
+        program: &TaughtProgram,
+    ) -> Result<f64> {
         self.clear_view(cell)?;
         let mut worst: f64 = 0.0;
         for (cam, sig) in program.signature().iter().enumerate() {
@@ -75,8 +84,18 @@ impl Engine {
         program: &TaughtProgram,
         targets: &[Target],
     ) -> Result<RepeatOutcome> {
+        self.guarded(cell, |e, cell| e.repeat_unguarded(cell, program, targets))
+    }
+
+    /// [`Engine::repeat`] without the stop guard, for the stages that call it.
+    pub(super) fn repeat_unguarded(
+        &mut self,
+        cell: &mut dyn Cell,
+        program: &TaughtProgram,
+        targets: &[Target],
+    ) -> Result<RepeatOutcome> {
         self.adopt(program)?;
-        let shift = self.cue_shift_px(cell, program)?;
+        let shift = self.cue_shift_px_unguarded(cell, program)?;
         let mut cameras_moved = false;
         let program = if shift > self.config.reteach_threshold_px {
             self.say(&format!(
@@ -87,10 +106,10 @@ impl Engine {
             if cameras_moved {
                 self.say("repeat: the cameras moved too: preplan again");
                 self.samples.clear();
-                self.preplan(cell)?;
+                self.preplan_unguarded(cell)?;
             }
-            self.detect(cell)?;
-            self.teach(cell, targets)?
+            self.detect_unguarded(cell)?;
+            self.teach_unguarded(cell, targets)?
         } else {
             self.say(&format!(
                 "repeat: the cues are where they were ({shift:.2} px ≤ {:.2} px)",
@@ -98,7 +117,7 @@ impl Engine {
             ));
             program.clone()
         };
-        self.run_program(cell, &program)?;
+        self.run_program_unguarded(cell, &program)?;
         Ok(RepeatOutcome {
             reteach: shift > self.config.reteach_threshold_px,
             cue_shift_px: shift,
@@ -128,11 +147,32 @@ impl Engine {
     /// Runs a program: a joint move above its first pose, then every taught pose as one
     /// buffered linear path at process speed, then back out along the tool axis.
     pub fn run_program(&mut self, cell: &mut dyn Cell, program: &TaughtProgram) -> Result<()> {
-        self.run_program_as(cell, program, self.config.circular_moves)
+        self.guarded(cell, |e, cell| e.run_program_unguarded(cell, program))
+    }
+
+    /// [`Engine::run_program`] without the stop guard, for the stages that call it.
+    pub(super) fn run_program_unguarded(
+        &mut self,
+        cell: &mut dyn Cell,
+        program: &TaughtProgram,
+    ) -> Result<()> {
+        self.run_program_as_unguarded(cell, program, self.config.circular_moves)
     }
 
     /// As [`Engine::run_program`], with arcs as circular moves or not (`circular_moves`).
     pub fn run_program_as(
+        &mut self,
+        cell: &mut dyn Cell,
+        program: &TaughtProgram,
+        circular_moves: bool,
+    ) -> Result<()> {
+        self.guarded(cell, |e, cell| {
+            e.run_program_as_unguarded(cell, program, circular_moves)
+        })
+    }
+
+    /// [`Engine::run_program_as`] without the stop guard, for the stages that call it.
+    pub(super) fn run_program_as_unguarded(
         &mut self,
         cell: &mut dyn Cell,
         program: &TaughtProgram,

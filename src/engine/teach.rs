@@ -200,6 +200,15 @@ impl Engine {
     /// sample, refit the models (weighted toward the target), re-estimate the fixture and the
     /// target, until the reported tip is within ε. Returns the taught pose.
     pub fn teach_target(&mut self, cell: &mut dyn Cell, target: &Target) -> Result<TaughtTarget> {
+        self.guarded(cell, |e, cell| e.teach_target_unguarded(cell, target))
+    }
+
+    /// [`Engine::teach_target`] without the stop guard, for the stages that call it.
+    pub(super) fn teach_target_unguarded(
+        &mut self,
+        cell: &mut dyn Cell,
+        target: &Target,
+    ) -> Result<TaughtTarget> {
         target.validate()?;
         cell.stage_started(&SampleStage::Teach {
             target: target.id.clone(),
@@ -305,11 +314,20 @@ impl Engine {
     /// Teach (paper section III-D) every target in order; a target that fails is skipped with
     /// its reason (the program says which). Needs preplan and detection first.
     pub fn teach(&mut self, cell: &mut dyn Cell, targets: &[Target]) -> Result<TaughtProgram> {
+        self.guarded(cell, |e, cell| e.teach_unguarded(cell, targets))
+    }
+
+    /// [`Engine::teach`] without the stop guard, for the stages that call it.
+    pub(super) fn teach_unguarded(
+        &mut self,
+        cell: &mut dyn Cell,
+        targets: &[Target],
+    ) -> Result<TaughtProgram> {
         self.fixture_or_err()?;
         let mut taught = Vec::new();
         let mut skipped = Vec::new();
         for (k, t) in targets.iter().enumerate() {
-            match self.teach_target(cell, t) {
+            match self.teach_target_unguarded(cell, t) {
                 Ok(tt) => {
                     self.say(&format!(
                         "teach: target {} ({}/{}) reached in {} steps",
