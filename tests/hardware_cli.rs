@@ -306,3 +306,70 @@ fn a_cell_with_one_camera_is_refused() {
     assert!(err.contains("stereo needs at least two"), "{err}");
     assert!(!dir.join("out").exists());
 }
+
+/// `--speed-scale 0.1`: every move of the dry run's plan at a tenth of its speed (joint moves
+/// at 5 % of the limits, approaches at 5 mm/s, the path at 10 mm/s; at 1: 50 %, 50 and
+/// 100 mm/s); a scale outside [0.01, 1] is refused before anything, naming the flag.
+#[test]
+fn a_first_run_at_a_tenth_of_the_speed_moves_at_a_tenth() {
+    let dir = tmp("scaled");
+    let port = dir.join("no-robot-here");
+    let cell = cell_file(&dir, &port, true);
+    let speeds = |scale: &str| {
+        let out = bin()
+            .args([
+                "run",
+                "--hardware",
+                "--dry-run",
+                "--speed-scale",
+                scale,
+                "--cell",
+            ])
+            .arg(&cell)
+            .arg("--out")
+            .arg(dir.join(format!("out-{scale}")))
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+        let number_before = |l: &str, unit: &str| -> f64 {
+            let head = &l[..l.rfind(unit).unwrap()];
+            head.rsplit(' ').next().unwrap().parse().unwrap()
+        };
+        let max = |filter: &dyn Fn(&str) -> bool, unit: &str| {
+            stdout
+                .lines()
+                .filter(|l| l.starts_with("move ") && filter(l))
+                .map(|l| number_before(l, unit))
+                .fold(0.0f64, f64::max)
+        };
+        (
+            max(&|l| l.contains("MoveJ to"), " % speed"),
+            max(&|l| l.contains("MoveL "), " mm/s"),
+            max(&|l| l.contains("path of "), " mm/s"),
+        )
+    };
+    assert_eq!(speeds("1"), (50.0, 50.0, 100.0));
+    assert_eq!(speeds("0.1"), (5.0, 5.0, 10.0));
+    let out = bin()
+        .args([
+            "run",
+            "--hardware",
+            "--dry-run",
+            "--speed-scale",
+            "2",
+            "--cell",
+        ])
+        .arg(&cell)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("--speed-scale"),
+        "{err}"
+    );
+}

@@ -68,6 +68,32 @@ pub struct RunArgs {
     /// Output folder: program/ (program.json, the models, program.mod, poses).
     #[arg(long, default_value = "out/run")]
     pub out: PathBuf,
+    /// Every speed of the job — joint moves, approach, process — and the PC's speed caps
+    /// scaled by this factor in [0.01, 1] (a first run at 0.1). The controller keeps the caps
+    /// of its module: generate it from a cell file with lower caps to cap it there too
+    /// (docs/commissioning.md).
+    #[arg(long, default_value_t = 1.0)]
+    pub speed_scale: f64,
+}
+
+/// `design`'s teach speeds and `safety`'s caps scaled by `scale` (checked: [0.01, 1]).
+fn scaled_speeds(
+    design: &mut CellDesign,
+    safety: &mut crate::hardware::Safety,
+    scale: f64,
+) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        scale.is_finite() && (0.01..=1.0).contains(&scale),
+        "--speed-scale {scale} is outside [0.01, 1]"
+    );
+    let t = &mut design.teach;
+    t.joint_speed_fraction *= scale;
+    t.approach_speed_m_s *= scale;
+    t.process_speed_m_s *= scale;
+    safety.max_tcp_speed_mm_s *= scale;
+    safety.max_joint_speed_fraction *= scale;
+    safety.validate()?;
+    Ok(())
 }
 
 /// Runs `teachless virtual-controller` until Ctrl-C.
@@ -181,10 +207,11 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         "`run` drives a real cell: pass --hardware (and --dry-run to send nothing); `rehearse` runs the twin"
     );
     let cell_file = CellFile::load(&args.cell)?;
-    let safety = cell_file.require_safety()?.clone();
+    let mut safety = cell_file.require_safety()?.clone();
     // The design only: a live cell never reads a TRUE value.
-    let design = CellDesign::load(&cell_file.design)
+    let mut design = CellDesign::load(&cell_file.design)
         .with_context(|| format!("the cell's design {}", cell_file.design.display()))?;
+    scaled_speeds(&mut design, &mut safety, args.speed_scale)?;
     if design.cameras.len() < 2 {
         anyhow::bail!(
             "the cell's design {} has {} camera(s): stereo needs at least two",
