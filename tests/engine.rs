@@ -66,6 +66,14 @@ fn analytic_rehearsal_end_to_end() {
     let s = &r.summary;
     assert!(s.p95_error_mm <= 0.55, "p95 {} mm", s.p95_error_mm);
     assert!(s.max_error_deg <= 0.25, "orientation {}°", s.max_error_deg);
+    // Every taught pose far from the wrist singularity (joint 5 from 0 or 180°): measured
+    // 35.5° at the closest on this seed, 31.2–35.4° over seeds 1–8 (docs/results.md's runs).
+    // Bound at 1.5×.
+    assert!(
+        s.min_wrist_margin_deg >= 23.0,
+        "wrist margin {}°",
+        s.min_wrist_margin_deg
+    );
     let arcs = r.arcs.as_ref().expect("the default path has arcs");
     assert_eq!(arcs.circular_moves, 3);
     assert!(

@@ -93,6 +93,24 @@ pub fn print_report(r: &RehearsalReport) {
         s.baseline_p50_error_mm, s.baseline_p95_error_mm, s.baseline_max_error_mm, s.gain_p95
     );
     println!("repeat: p95 {:.3} mm", s.repeat_p95_error_mm);
+    let near: Vec<String> = r
+        .targets
+        .iter()
+        .filter(|t| t.wrist_margin_deg < crate::study::WRIST_MARGIN_WARN_DEG)
+        .map(|t| format!("{} ({:.1}°)", t.id, t.wrist_margin_deg))
+        .collect();
+    if near.is_empty() {
+        println!(
+            "wrist: joint 5 at least {:.1}° from its singularity at every taught pose",
+            s.min_wrist_margin_deg
+        );
+    } else {
+        println!(
+            "warning: near the wrist singularity (joint 5 within {}° of 0 or 180°): {}",
+            crate::study::WRIST_MARGIN_WARN_DEG,
+            near.join(", ")
+        );
+    }
     if let Some(m) = &r.reteach {
         println!(
         "nothing moved: cue shift {:.2} px, re-teach {}; fixture moved by ({:.0}, {:.0}) mm and {:.1}°: cue shift {:.1} px, re-teach {}, p95 {:.3} mm, max {:.3} mm",

@@ -17,7 +17,7 @@ pub use path_deviation::{deviation_on_curved, ideal_tip_path, Deviation, IdealPa
 pub use plots::{error_histograms, error_vs_step, fig5_top_view, sweep_plot};
 pub use recorder::{Recorder, MAX_FRAMES};
 pub use rehearsal::{
-    rehearse, ArcReport, RehearsalLink, RehearsalOptions, RehearsalReport, ReteachReport, Summary,
-    TargetReport,
+    rehearse, wrist_margin_deg, ArcReport, RehearsalLink, RehearsalOptions, RehearsalReport,
+    ReteachReport, Summary, TargetReport, WRIST_MARGIN_WARN_DEG,
 };
 pub use stats::percentile;

@@ -18,7 +18,10 @@ use std::time::Instant;
 pub use options::{RehearsalLink, RehearsalOptions};
 #[cfg(unix)]
 pub use report::LinkReport;
-pub use report::{ArcReport, RehearsalReport, ReteachReport, Summary, TargetReport};
+pub use report::{
+    wrist_margin_deg, ArcReport, RehearsalReport, ReteachReport, Summary, TargetReport,
+    WRIST_MARGIN_WARN_DEG,
+};
 
 use super::path_deviation::{deviation_on_curved, ideal_tip_path, IdealPath};
 use super::recorder::Recorder;

@@ -54,6 +54,22 @@ pub struct TargetReport {
     pub final_distance_mm: f64,
     /// LED observations missed on the approach.
     pub led_misses: usize,
+    /// How far the taught joints are from the wrist singularity: joint 5's angle from 0 or
+    /// 180° (deg; axes 4 and 6 line up there, and a small move of the tip needs a large turn
+    /// of both). Below [`WRIST_MARGIN_WARN_DEG`] the rehearsal says so.
+    pub wrist_margin_deg: f64,
+}
+
+/// A taught pose whose joint 5 is closer than this (deg) to 0 or 180° is flagged: near the
+/// wrist singularity the controller's linear moves through it slow down or fail, and a tenth
+/// of a millimetre asks for degrees of joints 4 and 6. (The default cell's targets stay
+/// above 31° on every seed measured: the nozzle points down at a part a half metre in front
+/// of the arm, so the wrist is bent by 35–55°.)
+pub const WRIST_MARGIN_WARN_DEG: f64 = 10.0;
+
+/// Joint 5's angle (deg) from the wrist singularity (0 or 180°) at joints `q` (rad).
+pub fn wrist_margin_deg(q: &crate::robot::Joints) -> f64 {
+    q[4].sin().abs().asin().to_degrees()
 }
 
 /// Summary figures.
@@ -87,6 +103,8 @@ pub struct Summary {
     pub teach_cell_s: f64,
     /// Wall time of the whole rehearsal (s).
     pub total_wall_s: f64,
+    /// The smallest wrist margin of the taught poses (deg; [`TargetReport::wrist_margin_deg`]).
+    pub min_wrist_margin_deg: f64,
 }
 
 /// The re-teach after the operator moved the fixture.
@@ -174,6 +192,10 @@ pub(super) fn summary_of(reports: &[TargetReport], total: usize) -> Summary {
         teach_wall_s: 0.0,
         teach_cell_s: 0.0,
         total_wall_s: 0.0,
+        min_wrist_margin_deg: reports
+            .iter()
+            .map(|r| r.wrist_margin_deg)
+            .fold(f64::NAN, f64::min),
     }
 }
 
@@ -184,4 +206,24 @@ pub(super) fn write_report(dir: &Path, report: &RehearsalReport) -> Result<()> {
         message: e.to_string(),
     })?;
     write_atomic(&dir.join("report.json"), text.as_bytes())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_wrist_margin_is_joint_5s_angle_from_0_or_180_degrees() {
+        for (q5_deg, want) in [
+            (5.0, 5.0),
+            (-3.0, 3.0),
+            (175.0, 5.0),
+            (-178.0, 2.0),
+            (90.0, 90.0),
+        ] {
+            let q = [0.0, 0.0, 0.0, 0.0, f64::to_radians(q5_deg), 0.0];
+            let got = wrist_margin_deg(&q);
+            assert!((got - want).abs() < 1e-9, "{q5_deg}°: {got}");
+        }
+    }
 }

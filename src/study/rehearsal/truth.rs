@@ -4,7 +4,7 @@
 
 use nalgebra::{Isometry3, Point3, Vector3};
 
-use super::report::TargetReport;
+use super::report::{wrist_margin_deg, TargetReport};
 use crate::engine::{path_moves, SampleStage, Target, TaughtProgram};
 use crate::error::{Error, Result};
 use crate::sim::TwinWorld;
@@ -59,6 +59,7 @@ pub(super) fn measure(
             step_errors_mm: Vec::new(),
             final_distance_mm: t.final_distance_m * 1e3,
             led_misses: t.led_misses,
+            wrist_margin_deg: wrist_margin_deg(&t.joints_rad),
         });
     }
     Ok(out)
