@@ -315,21 +315,18 @@ fn a_first_run_at_a_tenth_of_the_speed_moves_at_a_tenth() {
     let dir = tmp("scaled");
     let port = dir.join("no-robot-here");
     let cell = cell_file(&dir, &port, true);
-    let speeds = |scale: &str| {
-        let out = bin()
-            .args([
-                "run",
-                "--hardware",
-                "--dry-run",
-                "--speed-scale",
-                scale,
-                "--cell",
-            ])
+    let dry_run = |scale: &str| {
+        bin()
+            .args(["run", "--hardware", "--dry-run", "--speed-scale", scale])
+            .arg("--cell")
             .arg(&cell)
             .arg("--out")
             .arg(dir.join(format!("out-{scale}")))
             .output()
-            .unwrap();
+            .unwrap()
+    };
+    let speeds = |scale: &str| {
+        let out = dry_run(scale);
         assert!(
             out.status.success(),
             "{}",
@@ -355,18 +352,7 @@ fn a_first_run_at_a_tenth_of_the_speed_moves_at_a_tenth() {
     };
     assert_eq!(speeds("1"), (50.0, 50.0, 100.0));
     assert_eq!(speeds("0.1"), (5.0, 5.0, 10.0));
-    let out = bin()
-        .args([
-            "run",
-            "--hardware",
-            "--dry-run",
-            "--speed-scale",
-            "2",
-            "--cell",
-        ])
-        .arg(&cell)
-        .output()
-        .unwrap();
+    let out = dry_run("2");
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
         !out.status.success() && err.contains("--speed-scale"),

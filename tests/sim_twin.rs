@@ -768,13 +768,34 @@ fn a_steeply_seen_covered_cue_is_fitted_on_its_uncovered_arc() {
     }
 }
 
+/// A renderer of its own for camera `cam` of `twin` and its lens remap: the reference the
+/// view cache is checked against (it draws and remaps every pixel, every time).
+fn reference_renderer(
+    twin: &CellRenderer,
+    cam: usize,
+) -> (
+    teachless::sim::DistortionMap,
+    teachless::sim::OffscreenRenderer,
+) {
+    let c = &twin.scene.cameras[cam];
+    let map = teachless::sim::DistortionMap::new(
+        &twin.cameras[cam].true_model,
+        c.width,
+        c.height,
+        teachless::sim::RENDER_SCALE,
+    )
+    .unwrap();
+    let gpu = teachless::sim::OffscreenRenderer::new(map.view.width, map.view.height).unwrap();
+    (map, gpu)
+}
+
 #[test]
 fn a_view_redrawn_where_the_arm_moved_is_the_full_redraw() {
     // Each camera keeps its last LED-off view and redraws only the rectangle the moved links
     // cover (src/sim/render_cache.rs). Reference: the same vertices drawn whole by a renderer
     // of its own and remapped whole, at small and large moves, back and forth. Vignetting
     // off, so that the clean frame is that remap rounded to grey levels.
-    use teachless::sim::{DistortionMap, Lamp, OffscreenRenderer, RENDER_SCALE};
+    use teachless::sim::Lamp;
     let Some((twin, _)) = twin_with(7, &[("optics.vignetting_corner".into(), 0.0)]) else {
         return;
     };
@@ -796,14 +817,7 @@ fn a_view_redrawn_where_the_arm_moved_is_the_full_redraw() {
     let bg = twin.scene.lighting.background_rgb.map(|x| x as f32);
     for cam in 0..twin.cameras.len() {
         let c = &twin.scene.cameras[cam];
-        let map = DistortionMap::new(
-            &twin.cameras[cam].true_model,
-            c.width,
-            c.height,
-            RENDER_SCALE,
-        )
-        .unwrap();
-        let gpu = OffscreenRenderer::new(map.view.width, map.view.height).unwrap();
+        let (map, gpu) = reference_renderer(&twin, cam);
         for (i, q) in poses.iter().enumerate() {
             let truth = twin.truth(q, &fixture, None::<&mut ChaCha8Rng>).unwrap();
             let cached = twin.render_clean(cam, &truth, false).unwrap();
@@ -958,7 +972,7 @@ fn a_burst_read_out_in_a_window_has_the_whole_frames_pixels_there() {
 #[test]
 fn a_view_made_only_in_a_window_is_the_full_redraw_there() {
     use teachless::engine::PixelWindow;
-    use teachless::sim::{DistortionMap, Lamp, OffscreenRenderer, RENDER_SCALE};
+    use teachless::sim::Lamp;
     let Some((twin, _)) = twin_with(7, &[("optics.vignetting_corner".into(), 0.0)]) else {
         return;
     };
@@ -985,14 +999,7 @@ fn a_view_made_only_in_a_window_is_the_full_redraw_there() {
     let bg = twin.scene.lighting.background_rgb.map(|x| x as f32);
     for cam in 0..twin.cameras.len() {
         let c = &twin.scene.cameras[cam];
-        let map = DistortionMap::new(
-            &twin.cameras[cam].true_model,
-            c.width,
-            c.height,
-            RENDER_SCALE,
-        )
-        .unwrap();
-        let gpu = OffscreenRenderer::new(map.view.width, map.view.height).unwrap();
+        let (map, gpu) = reference_renderer(&twin, cam);
         let fixed = PixelWindow::around(
             &nalgebra::Vector2::new(c.width as f64 * 0.45, c.height as f64 * 0.4),
             60.0,

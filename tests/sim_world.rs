@@ -201,12 +201,10 @@ fn led_among_candidates(
     led
 }
 
-#[test]
-fn a_burst_made_alongside_the_other_cameras_is_the_one_made_alone() {
-    // The first capture of an exposure makes the other camera's burst too (on the other
-    // core) and keeps it for that camera's capture. Reference: the same twin asked in the
-    // other order, where that camera's burst is made by its own capture.
-    let world = || match TwinWorld::new(scene(), 9, SensorMode::Rendered) {
+/// The default scene's rendered twin at `seed`; None (skipped, with a note) without a
+/// graphics adapter, never on CI.
+fn rendered_world(seed: u64) -> Option<TwinWorld> {
+    match TwinWorld::new(scene(), seed, SensorMode::Rendered) {
         Ok(w) => Some(w),
         Err(e @ teachless::Error::NoGraphicsAdapter(_)) => {
             assert!(std::env::var_os("CI").is_none(), "CI must render: {e}");
@@ -214,7 +212,15 @@ fn a_burst_made_alongside_the_other_cameras_is_the_one_made_alone() {
             None
         }
         Err(e) => panic!("{e}"),
-    };
+    }
+}
+
+#[test]
+fn a_burst_made_alongside_the_other_cameras_is_the_one_made_alone() {
+    // The first capture of an exposure makes the other camera's burst too (on the other
+    // core) and keeps it for that camera's capture. Reference: the same twin asked in the
+    // other order, where that camera's burst is made by its own capture.
+    let world = || rendered_world(9);
     let (Some(mut a), Some(mut b)) = (world(), world()) else {
         return;
     };
@@ -247,15 +253,7 @@ fn a_window_made_alongside_the_other_cameras_is_the_one_made_alone() {
     // there is read from them; one they do not hold is made at its capture. Either way the
     // burst is the one the camera makes when it is asked first.
     use teachless::engine::PixelWindow;
-    let world = || match TwinWorld::new(scene(), 9, SensorMode::Rendered) {
-        Ok(w) => Some(w),
-        Err(e @ teachless::Error::NoGraphicsAdapter(_)) => {
-            assert!(std::env::var_os("CI").is_none(), "CI must render: {e}");
-            eprintln!("note: {e}; skipping");
-            None
-        }
-        Err(e) => panic!("{e}"),
-    };
+    let world = || rendered_world(9);
     let Some(probe) = world() else {
         return;
     };
