@@ -816,7 +816,6 @@ fn a_view_redrawn_where_the_arm_moved_is_the_full_redraw() {
     let lamp = Lamp::of(&twin.scene.lighting);
     let bg = twin.scene.lighting.background_rgb.map(|x| x as f32);
     for cam in 0..twin.cameras.len() {
-        let c = &twin.scene.cameras[cam];
         let (map, gpu) = reference_renderer(&twin, cam);
         for (i, q) in poses.iter().enumerate() {
             let truth = twin.truth(q, &fixture, None::<&mut ChaCha8Rng>).unwrap();
