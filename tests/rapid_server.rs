@@ -228,7 +228,14 @@ fn the_module_is_the_one_generated_for_the_cells_limits() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let cell = teachless::hardware::CellFile::load(&root.join("scenes/abb_cell.toml")).unwrap();
     let safety = cell.require_safety().unwrap();
-    let generated = teachless::export::rapid_server_module(safety, "scenes/abb_cell.toml").unwrap();
+    let design = teachless::design::CellDesign::load(&cell.design).unwrap();
+    let arm = teachless::robot::OpwArm::new(
+        teachless::robot::SerialChain::from_urdf_file(&design.resolve(&design.robot.urdf)).unwrap(),
+    )
+    .unwrap();
+    let load = teachless::export::tool_load(&arm).unwrap();
+    let generated =
+        teachless::export::rapid_server_module(safety, "scenes/abb_cell.toml", &load).unwrap();
     assert!(
         generated == module(),
         "robots/abb_irb140/rapid/TeachlessServer.mod is not the generated module: run \

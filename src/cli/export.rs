@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use crate::atomic_file::write_atomic;
 use crate::engine::TaughtProgram;
 use crate::export::{
-    pose_rows, poses_csv, poses_json, rapid_module, rapid_server_module, RapidOptions,
+    pose_rows, poses_csv, poses_json, rapid_module, rapid_server_module, tool_load, RapidOptions,
 };
 use crate::hardware::CellFile;
 use crate::robot::{OpwArm, SerialChain};
@@ -64,7 +64,13 @@ pub fn run(args: ExportArgs) -> anyhow::Result<()> {
         let safety = cell
             .require_safety()
             .map_err(|e| anyhow::anyhow!("{}: {e}", cell_path.display()))?;
-        let text = rapid_server_module(safety, &cell_path.display().to_string())?;
+        // The tool's load from the cell's robot (its design's URDF).
+        let design = crate::design::CellDesign::load(&cell.design)?;
+        let arm = OpwArm::new(SerialChain::from_urdf_file(
+            &design.resolve(&design.robot.urdf),
+        )?)?;
+        let load = tool_load(&arm)?;
+        let text = rapid_server_module(safety, &cell_path.display().to_string(), &load)?;
         write_atomic(&args.out, text.as_bytes())?;
         println!(
             "wrote {} (work zone {:?}..{:?} mm, TCP at most {} mm/s, joints at most {} of their speed)",

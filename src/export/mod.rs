@@ -4,6 +4,7 @@
 mod poses;
 mod rapid;
 mod rapid_server;
+mod tool_load;
 
 pub use poses::{pose_rows, poses_csv, poses_json, PoseRow};
 pub use rapid::{
@@ -11,3 +12,4 @@ pub use rapid::{
     RAPID_IDENTIFIER_MAX, RAPID_RESERVED_WORDS, RAPID_STRING_MAX,
 };
 pub use rapid_server::{rapid_server_module, RAPID_SERVER_TEMPLATE};
+pub use tool_load::{tool_load, ToolLoad};

@@ -20,10 +20,6 @@ use crate::robot::{configuration, OpwArm};
 pub struct RapidOptions {
     /// The module's name (a RAPID identifier).
     pub module_name: String,
-    /// The tool's mass (kg) and centre of gravity in tool0 (m), for `tooldata`.
-    pub tool_mass_kg: f64,
-    /// Centre of gravity of the tool in tool0 (m).
-    pub tool_cog_m: Vector3<f64>,
     /// Speed along the bead (m/s).
     pub process_speed_m_s: f64,
     /// Zone radius while blending through the bead's points (m); start and end are `fine`.
@@ -41,8 +37,6 @@ impl Default for RapidOptions {
     fn default() -> Self {
         RapidOptions {
             module_name: "TeachlessGlue".into(),
-            tool_mass_kg: 0.7,
-            tool_cog_m: Vector3::new(-0.02, 0.0, 0.05),
             process_speed_m_s: 0.1,
             process_zone_m: 0.001,
             approach_speed_m_s: 0.2,
@@ -180,6 +174,8 @@ pub fn rapid_module(
             message: "has no taught targets to export".into(),
         });
     }
+    // The tool's load from the robot's URDF (its links after the flange).
+    let load = super::tool_load(arm)?;
     let valid_ident = |s: &str| {
         !s.is_empty()
             && s.len() <= RAPID_IDENTIFIER_MAX
@@ -276,8 +272,8 @@ pub fn rapid_module(
         m,
         "  PERS tooldata tGlue:=[TRUE,{},[{:.3},{},[1,0,0,0],0,0,0]];",
         pose_data(&tool0_from_tcp),
-        options.tool_mass_kg,
-        pos_mm(&options.tool_cog_m)
+        load.mass_kg,
+        pos_mm(&load.cog_tool0_m)
     );
     let _ = writeln!(
         m,

@@ -6,7 +6,7 @@
 
 use std::fmt::Write as _;
 
-use super::rapid::RapidOptions;
+use super::ToolLoad;
 use crate::error::Result;
 use crate::hardware::Safety;
 
@@ -21,13 +21,12 @@ fn rapid_num(x: f64) -> String {
 }
 
 /// The server module for a cell whose limits are `safety` (validated here), from a cell file
-/// named `cell` (written into the module's header). The tool's load in its `tooldata` is the
-/// exported programs' ([`RapidOptions`]'s default mass and centre of gravity in tool0).
-pub fn rapid_server_module(safety: &Safety, cell: &str) -> Result<String> {
+/// named `cell` (written into the module's header), with the tool's `load` in its `tooldata`
+/// ([`super::tool_load`] of the cell's robot).
+pub fn rapid_server_module(safety: &Safety, cell: &str, load: &ToolLoad) -> Result<String> {
     safety.validate()?;
-    let tool = RapidOptions::default();
     let (lo, hi) = (safety.work_zone_min_mm, safety.work_zone_max_mm);
-    let cog = tool.tool_cog_m * 1e3;
+    let cog = load.cog_tool0_m * 1e3;
     let values = [
         ("CELL", cell.replace(['\n', '\r'], " ")),
         ("ZONE_MIN_X", rapid_num(lo[0])),
@@ -41,15 +40,10 @@ pub fn rapid_server_module(safety: &Safety, cell: &str) -> Result<String> {
             "MAX_JOINT_FRACTION",
             rapid_num(safety.max_joint_speed_fraction),
         ),
-        ("TOOL_MASS_KG", rapid_num(tool.tool_mass_kg)),
+        ("TOOL_MASS_KG", format!("{:.3}", load.mass_kg)),
         (
             "TOOL_COG_MM",
-            format!(
-                "{},{},{}",
-                rapid_num(cog.x),
-                rapid_num(cog.y),
-                rapid_num(cog.z)
-            ),
+            format!("{:.4},{:.4},{:.4}", cog.x, cog.y, cog.z),
         ),
     ];
     let mut text = RAPID_SERVER_TEMPLATE.to_string();
@@ -72,7 +66,15 @@ mod tests {
             max_tcp_speed_mm_s: 150.0,
             max_joint_speed_fraction: 0.25,
         };
-        let m = rapid_server_module(&safety, "cells/a.toml").unwrap();
+        let load = ToolLoad {
+            mass_kg: 0.7,
+            cog_tool0_m: nalgebra::Vector3::new(-0.0193, 0.0, 0.0543),
+        };
+        let m = rapid_server_module(&safety, "cells/a.toml", &load).unwrap();
+        assert!(
+            m.contains("[0.700,[-19.3000,0.0000,54.3000],[1,0,0,0],0,0,0]"),
+            "{m}"
+        );
         assert!(!m.contains("{{"), "{m}");
         for line in [
             "CONST num ZONE_MIN_X := 200;",
@@ -89,7 +91,9 @@ mod tests {
             work_zone_max_mm: [100.0, 450.0, 800.0],
             ..safety
         };
-        let e = rapid_server_module(&bad, "x").unwrap_err().to_string();
+        let e = rapid_server_module(&bad, "x", &load)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("work_zone_min_mm"), "{e}");
     }
 }
