@@ -115,7 +115,8 @@ pub fn run(args: ExportArgs) -> anyhow::Result<()> {
         }
         ExportFormat::Json => poses_json(&pose_rows(&program, &arm)),
         ExportFormat::Csv => poses_csv(&pose_rows(&program, &arm)),
-        ExportFormat::RapidServer => unreachable!("written above"),
+        // Written above, from --cell.
+        ExportFormat::RapidServer => anyhow::bail!("rapid-server needs --cell CELL.toml"),
     };
     write_atomic(&args.out, text.as_bytes())?;
     println!(
