@@ -768,6 +768,24 @@ fn a_steeply_seen_covered_cue_is_fitted_on_its_uncovered_arc() {
     }
 }
 
+/// The view-cache tests' twin (vignetting off, so that a clean frame is the remap rounded
+/// to grey levels), its nominal fixture and the arm's home joints (rad).
+fn view_cache_twin() -> Option<(CellRenderer, nalgebra::Isometry3<f64>, [f64; 6])> {
+    let (twin, _) = twin_with(7, &[("optics.vignetting_corner".into(), 0.0)])?;
+    let fixture = twin.nominal_bf_from_pf();
+    let home = twin.scene.robot.home_joints_deg.map(f64::to_radians);
+    Some((twin, fixture, home))
+}
+
+/// Joints `q` (rad) with each moved by `by_deg`.
+fn nudged(q: &[f64; 6], by_deg: [f64; 6]) -> [f64; 6] {
+    let mut q = *q;
+    q.iter_mut()
+        .zip(by_deg)
+        .for_each(|(a, d)| *a += d.to_radians());
+    q
+}
+
 /// A renderer of its own for camera `cam` of `twin` and its lens remap: the reference the
 /// view cache is checked against (it draws and remaps every pixel, every time).
 fn reference_renderer(
@@ -796,21 +814,14 @@ fn a_view_redrawn_where_the_arm_moved_is_the_full_redraw() {
     // of its own and remapped whole, at small and large moves, back and forth. Vignetting
     // off, so that the clean frame is that remap rounded to grey levels.
     use teachless::sim::Lamp;
-    let Some((twin, _)) = twin_with(7, &[("optics.vignetting_corner".into(), 0.0)]) else {
+    let Some((twin, fixture, home)) = view_cache_twin() else {
         return;
-    };
-    let fixture = twin.nominal_bf_from_pf();
-    let home = twin.scene.robot.home_joints_deg.map(f64::to_radians);
-    let nudge = |q: &[f64; 6], by: [f64; 6]| {
-        let mut q = *q;
-        q.iter_mut().zip(by).for_each(|(a, d)| *a += d.to_radians());
-        q
     };
     let poses = [
         home,
-        nudge(&home, [0.2, -0.1, 0.15, 0.3, -0.2, 0.5]),
-        nudge(&home, [0.2, -0.1, 0.15, 0.3, -0.2, 0.5]),
-        nudge(&home, [-25.0, 10.0, -5.0, 20.0, 15.0, -40.0]),
+        nudged(&home, [0.2, -0.1, 0.15, 0.3, -0.2, 0.5]),
+        nudged(&home, [0.2, -0.1, 0.15, 0.3, -0.2, 0.5]),
+        nudged(&home, [-25.0, 10.0, -5.0, 20.0, 15.0, -40.0]),
         home,
     ];
     let lamp = Lamp::of(&twin.scene.lighting);
@@ -972,16 +983,10 @@ fn a_burst_read_out_in_a_window_has_the_whole_frames_pixels_there() {
 fn a_view_made_only_in_a_window_is_the_full_redraw_there() {
     use teachless::engine::PixelWindow;
     use teachless::sim::Lamp;
-    let Some((twin, _)) = twin_with(7, &[("optics.vignetting_corner".into(), 0.0)]) else {
+    let Some((twin, fixture, home)) = view_cache_twin() else {
         return;
     };
-    let fixture = twin.nominal_bf_from_pf();
-    let home = twin.scene.robot.home_joints_deg.map(f64::to_radians);
-    let nudge = |by: [f64; 6]| {
-        let mut q = home;
-        q.iter_mut().zip(by).for_each(|(a, d)| *a += d.to_radians());
-        q
-    };
+    let nudge = |by: [f64; 6]| nudged(&home, by);
     // (pose, window: None whole, Some(true) around the LED, Some(false) the fixed one)
     let steps = [
         (home, None),

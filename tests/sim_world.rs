@@ -283,3 +283,37 @@ fn a_window_made_alongside_the_other_cameras_is_the_one_made_alone() {
         assert_eq!(a1[0].dimensions(), (second.width, second.height));
     }
 }
+
+#[test]
+fn the_led_seen_in_an_odd_window_is_where_an_even_one_sees_it() {
+    // A Bayer window's frames start at its even corner (its sites are the sensor's): the LED's
+    // position is given in the full image wherever the window's corner is. Reference: the
+    // same exposure read in an even window; the two windows' noise draws differ.
+    use teachless::engine::PixelWindow;
+    let Some(probe) = rendered_world(9) else {
+        return;
+    };
+    assert!(probe.scene().sensor.bayer);
+    let models = probe.true_camera_models();
+    let led = models[0].project(&probe.truth().led_bf).unwrap();
+    let even = PixelWindow::around(&led, 60.0, 640, 480).unwrap();
+    let odd = PixelWindow {
+        u0: even.u0 + 1,
+        v0: even.v0 + 1,
+        width: even.width - 2,
+        height: even.height - 2,
+    };
+    let seen = |w: &PixelWindow| {
+        let mut world = rendered_world(9).unwrap();
+        let found = world.observe_leds_in(0, w).unwrap();
+        *found
+            .iter()
+            .min_by(|a, b| (*a - led).norm().total_cmp(&(*b - led).norm()))
+            .expect("the LED")
+    };
+    let (a, b) = (seen(&even), seen(&odd));
+    // Measured (seed 9): 0.088 and 0.082 px from the true image, 0.018 px apart (a window
+    // placed by its odd corner was 1.4 px off). Bounds at 2×.
+    assert!((a - led).norm() < 0.18, "{a:?} vs the true {led:?}");
+    assert!((a - b).norm() < 0.036, "even {a:?}, odd {b:?}");
+}

@@ -271,8 +271,7 @@ pub trait Cell {
     /// what is in it; one that reads whole frames may report candidates anywhere (the engine
     /// gates them). Positions are in the full image's CS_i either way. Default: the whole
     /// frame's candidates ([`Cell::observe_leds`]).
-    fn observe_leds_in(&mut self, cam: usize, window: &PixelWindow) -> Result<Vec<Vector2<f64>>> {
-        let _ = window;
+    fn observe_leds_in(&mut self, cam: usize, _window: &PixelWindow) -> Result<Vec<Vector2<f64>>> {
         self.observe_leds(cam)
     }
 

@@ -99,9 +99,25 @@ impl PixelWindow {
             && v < (self.v0 + self.height) as f64
     }
 
-    /// Whether the window is the whole of a `width × height` image.
-    pub fn is_full(&self, width: u32, height: u32) -> bool {
-        *self == PixelWindow::full(width, height)
+    /// Whether the window holds every pixel of `inner`.
+    pub fn holds(&self, inner: &PixelWindow) -> bool {
+        inner.u0 >= self.u0
+            && inner.v0 >= self.v0
+            && inner.u0 + inner.width <= self.u0 + self.width
+            && inner.v0 + inner.height <= self.v0 + self.height
+    }
+
+    /// The window grown to the even column and row at or before its corner, its far edges
+    /// kept: on a Bayer sensor, the smallest window holding this one whose RGGB sites are the
+    /// full image's.
+    pub fn with_even_corner(&self) -> PixelWindow {
+        let (u0, v0) = (self.u0 & !1, self.v0 & !1);
+        PixelWindow {
+            u0,
+            v0,
+            width: self.width + (self.u0 - u0),
+            height: self.height + (self.v0 - v0),
+        }
     }
 
     /// The window's offset (px) from the image's origin: a position found in the window's
@@ -143,7 +159,21 @@ mod tests {
         }
         // A window as large as the image is the image.
         let big = PixelWindow::around(&Vector2::new(320.0, 240.0), 400.0, 640, 480).unwrap();
-        assert!(big.is_full(640, 480), "{big:?}");
+        assert_eq!(big, PixelWindow::full(640, 480));
+        // An odd corner grows to the even one before it; the far edges stay.
+        let odd = PixelWindow {
+            u0: 101,
+            v0: 57,
+            width: 123,
+            height: 77,
+        };
+        let even = odd.with_even_corner();
+        assert_eq!(
+            (even.u0, even.v0, even.width, even.height),
+            (100, 56, 124, 78)
+        );
+        assert!(even.holds(&odd) && !odd.holds(&even) && big.holds(&even));
+        assert_eq!(even.with_even_corner(), even);
         // Nothing to look at: off the image by more than the radius, or not a number.
         assert_eq!(
             PixelWindow::around(&Vector2::new(-100.0, 240.0), 64.0, 640, 480),

@@ -31,8 +31,7 @@ pub trait CameraSource: Send {
     /// Camera `cam`'s LED candidates (px, the full image's CS_i) for an engine that looks only
     /// within `window` ([`Cell::observe_leds_in`](crate::engine::Cell::observe_leds_in));
     /// default: the whole frame's ([`CameraSource::observe_leds`]).
-    fn observe_leds_in(&mut self, cam: usize, window: &PixelWindow) -> Result<Vec<Vector2<f64>>> {
-        let _ = window;
+    fn observe_leds_in(&mut self, cam: usize, _window: &PixelWindow) -> Result<Vec<Vector2<f64>>> {
         self.observe_leds(cam)
     }
 

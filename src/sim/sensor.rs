@@ -109,7 +109,8 @@ pub fn compose_burst(
 /// window's own stream (a whole frame's draws in the same order when `window` is the whole
 /// image, so that case is [`compose_burst`] to the bit). A Bayer window's corner is on an
 /// even column and row, so its sites are the whole sensor's
-/// ([`PixelWindow::around`] keeps it so); an odd corner is moved down to one.
+/// ([`PixelWindow::around`] keeps it so); an odd corner grows to the even one before it
+/// ([`PixelWindow::with_even_corner`]).
 pub fn compose_burst_in(
     off: &LinearImage,
     on: &LinearImage,
@@ -123,13 +124,13 @@ pub fn compose_burst_in(
     use rayon::prelude::*;
     let (w, h) = (off.width as usize, off.height as usize);
     // The window's columns wu0..wu1 and rows wv0..wv1, inside the image.
-    let (mut wu0, mut wv0) = (window.u0 as usize, window.v0 as usize);
-    if sensor.bayer {
-        wu0 &= !1;
-        wv0 &= !1;
-    }
-    let wu0 = wu0.min(w.saturating_sub(1));
-    let wv0 = wv0.min(h.saturating_sub(1));
+    let window = if sensor.bayer {
+        window.with_even_corner()
+    } else {
+        *window
+    };
+    let wu0 = (window.u0 as usize).min(w.saturating_sub(1));
+    let wv0 = (window.v0 as usize).min(h.saturating_sub(1));
     let wu1 = (window.u0 as usize + window.width as usize).clamp(wu0 + 1, w);
     let wv1 = (window.v0 as usize + window.height as usize).clamp(wv0 + 1, h);
     let ww = wu1 - wu0;

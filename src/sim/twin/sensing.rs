@@ -21,14 +21,6 @@ pub(super) const LED_SIGHT_MARGIN_M: f64 = 0.002;
 /// prediction, which the nominal models put up to about 30 px from the true image.
 const ALONGSIDE_WINDOW_MARGIN_PX: f64 = 40.0;
 
-/// Whether `outer` holds every pixel of `inner`.
-fn window_holds(outer: &PixelWindow, inner: &PixelWindow) -> bool {
-    inner.u0 >= outer.u0
-        && inner.v0 >= outer.v0
-        && inner.u0 + inner.width <= outer.u0 + outer.width
-        && inner.v0 + inner.height <= outer.v0 + outer.height
-}
-
 impl TwinWorld {
     /// What a bystander sees of the cell now (the TRUE state: for pictures, not for the
     /// engine), the LED lit or not.
@@ -85,10 +77,11 @@ impl TwinWorld {
         let e = self.epoch.as_mut().expect("burst_draw sets it");
         // Lens images made alongside an earlier capture of this exposure, if they hold the
         // window.
-        let made = e.lens.get_mut(cam).and_then(Option::take).filter(|l| {
-            l.covers
-                .is_none_or(|c| asked.is_some_and(|w| window_holds(&c, &w)))
-        });
+        let made = e
+            .lens
+            .get_mut(cam)
+            .and_then(Option::take)
+            .filter(|l| l.covers.is_none_or(|c| asked.is_some_and(|w| c.holds(&w))));
         let lens = match made {
             Some(lens) => (lens.off, lens.on),
             None => {
@@ -254,7 +247,13 @@ impl TwinWorld {
         match self.mode {
             SensorMode::Rendered => {
                 let frames = self.capture_burst_in(cam, window)?;
-                let offset = window.offset_px();
+                // A Bayer sensor's frames start at the window's even corner.
+                let read = if self.cell.scene.sensor.bayer {
+                    window.with_even_corner()
+                } else {
+                    *window
+                };
+                let offset = read.offset_px();
                 Ok(leds_in_burst(&frames, self.cell.scene.sensor.bayer)?
                     .into_iter()
                     .map(|uv| uv + offset)
