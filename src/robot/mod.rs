@@ -6,6 +6,7 @@
 
 mod chain;
 mod circular_path;
+mod collision_shapes;
 mod configuration;
 pub mod controller_resolution;
 mod error_model;
@@ -18,6 +19,10 @@ pub use chain::{
     resolve_package_path, ChainJoint, ChainLink, JointKind, LinkShape, SerialChain, Shape,
 };
 pub use circular_path::{circular_path, Arc3};
+pub use collision_shapes::{
+    arm_collision_shapes, parry_shape, shape_distance, shape_from_urdf, z_from_y,
+    ArmCollisionShape, FELT_TIP_M,
+};
 pub use configuration::{configuration, ConfData};
 pub use error_model::{RobotErrorModel, TrueRobot, GRAVITY_M_S2};
 pub use limits::LIMIT_TOLERANCE;

@@ -13,13 +13,13 @@
 //! `tests/arm_dynamics.rs` compares against), at a fraction of the cost: most pairs are
 //! centimetres apart and are tested once in many steps.
 
-use nalgebra::{Isometry3, Vector3};
+use nalgebra::Isometry3;
 use rapier3d::parry::query;
 use rapier3d::prelude::*;
 
 use super::ArmDynamics;
 use crate::error::{Error, Result};
-use crate::robot::Shape;
+use crate::robot::shape_distance;
 
 /// Something the arm may run into: a fixed obstacle of the cell.
 #[derive(Debug, Clone)]
@@ -30,36 +30,6 @@ pub struct Obstacle {
     pub shape: SharedShape,
     /// Where it is (BF, m).
     pub bf_from_obstacle: Isometry3<f64>,
-}
-
-/// How far short of the tool tip (m) the tool's collider ends: the felt tip that touches.
-pub const FELT_TIP_M: f64 = 0.003;
-
-pub(super) fn shape_of(shape: &Shape) -> Option<SharedShape> {
-    match shape {
-        Shape::Box { size } => Some(SharedShape::cuboid(
-            (size[0] / 2.0) as f32,
-            (size[1] / 2.0) as f32,
-            (size[2] / 2.0) as f32,
-        )),
-        // Parry's cylinders and capsules stand on y; URDF's on z.
-        Shape::Cylinder { radius, length } => Some(SharedShape::cylinder(
-            (*length / 2.0) as f32,
-            *radius as f32,
-        )),
-        Shape::Sphere { radius } => Some(SharedShape::ball(*radius as f32)),
-        Shape::Capsule { radius, length } => Some(SharedShape::capsule_y(
-            (*length / 2.0) as f32,
-            *radius as f32,
-        )),
-        // Meshes are drawn, not collided (the IRB 140 URDF here uses primitives).
-        Shape::Mesh { .. } => None,
-    }
-}
-
-/// Parry's y-axis shapes turned to stand on the URDF's z axis.
-pub(super) fn z_from_y() -> Isometry3<f64> {
-    Isometry3::rotation(Vector3::x() * std::f64::consts::FRAC_PI_2)
 }
 
 /// How a pair's clearance (m) is shortened for rounding: f32 poses and parry's distance are
@@ -211,8 +181,7 @@ fn test_pair(a: &ArmShape, o: &CellObstacle) -> PairState {
     let clearance_m = if touching {
         0.0
     } else {
-        query::distance(&a.bf_from_shape, &*a.shape, &o.bf_from_obstacle, &*o.shape)
-            .map_or(0.0, |d| d as f64)
+        shape_distance(&a.bf_from_shape, &*a.shape, &o.bf_from_obstacle, &*o.shape)
     };
     PairState {
         clearance_m,

@@ -31,13 +31,14 @@ mod trajectory;
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
 
-use collision::{shape_of, z_from_y, ArmShape, CollisionWatch};
-pub use collision::{ContactChecks, Obstacle, CLEARANCE_MARGIN_M, FELT_TIP_M};
+pub use crate::robot::FELT_TIP_M;
+use collision::{ArmShape, CollisionWatch};
+pub use collision::{ContactChecks, Obstacle, CLEARANCE_MARGIN_M};
 pub use servo::ServoSpec;
 pub use trajectory::{Hold, JointMove, JointTrajectory, MoveOutcome, SampledPath};
 
 use crate::error::{Error, Result};
-use crate::robot::{SerialChain, Shape};
+use crate::robot::{arm_collision_shapes, SerialChain};
 
 /// The arm's physics world.
 pub struct ArmDynamics {
@@ -55,6 +56,8 @@ pub struct ArmDynamics {
     joints: Vec<MultibodyJointHandle>,
     /// The arm's collision shapes and the cell's obstacles.
     watch: CollisionWatch,
+    /// Touches of the arm or tool with the cell so far (each stopped its move).
+    collisions: usize,
     q: [f64; 6],
     integral: [f64; 6],
     clock_s: f64,
@@ -91,33 +94,11 @@ impl ArmDynamics {
         let mut multibodies = MultibodyJointSet::new();
         let base = bodies.insert(RigidBodyBuilder::fixed().build());
         // The collision shapes in the URDF's order, with the moving body (1..=6) each rides on.
-        let mut shapes: Vec<(usize, String, Isometry3<f64>, SharedShape)> = Vec::new();
-        let felt_cut = tip_tool0_m.norm() - FELT_TIP_M;
-        for l in &chain.links {
-            if l.after_joints == 0 {
-                continue;
-            }
-            for c in &l.collisions {
-                let Some(mut shape) = shape_of(&c.shape) else {
-                    continue;
-                };
-                let mut link_from_shape = c.link_from_shape;
-                if l.name == "tool" {
-                    // Trim the tool's collider short of the felt tip.
-                    if let Shape::Cylinder { radius, length } = c.shape {
-                        let top = c.link_from_shape.translation.vector.z + length / 2.0;
-                        if top > felt_cut {
-                            let bottom = top - length;
-                            let new_len = (felt_cut - bottom).max(1e-3);
-                            link_from_shape.translation.vector.z = bottom + new_len / 2.0;
-                            shape = SharedShape::cylinder((new_len / 2.0) as f32, radius as f32);
-                        }
-                    }
-                }
-                let pose = l.fixed_from * link_from_shape * z_from_y();
-                shapes.push((l.after_joints, l.name.clone(), pose, shape));
-            }
-        }
+        let shapes: Vec<(usize, String, Isometry3<f64>, SharedShape)> =
+            arm_collision_shapes(chain, tip_tool0_m.norm())
+                .into_iter()
+                .map(|s| (s.after_joints, s.link, s.joint_from_shape, s.shape))
+                .collect();
         let mut link_bodies = vec![base];
         let mut joints = Vec::with_capacity(6);
         let w = 2.0 * std::f64::consts::PI * spec.bandwidth_hz;
@@ -208,6 +189,7 @@ impl ArmDynamics {
             },
             joints,
             watch: CollisionWatch::new(arm_shapes),
+            collisions: 0,
             q: *q0,
             integral: [0.0; 6],
             clock_s: 0.0,
@@ -240,6 +222,11 @@ impl ArmDynamics {
     /// The servo (encoder-side) joint angles now (rad).
     pub fn joints(&self) -> [f64; 6] {
         self.q
+    }
+
+    /// How many times the arm or its tool touched the cell (each touch stopped its move).
+    pub fn collisions(&self) -> usize {
+        self.collisions
     }
 
     /// Simulated time of this world (s).
@@ -367,6 +354,7 @@ impl ArmDynamics {
                 excused.retain(|p| now.contains(p));
             }
             if let Err(e) = self.check_contacts_except(&excused) {
+                self.collisions += 1;
                 self.hold();
                 return Err(e);
             }

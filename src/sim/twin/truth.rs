@@ -41,6 +41,12 @@ impl TwinWorld {
         Ok(())
     }
 
+    /// How many times the arm or its tool touched the cell so far (ground truth: a touch
+    /// stops the arm with [`crate::Error::Collision`]; 0 when every move was clear).
+    pub fn collisions(&self) -> usize {
+        self.dynamics.collisions()
+    }
+
     /// GROUND TRUTH (studies and tests only; never the engine): the true state now.
     pub fn truth(&self) -> &CellTruth {
         &self.truth
