@@ -15,7 +15,7 @@ use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vect
 use serde::Deserialize;
 
 use crate::camera::{Intrinsics, Pinhole};
-use crate::engine::{CameraSetup, CellSetup, Target, TeachConfig};
+use crate::engine::{CameraSetup, CellSetup, SetupBox, Target, TeachConfig};
 use crate::error::{parse_toml, read_text, Error, Result};
 
 /// The least distance between two cameras' centres (m): a stereo pair this close has
@@ -37,6 +37,10 @@ pub struct CellDesign {
     pub fixture: DesignFixture,
     /// The part on the fixture.
     pub part: DesignPart,
+    /// Fixed things in the arm's reach that the engine keeps every move clear of
+    /// (`[[obstacles]]`, boxes in BF): camera posts, clamps, keep-out zones. None by default.
+    #[serde(default)]
+    pub obstacles: Vec<DesignObstacle>,
     /// The engine's parameters (`[teach]`; every key optional, see [`TeachConfig`]).
     #[serde(default)]
     pub teach: TeachConfig,
@@ -126,6 +130,39 @@ pub struct DesignPart {
     pub mesh: PathBuf,
     /// Glue-path file (TOML), relative to the file.
     pub glue_path: PathBuf,
+}
+
+/// A box in the cell the arm must keep clear of (BF): something solid (drawn by the twin), or
+/// a keep-out zone that nothing marks (`visible = false`; the twin still counts a touch).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DesignObstacle {
+    /// Its name, for errors and reports ("camera post").
+    pub name: String,
+    /// Its centre in BF (m).
+    pub centre_m: [f64; 3],
+    /// Its size along its own x, y, z (m).
+    pub size_m: [f64; 3],
+    /// Its turn about BF's z (deg). Default 0.
+    #[serde(default)]
+    pub yaw_deg: f64,
+    /// Whether it is a solid thing the cameras see (true, the default) or a keep-out zone.
+    #[serde(default = "default_true")]
+    pub visible: bool,
+}
+
+fn default_true() -> bool {
+    true
+}
+
+impl DesignObstacle {
+    /// The box's centre pose (BF, m).
+    pub fn bf_from_box(&self) -> Isometry3<f64> {
+        Isometry3::from_parts(
+            Translation3::from(vec3(&self.centre_m)),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), self.yaw_deg.to_radians()),
+        )
+    }
 }
 
 fn vec3(a: &[f64; 3]) -> Vector3<f64> {
@@ -318,6 +355,17 @@ impl CellDesign {
         for c in &f.cues_pf_m {
             finite("fixture.cues_pf_m", c)?;
         }
+        for (i, o) in self.obstacles.iter().enumerate() {
+            let key = |k: &str| format!("obstacles[{i}].{k}");
+            finite(&key("centre_m"), &o.centre_m)?;
+            for s in o.size_m {
+                in_range(&key("size_m"), s, 0.001, 10.0)?;
+            }
+            in_range(&key("yaw_deg"), o.yaw_deg, -180.0, 180.0)?;
+            if o.name.trim().is_empty() {
+                return bad(&key("name"), "is empty: give the obstacle a name".into());
+            }
+        }
         self.teach.validate()?;
         // The cues are told apart by their triangle's sides (detection labels them so, and the
         // paper's PF construction needs it): a near-isosceles design would flip with noise.
@@ -376,6 +424,8 @@ impl CellDesign {
             })
             .collect::<Result<Vec<_>>>()?;
         let f = &self.fixture;
+        let glue = crate::cad::GluePath::load(&self.resolve(&self.part.glue_path))?;
+        let mesh = crate::cad::PartMesh::load(&self.resolve(&self.part.mesh), glue.unit)?;
         Ok(CellSetup {
             cameras,
             cues_pf_m: f.cues_pf_m.map(Vector3::from),
@@ -385,9 +435,50 @@ impl CellDesign {
             tip_frame: "tool_tip".into(),
             floor_z_bf_m: self.table.top_centre_m[2],
             nominal_bf_from_pf: f.nominal_bf_from_pf(),
-            part_bounds_pf_m: Some(self.part_bounds_pf_m()?),
+            part_bounds_pf_m: Some(mesh.bounds_pf()),
+            part_triangles_pf_m: mesh.triangles_pf(),
+            boxes: self.setup_boxes(),
             clear_joints: self.robot.home_joints_deg.map(f64::to_radians),
         })
+    }
+}
+
+impl CellDesign {
+    /// The boxes of the engine's collision model: the table (BF), the fixture plate (PF) and
+    /// the design's obstacles (BF).
+    pub fn setup_boxes(&self) -> Vec<SetupBox> {
+        let t = &self.table;
+        let f = &self.fixture;
+        let half = |s: &[f64; 3]| vec3(s) / 2.0;
+        let mut out = vec![
+            SetupBox {
+                name: "table".into(),
+                half_size_m: half(&t.size_m),
+                pose: Isometry3::translation(
+                    t.top_centre_m[0],
+                    t.top_centre_m[1],
+                    t.top_centre_m[2] - t.size_m[2] / 2.0,
+                ),
+                on_fixture: false,
+            },
+            SetupBox {
+                name: "fixture plate".into(),
+                half_size_m: half(&f.plate_size_m),
+                pose: Isometry3::translation(
+                    f.plate_centre_pf_m[0],
+                    f.plate_centre_pf_m[1],
+                    f.plate_centre_pf_m[2],
+                ),
+                on_fixture: true,
+            },
+        ];
+        out.extend(self.obstacles.iter().map(|o| SetupBox {
+            name: o.name.clone(),
+            half_size_m: half(&o.size_m),
+            pose: o.bf_from_box(),
+            on_fixture: false,
+        }));
+        out
     }
 }
 

@@ -90,6 +90,23 @@ pub enum Error {
         /// The touching link's origin (BF, m).
         near_bf_m: [f64; 3],
     },
+    /// A commanded move whose swept path would bring the arm or its tool closer to an
+    /// obstacle than its required clearance: refused before anything was sent.
+    #[error("move not clear: {what}: `{link}` would come within {distance_mm:.1} mm of the {obstacle} (it must keep {required_mm:.1} mm) at joints {joints_deg:.2?}°")]
+    MoveNotClear {
+        /// The move ("preplan pose 12", "approach to target bead03").
+        what: String,
+        /// The arm's link (URDF name).
+        link: String,
+        /// The obstacle.
+        obstacle: String,
+        /// Their distance there (mm; 0 when overlapping).
+        distance_mm: f64,
+        /// The clearance required between them (mm).
+        required_mm: f64,
+        /// The joints where it happens (deg; boxed to keep the error small).
+        joints_deg: Box<[f64; 6]>,
+    },
     /// A move that could not be completed (e.g. a servo that did not settle).
     #[error("move failed: {0}")]
     MoveFailed(String),

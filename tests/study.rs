@@ -363,10 +363,13 @@ fn a_small_study_shows_the_gain_over_the_baseline_and_the_ablation() {
 // against points outside the fit (0.106 px, missed in 2.5 % of bursts: every trial's draws
 // changed with it). Before: 1.541, 2.383, 2.382, 3.946 (covered cue 0.121 px, missed in
 // 10 %); 200 trials moved less (p95 1.71 → 1.84 mm, baseline 2.61 → 2.70: docs/results.md).
-const P95_MM: f64 = 1.822;
-const BASELINE_P95_MM: f64 = 2.097;
-const NO_REFIT_P95_MM: f64 = 2.097;
-const SPREAD_MM: f64 = 4.330;
+// Then 1.822, 2.097, 2.097, 4.330, until the design's table moved 3 cm away from the arm's
+// base (the fixture settles on it in rapier, so every placement moved by float rounding) and
+// the engine's moves were checked for clearance (docs/findings.md, 2026-12-18).
+const P95_MM: f64 = 1.984;
+const BASELINE_P95_MM: f64 = 2.133;
+const NO_REFIT_P95_MM: f64 = 2.133;
+const SPREAD_MM: f64 = 3.954;
 
 /// Bad study input, each a reproduction from the hostile-input review: a clear error naming
 /// what is wrong, and nothing left behind.

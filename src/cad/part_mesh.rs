@@ -252,6 +252,14 @@ impl PartMesh {
         &self.path
     }
 
+    /// Every (non-degenerate) triangle's corners (PF, m).
+    pub fn triangles_pf(&self) -> Vec<[[f64; 3]; 3]> {
+        self.triangles
+            .iter()
+            .map(|t| t.map(|i| self.vertices[i as usize].coords.into()))
+            .collect()
+    }
+
     /// Number of (non-degenerate) triangles.
     pub fn triangle_count(&self) -> usize {
         self.triangles.len()

@@ -111,6 +111,18 @@ pub fn print_report(r: &RehearsalReport) {
             near.join(", ")
         );
     }
+    let mc = &r.motion;
+    println!(
+        "motion: {} moves checked clear of the cell before they were sent, {} routed around an obstacle; closest: {}; collisions in the twin: {}",
+        mc.moves_checked,
+        mc.moves_rerouted,
+        match (&mc.least_pair, mc.least_clearance_mm, mc.least_required_mm) {
+            (Some((link, obstacle)), Some(d), Some(req)) =>
+                format!("`{link}` {d:.1} mm from the {obstacle} (keeps {req:.1} mm)"),
+            _ => "nothing near".into(),
+        },
+        r.collisions
+    );
     if let Some(m) = &r.reteach {
         println!(
         "nothing moved: cue shift {:.2} px, re-teach {}; fixture moved by ({:.0}, {:.0}) mm and {:.1}°: cue shift {:.1} px, re-teach {}, p95 {:.3} mm, max {:.3} mm",

@@ -224,6 +224,25 @@ pub struct CellSetup {
     /// The part's bounding box in PF, (min, max) corners (m), from its CAD: the preplan keeps
     /// the tool out of it. None: no part to avoid.
     pub part_bounds_pf_m: Option<[[f64; 3]; 2]>,
+    /// The part's triangles in PF (m), from its CAD: what the tool must not touch on the
+    /// approach and the path. Empty: no part.
+    pub part_triangles_pf_m: Vec<[[f64; 3]; 3]>,
+    /// The cell's fixed boxes the arm keeps clear of: the table, the fixture plate, the
+    /// design's obstacles.
+    pub boxes: Vec<SetupBox>,
+}
+
+/// A box of the cell's nominal collision model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SetupBox {
+    /// Its name, for errors ("table", "fixture plate", "camera post").
+    pub name: String,
+    /// Its half-extents along its own axes (m).
+    pub half_size_m: Vector3<f64>,
+    /// Its centre's pose: in PF when `on_fixture`, else in BF (m).
+    pub pose: Isometry3<f64>,
+    /// Whether it rides on the fixture (placed by the fixture's estimate).
+    pub on_fixture: bool,
 }
 
 /// A world the engine can drive. Poses are in BF (m), joints in rad, speeds in m/s or a

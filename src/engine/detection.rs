@@ -60,7 +60,7 @@ impl Engine {
             &labelled,
             self.config.level_fixture,
         )?;
-        self.fixture = Some(f.clone());
+        self.set_fixture(f.clone());
         Ok(f)
     }
 
@@ -71,9 +71,16 @@ impl Engine {
         // A controller reports joints to its own resolution (the serial protocol's 1e-5°):
         // within 1 µrad the arm is there.
         if (0..6).any(|k| (q[k] - clear[k]).abs() > CLEAR_JOINTS_TOLERANCE_RAD) {
-            cell.move_joints(&clear, self.config.joint_speed_fraction)?;
+            self.move_joints_checked(cell, &clear, "the move to the clear view")?;
         }
         Ok(())
+    }
+
+    /// Adopts `f` as the fixture estimate; the collision model places the plate and the
+    /// part there.
+    pub(super) fn set_fixture(&mut self, f: FixtureEstimate) {
+        self.clearance.place_fixture(&f.bf_from_pf, false);
+        self.fixture = Some(f);
     }
 
     pub(super) fn fixture_or_err(&self) -> Result<&FixtureEstimate> {

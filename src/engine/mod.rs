@@ -10,6 +10,8 @@
 
 mod aim;
 mod cell;
+mod checked_moves;
+mod clearance;
 mod config;
 mod detection;
 mod fixture_estimate;
@@ -29,7 +31,13 @@ use nalgebra::{Isometry3, Vector2, Vector3};
 
 pub use cell::{
     confident_detections, cues_in_burst, leds_in_burst, mean_of_tracks, CameraSetup, Cell,
-    CellSetup, PathMove, CUE_CONFIDENCE_SHARE, TRACK_OUTLIER_FLOOR_PX, TRACK_OUTLIER_SPREADS,
+    CellSetup, PathMove, SetupBox, CUE_CONFIDENCE_SHARE, TRACK_OUTLIER_FLOOR_PX,
+    TRACK_OUTLIER_SPREADS,
+};
+pub use checked_moves::{MotionChecks, VIA_LIFTS_M};
+pub use clearance::{
+    CellClearance, Clearance, MOVE_CLEARANCE_M, PROCESS_CLEARANCE_M, ROUGH_FIXTURE_GROWTH_M,
+    SWEEP_TOLERANCE_M,
 };
 pub use config::{LocalModel, TeachConfig};
 pub use fixture_estimate::{estimate_fixture, level_fit, match_cues, rigid_fit, FixtureEstimate};
@@ -84,6 +92,9 @@ pub struct Engine {
     /// The LED gate (px): [`NOMINAL_GATE_PX`] until the models are fitted.
     led_gate_px: f64,
     vision: VisionCounts,
+    /// The cell's collision model every commanded move is checked against.
+    clearance: CellClearance,
+    motion: MotionChecks,
     notes: Vec<String>,
     progress: Progress,
 }
@@ -119,6 +130,7 @@ impl Engine {
             .iter()
             .map(|c| Cahvor::from(c.nominal.to_cahv()))
             .collect();
+        let clearance = CellClearance::new(&setup, cell.arm())?;
         Ok(Engine {
             config,
             setup,
@@ -129,6 +141,8 @@ impl Engine {
             local_shift_bf: Vector3::zeros(),
             led_gate_px: NOMINAL_GATE_PX,
             vision: VisionCounts::default(),
+            clearance,
+            motion: MotionChecks::default(),
             notes: Vec::new(),
             progress: Box::new(|_| {}),
         })

@@ -27,6 +27,10 @@ const CUE_VISIT_CLEARANCE_M: f64 = 0.012;
 pub struct PreplanReport {
     /// Poses planned (reachable, LED predicted in every image).
     pub poses_planned: usize,
+    /// Grid poses left out because the arm there, or on every move to there that was
+    /// tried, would not keep its clearance from the cell (its obstacles, the fixture and the
+    /// part as roughly located).
+    pub poses_not_clear: usize,
     /// Poses at which every camera saw the LED.
     pub samples_seen: usize,
     /// Per camera: RMS residual of the equally weighted CAHVOR fit (px).
@@ -75,7 +79,9 @@ impl Engine {
             sum += ray.origin + t * ray.direction;
         }
         let centre = sum / self.models.len() as f64;
-        let plan = self.plan_preplan(cell, &centre)?;
+        let rough = self.rough_bf_from_pf(&centre);
+        self.clearance.place_fixture(&rough, true);
+        let (plan, mut not_clear) = self.plan_preplan(cell, &centre)?;
         self.say(&format!(
             "preplan: {} LED poses planned around ({:.3}, {:.3}, {:.3}) m",
             plan.len(),
@@ -85,7 +91,18 @@ impl Engine {
         ));
         let mut seen = 0;
         for (k, q) in plan.iter().enumerate() {
-            cell.move_joints(q, self.config.joint_speed_fraction)?;
+            // A pose no clear move reaches is left out (nothing was sent): the others sample
+            // the volume.
+            match self.move_joints_checked(cell, q, &format!("preplan pose {}", k + 1)) {
+                Err(e @ Error::MoveNotClear { .. }) => {
+                    not_clear += 1;
+                    let note = format!("preplan: pose {} left out: {e}", k + 1);
+                    self.say(&note);
+                    self.notes.push(note);
+                    continue;
+                }
+                other => other?,
+            }
             let led = cell
                 .reported_pose(&self.setup.led_frame)?
                 .translation
@@ -160,6 +177,7 @@ impl Engine {
         self.fitted_gate(rms.iter().copied().fold(0.0, f64::max));
         Ok(PreplanReport {
             poses_planned: plan.len(),
+            poses_not_clear: not_clear,
             samples_seen: seen,
             rms_px: rms,
         })
@@ -171,17 +189,18 @@ impl Engine {
     /// plane, the arm stays in the configuration of `clear_joints`, the tool stays out of the part's box (placed by the fixture's nominal
     /// orientation at the rough centroid, grown by [`KEEP_OUT_MARGIN_M`]) and the LED is
     /// predicted inside every image; ordered as a serpentine.
-    fn plan_preplan(&self, cell: &mut dyn Cell, centre_bf: &Vector3<f64>) -> Result<Vec<Joints>> {
+    fn plan_preplan(
+        &self,
+        cell: &mut dyn Cell,
+        centre_bf: &Vector3<f64>,
+    ) -> Result<(Vec<Joints>, usize)> {
         let [nx, ny, nz] = self.config.preplan_grid;
         let [sx, sy, sz] = self.config.preplan_size_m;
         let r0 = self.preplan_rotation(centre_bf);
         let led_above_tip = (r0 * self.tip_from_led.translation.vector).z;
         let z0 = centre_bf.z + self.config.preplan_clearance_m + led_above_tip.max(0.0);
-        let rot = self.setup.nominal_bf_from_pf.rotation;
         let cues = &self.setup.cues_pf_m;
-        let centroid_pf = (cues[0] + cues[1] + cues[2]) / 3.0;
-        let rough_bf_from_pf =
-            Isometry3::from_parts(Translation3::from(centre_bf - rot * centroid_pf), rot);
+        let rough_bf_from_pf = self.rough_bf_from_pf(centre_bf);
         let keep_out = self.setup.part_bounds_pf_m.map(|[lo, hi]| {
             let m = KEEP_OUT_MARGIN_M;
             (
@@ -205,6 +224,7 @@ impl Engine {
         // wrist's choice at an equidistant pair and lost two poses).
         let mut q = self.setup.clear_joints;
         let mut out = Vec::new();
+        let mut not_clear = 0;
         let lin = |i: usize, n: usize, s: f64| s * (i as f64 / (n - 1) as f64 - 0.5);
         for k in 0..nz {
             for jj in 0..ny {
@@ -231,7 +251,11 @@ impl Engine {
                         .and_then(|s| in_configuration(cell.arm(), &s, &self.setup.clear_joints))
                     {
                         q = sol;
-                        out.push(q);
+                        if self.is_clear(cell.arm(), &q) {
+                            out.push(q);
+                        } else {
+                            not_clear += 1;
+                        }
                     }
                 }
             }
@@ -270,7 +294,11 @@ impl Engine {
                         .and_then(|s| in_configuration(cell.arm(), &s, &self.setup.clear_joints));
                     if let Some(sol) = found {
                         q = sol;
-                        out.push(q);
+                        if self.is_clear(cell.arm(), &q) {
+                            out.push(q);
+                        } else {
+                            not_clear += 1;
+                        }
                     }
                 }
             }
@@ -282,6 +310,15 @@ impl Engine {
                 got: out.len(),
             });
         }
-        Ok(out)
+        Ok((out, not_clear))
+    }
+
+    /// The fixture placed by its nominal orientation with its cues' centroid at `centre_bf`
+    /// (the preplan's rough sight of it): good to a few centimetres and degrees.
+    fn rough_bf_from_pf(&self, centre_bf: &Vector3<f64>) -> Isometry3<f64> {
+        let rot = self.setup.nominal_bf_from_pf.rotation;
+        let cues = &self.setup.cues_pf_m;
+        let centroid_pf = (cues[0] + cues[1] + cues[2]) / 3.0;
+        Isometry3::from_parts(Translation3::from(centre_bf - rot * centroid_pf), rot)
     }
 }

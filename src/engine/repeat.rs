@@ -42,7 +42,7 @@ impl Engine {
         }
         self.models = program.models();
         self.samples = program.samples.clone();
-        self.fixture = Some(program.fixture.clone());
+        self.set_fixture(program.fixture.clone());
         Ok(())
     }
 
@@ -189,7 +189,7 @@ impl Engine {
         let q_above = cell
             .arm()
             .inverse_nearest(&above, &program.tip_frame, &first.joints_rad)?;
-        cell.move_joints(&q_above, self.config.joint_speed_fraction)?;
+        self.move_joints_checked(cell, &q_above, "the move above the path's first pose")?;
         let (mut path, names) = path_moves(program, circular_moves);
         let last = *path.last().expect("non-empty").end();
         path.push(PathMove::Linear {
@@ -212,6 +212,9 @@ impl Engine {
                 target: name.to_string(),
                 reason: format!("the move to it cannot be run: {e}"),
             })?;
+            let mut swept = vec![q];
+            swept.extend(&samples);
+            self.check_path(cell.arm(), &swept, &format!("the path's move to {name}"))?;
             q = *samples.last().expect("at least one sample");
         }
         let arcs = path

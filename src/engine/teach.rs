@@ -120,13 +120,23 @@ impl Engine {
                     continue;
                 }
             };
-            if let Err(e) = linear_path(
+            let approach = match linear_path(
                 arm,
                 &q_start,
                 &goal,
                 &self.setup.tip_frame,
                 &LinearPathOptions::default(),
             ) {
+                Ok(samples) => samples,
+                Err(e) => {
+                    last = format!("spin {k:+.0}°: {e}");
+                    continue;
+                }
+            };
+            // The approach's swept path, from its start to the target, must be clear.
+            let mut swept = vec![q_start];
+            swept.extend(approach);
+            if let Err(e) = self.clearance.along(arm, &swept, "the approach") {
                 last = format!("spin {k:+.0}°: {e}");
                 continue;
             }
@@ -187,7 +197,7 @@ impl Engine {
             return;
         };
         match estimate_fixture(&self.models, &self.setup, &cues, self.config.level_fixture) {
-            Ok(f) => self.fixture = Some(f),
+            Ok(f) => self.set_fixture(f),
             Err(e) => {
                 let note = format!("target {target_id}: fixture re-estimate failed ({e}); kept");
                 self.notes.push(note);
@@ -222,7 +232,11 @@ impl Engine {
             let focus = self.led_from_tip(&(self.fixture_or_err()?.bf_from_pf * pf_from_tool));
             self.update_local_shift(&focus);
         }
-        cell.move_joints(&q_start, self.config.joint_speed_fraction)?;
+        self.move_joints_checked(
+            cell,
+            &q_start,
+            &format!("the move to target {}'s approach start", target.id),
+        )?;
         let tip = self.setup.tip_frame.clone();
         let led = self.setup.led_frame.clone();
         let mut x_r = cell.reported_pose(&tip)?.translation.vector;
@@ -269,7 +283,16 @@ impl Engine {
             };
             let x_m = x_r + alpha * (x_t - x_r);
             let pose = Isometry3::from_parts(Translation3::from(x_m), goal.rotation);
-            cell.move_linear(&pose, &tip, self.config.approach_speed_m_s)?;
+            // A step that is not clear is not sent: the target is given up and the arm
+            // backs out; any other error ends the teach at once.
+            match self.move_linear_checked(
+                cell,
+                &pose,
+                &format!("target {}: approach step {}", target.id, steps + 1),
+            ) {
+                Err(e @ Error::MoveNotClear { .. }) => break Err(e),
+                other => other?,
+            }
             steps += 1;
             x_r = cell.reported_pose(&tip)?.translation.vector;
             let led_bf = cell.reported_pose(&led)?.translation.vector;
@@ -297,7 +320,11 @@ impl Engine {
         let reached = cell.reported_pose(&tip)?;
         // Back out along the tool axis, clear of the part, whatever happened.
         let back = reached * Translation3::new(0.0, 0.0, -self.config.approach_standoff_m);
-        cell.move_linear(&back, &tip, self.config.approach_speed_m_s)?;
+        self.move_linear_checked(
+            cell,
+            &back,
+            &format!("the back-off from target {}", target.id),
+        )?;
         let d = result?;
         Ok(TaughtTarget {
             id: target.id.clone(),
@@ -341,7 +368,8 @@ impl Engine {
                 Err(
                     e @ (Error::TargetFailed { .. }
                     | Error::Unreachable(_)
-                    | Error::OutOfLimits { .. }),
+                    | Error::OutOfLimits { .. }
+                    | Error::MoveNotClear { .. }),
                 ) => {
                     self.say(&format!("teach: target {} skipped: {e}", t.id));
                     skipped.push(SkippedTarget {

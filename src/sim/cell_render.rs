@@ -42,6 +42,9 @@ pub fn nominal_bf_from_pf(f: &super::scene::FixtureSpec) -> Isometry3<f64> {
 /// engine does not know (a real label's thickness; 0.1 mm moves their image by ~0.05 px).
 pub const CUE_THICKNESS_M: f64 = 0.0001;
 
+/// The colour of the design's obstacles in the twin (linear RGB): grey aluminium profile.
+const OBSTACLE_RGB: [f64; 3] = [0.30, 0.30, 0.32];
+
 /// The true state of the cell at one instant (BF, m). Ground truth.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct CellTruth {
@@ -293,6 +296,18 @@ impl CellRenderer {
             emissive: false,
             gloss: Gloss::of_glossy(&s.part.rgb, s.part.metallic, s.part.roughness),
         });
+        // The design's solid obstacles (a camera post, a clamp); keep-out zones are not drawn.
+        for o in s.obstacles.iter().filter(|o| o.visible) {
+            out.push(Drawable {
+                shape: Shape::Box {
+                    size: v3(&o.size_m),
+                },
+                bf_from_shape: o.bf_from_box(),
+                rgb: OBSTACLE_RGB,
+                emissive: false,
+                gloss: None,
+            });
+        }
         // Cues: thin discs on the plate, their axis along PF's y (the plate normal).
         let disc_rot =
             UnitQuaternion::from_axis_angle(&Vector3::x_axis(), -std::f64::consts::FRAC_PI_2);

@@ -220,7 +220,8 @@ impl PartSurface {
 }
 
 /// What the arm may run into in the cell (BF): the table, the fixture plate and the part at
-/// the fixture's TRUE pose `bf_from_pf`. (The cues are printed on the plate.)
+/// the fixture's TRUE pose `bf_from_pf`, and the scene's `[[obstacles]]` (keep-out zones
+/// too: a touch of one is counted as a collision). (The cues are printed on the plate.)
 pub fn cell_obstacles(
     scene: &Scene,
     part: &PartSurface,
@@ -231,7 +232,15 @@ pub fn cell_obstacles(
     let half = |s: &[f64; 3]| [s[0] / 2.0, s[1] / 2.0, s[2] / 2.0];
     let [tx, ty, tz] = half(&t.size_m);
     let [px, py, pz] = half(&f.plate_size_m);
-    vec![
+    let designed = scene.obstacles.iter().map(|o| {
+        let [ox, oy, oz] = half(&o.size_m);
+        Obstacle {
+            name: o.name.clone(),
+            shape: SharedShape::cuboid(ox as f32, oy as f32, oz as f32),
+            bf_from_obstacle: o.bf_from_box(),
+        }
+    });
+    let mut out = vec![
         Obstacle {
             name: "table".into(),
             shape: SharedShape::cuboid(tx as f32, ty as f32, tz as f32),
@@ -256,5 +265,7 @@ pub fn cell_obstacles(
             shape: part.shape(),
             bf_from_obstacle: *bf_from_pf,
         },
-    ]
+    ];
+    out.extend(designed);
+    out
 }

@@ -5,7 +5,10 @@
 //! A scene names its design file (`design = "glue_cell_design.toml"`) and adds the twin's keys
 //! beside it: the two are merged table by table (the `[[cameras]]` entry by entry, in order),
 //! and a key given in both is an error — the design is the one place for what the user
-//! measured. A scene may also hold everything itself (no `design` key).
+//! measured. A scene may also hold everything itself (no `design` key), or build on another
+//! scene: `extends = "glue_cell.toml"` takes that scene whole (its design too) and lays this
+//! file's keys over it, tables key by key, any other value (an array of tables too)
+//! replaced.
 //!
 //! Units are in the key names (`_m`, `_deg`, `_px`, `_dn` = grey levels of the 8-bit sensor).
 //! Paths are relative to the file that gives them. Every table rejects unknown keys, and
@@ -22,10 +25,11 @@ use super::cue_cover::CueCoverSpec;
 use super::optics::OpticsSpec;
 use super::passer_by::PasserBySpec;
 use super::scene_document::{
-    apply_overrides, merged_with_design, scene_digest, with_teach_defaults,
+    apply_overrides, resolved_document, scene_digest, with_teach_defaults,
 };
 use crate::camera::Cahvor;
 pub use crate::design::CameraPose;
+pub use crate::design::DesignObstacle;
 use crate::design::{
     bad, finite, in_range, CellDesign, DesignCamera, DesignFixture, DesignPart, DesignRobot,
     DesignTable,
@@ -53,6 +57,10 @@ pub struct Scene {
     pub fixture: FixtureSpec,
     /// The part on the fixture.
     pub part: PartSpec,
+    /// Fixed boxes in the arm's reach (`[[obstacles]]`, as designed: see
+    /// [`DesignObstacle`]); the twin draws the visible ones and counts every touch.
+    #[serde(default)]
+    pub obstacles: Vec<DesignObstacle>,
     /// The blinking LED.
     pub led: LedSpec,
     /// The image sensor's noise.
@@ -386,21 +394,14 @@ impl Scene {
     pub fn load_with(path: &Path, overrides: &[(String, f64)]) -> Result<Self> {
         let text = read_text(path)?;
         let mut doc: toml::Value = parse_toml(&text, path)?;
-        if overrides.is_empty() && doc.get("design").is_none() {
+        if overrides.is_empty() && doc.get("design").is_none() && doc.get("extends").is_none() {
             // Parsed straight from the text, so an error names its line.
             let mut s: Scene = parse_toml(&text, path)?;
             s.path = path.to_path_buf();
             s.validate()?;
             return Ok(s);
         }
-        if let Some(design) = doc.get("design") {
-            let rel = PathBuf::from(design.as_str().ok_or_else(|| Error::Parse {
-                path: path.to_path_buf(),
-                line: 0,
-                message: "`design` must be a path (a string)".into(),
-            })?);
-            doc = merged_with_design(path, &rel, doc)?;
-        }
+        doc = resolved_document(path, doc, 0)?;
         if !overrides.is_empty() {
             with_teach_defaults(&mut doc)?;
         }
@@ -511,6 +512,7 @@ impl Scene {
                 metallic: 0.0,
                 roughness: matte(),
             },
+            obstacles: d.obstacles.clone(),
             led: LedSpec {
                 radius_m: 0.003,
                 period_frames: 3.0,
@@ -602,6 +604,7 @@ impl Scene {
                 mesh: self.part.mesh.clone(),
                 glue_path: self.part.glue_path.clone(),
             },
+            obstacles: self.obstacles.clone(),
             teach: self.teach.clone(),
             targets: self.targets.clone(),
             path: self.path.clone(),

@@ -2,7 +2,7 @@
 //! design it names (tables key by key, `[[cameras]]` entry by entry, a value given twice an
 //! error), and with the numbers a study sweeps replaced by their dotted keys.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use crate::design::CellDesign;
 use crate::engine::TeachConfig;
@@ -30,6 +30,96 @@ pub(super) fn merged_with_design(
     }
     merge_into(&mut doc, scene, "", &design_path, scene_path)?;
     Ok(doc)
+}
+
+/// The keys of a scene document that hold paths, relative to the file that gives them.
+const PATH_KEYS: [&[&str]; 5] = [
+    &["design"],
+    &["robot", "urdf"],
+    &["robot", "errors"],
+    &["part", "mesh"],
+    &["part", "glue_path"],
+];
+
+/// How many scenes deep `extends` may go (a loop is refused there).
+const MAX_EXTENDS_DEPTH: usize = 8;
+
+/// The scene document `doc` (read from `path`) with what it builds on: the scene it
+/// `extends` (its keys given here replace that scene's, tables key by key; its paths are
+/// rewritten relative to this file), or the design it names ([`merged_with_design`]).
+pub(super) fn resolved_document(
+    path: &Path,
+    doc: toml::Value,
+    depth: usize,
+) -> Result<toml::Value> {
+    let err = |message: String| Error::Parse {
+        path: path.to_path_buf(),
+        line: 0,
+        message,
+    };
+    if let Some(ext) = doc.get("extends") {
+        if doc.get("design").is_some() {
+            return Err(err(
+                "a scene that `extends` another takes its design from it: give `extends` or `design`, not both".into(),
+            ));
+        }
+        let rel = PathBuf::from(
+            ext.as_str()
+                .ok_or_else(|| err("`extends` must be a path (a string)".into()))?,
+        );
+        if depth >= MAX_EXTENDS_DEPTH {
+            return Err(err(format!(
+                "`extends` goes more than {MAX_EXTENDS_DEPTH} scenes deep (a loop?)"
+            )));
+        }
+        let base_path = path.parent().unwrap_or(Path::new(".")).join(&rel);
+        let text = read_text(&base_path)?;
+        let base_doc: toml::Value = parse_toml(&text, &base_path)?;
+        let mut base = resolved_document(&base_path, base_doc, depth + 1)?;
+        let prefix = rel.parent().unwrap_or(Path::new(""));
+        for key in PATH_KEYS {
+            let mut at = Some(&mut base);
+            for k in key {
+                at = at.and_then(|v| v.get_mut(*k));
+            }
+            if let Some(toml::Value::String(p)) = at {
+                *p = prefix.join(&*p).to_string_lossy().into_owned();
+            }
+        }
+        let mut over = doc;
+        if let Some(t) = over.as_table_mut() {
+            t.remove("extends");
+        }
+        overlay(&mut base, over);
+        return Ok(base);
+    }
+    if let Some(design) = doc.get("design") {
+        let rel = PathBuf::from(
+            design
+                .as_str()
+                .ok_or_else(|| err("`design` must be a path (a string)".into()))?,
+        );
+        return merged_with_design(path, &rel, doc);
+    }
+    Ok(doc)
+}
+
+/// Lays `over` on `base`: tables key by key, any other value (arrays of tables too)
+/// replaced whole.
+fn overlay(base: &mut toml::Value, over: toml::Value) {
+    match (base, over) {
+        (toml::Value::Table(b), toml::Value::Table(o)) => {
+            for (k, v) in o {
+                match b.get_mut(&k) {
+                    Some(existing) => overlay(existing, v),
+                    None => {
+                        b.insert(k, v);
+                    }
+                }
+            }
+        }
+        (b, o) => *b = o,
+    }
 }
 
 /// Merges `over` into `base` (see [`merged_with_design`]); `at` is the dotted key so far.
@@ -175,11 +265,8 @@ pub(super) fn with_teach_defaults(doc: &mut toml::Value) -> Result<()> {
 /// edits apart, not resist them.
 pub(super) fn scene_digest(path: &Path) -> Result<String> {
     let text = read_text(path)?;
-    let mut doc: toml::Value = parse_toml(&text, path)?;
-    if let Some(design) = doc.get("design").and_then(toml::Value::as_str) {
-        let rel = std::path::PathBuf::from(design);
-        doc = merged_with_design(path, &rel, doc)?;
-    }
+    let doc: toml::Value = parse_toml(&text, path)?;
+    let mut doc = resolved_document(path, doc, 0)?;
     if let Some(t) = doc.as_table_mut() {
         // Where the design is does not matter, only what it says (merged in above).
         t.remove("design");

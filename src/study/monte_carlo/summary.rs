@@ -36,6 +36,10 @@ pub struct StudySummary {
     pub no_refit_p95_error_mm: Option<f64>,
     /// What the cameras saw over every trial, summed (bursts, misses, LED candidates refused).
     pub vision: crate::engine::VisionCounts,
+    /// GROUND TRUTH: touches of the arm or tool with the cell over every trial (0 expected).
+    pub collisions: usize,
+    /// The least slack of any commanded move over every trial (mm; None: not recorded).
+    pub least_slack_mm: Option<f64>,
     /// Per target: id, trials, p50, p95, max error, baseline p95, spread (mm).
     pub per_target: Vec<TargetSummary>,
 }
@@ -132,6 +136,11 @@ pub fn summarise(records: &[TrialRecord], wall_s: f64) -> StudySummary {
                 v.add(&r.vision);
                 v
             }),
+        collisions: records.iter().map(|r| r.collisions).sum(),
+        least_slack_mm: records
+            .iter()
+            .filter_map(|r| r.least_slack_mm)
+            .reduce(f64::min),
         per_target,
     }
 }

@@ -97,6 +97,14 @@ pub struct TrialRecord {
     /// records of studies run before it was kept: zero.
     #[serde(default)]
     pub vision: crate::engine::VisionCounts,
+    /// GROUND TRUTH: touches of the twin's arm or tool with the cell (0 expected; absent in
+    /// older records: 0).
+    #[serde(default)]
+    pub collisions: usize,
+    /// The least slack of any move the engine commanded: its closest pair's clearance less
+    /// the clearance required (mm; None in older records).
+    #[serde(default)]
+    pub least_slack_mm: Option<f64>,
 }
 
 /// Runs one trial (`vary`: a scene value to replace).
@@ -154,6 +162,8 @@ pub fn run_trial(
         wall_s: started.elapsed().as_secs_f64(),
         teach_cell_s: r.summary.teach_cell_s,
         vision: r.vision,
+        collisions: r.collisions,
+        least_slack_mm: r.motion.least_slack_mm,
     })
 }
 

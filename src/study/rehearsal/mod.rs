@@ -181,6 +181,8 @@ fn rehearse_into(options: &RehearsalOptions, progress: Progress) -> Result<Rehea
         arcs,
         notes: engine.notes().to_vec(),
         vision: *engine.vision(),
+        collisions: cell.twin().collisions(),
+        motion: engine.motion_checks().clone(),
         #[cfg(unix)]
         link: None,
     };

@@ -166,6 +166,13 @@ pub struct RehearsalReport {
     /// What the engine's cameras saw over the whole rehearsal (teach, repeats, re-teach):
     /// bursts, misses, LED candidates refused (mirror images).
     pub vision: crate::engine::VisionCounts,
+    /// GROUND TRUTH: how many times the twin's arm or tool touched the cell (its table,
+    /// fixture, part and obstacles) over the whole rehearsal; each touch stops the arm, so a
+    /// finished rehearsal has 0.
+    pub collisions: usize,
+    /// What the engine's checks of its commanded moves found: moves checked, moves routed
+    /// around an obstacle, the least clearance.
+    pub motion: crate::engine::MotionChecks,
     /// What crossed the serial link (None in-process).
     #[cfg(unix)]
     pub link: Option<LinkReport>,

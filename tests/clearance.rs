@@ -1,0 +1,194 @@
+//! The engine's collision model and swept-path checks (src/engine/clearance.rs,
+//! src/engine/checked_moves.rs), against physical truth in the twin: the twin's arm (rapier
+//! multibody on the TRUE kinematics, its own contact watch) touches what the engine's check
+//! refuses, and the obstacle cell is taught without a touch.
+
+use std::path::Path;
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use rapier3d::parry::math::Isometry;
+use rapier3d::parry::shape::Cuboid;
+use teachless::engine::{CellClearance, Engine, MOVE_CLEARANCE_M};
+use teachless::robot::shape_distance;
+use teachless::sim::{Scene, SensorMode, TwinWorld};
+use teachless::study::{rehearse, RehearsalOptions};
+use teachless::Error;
+
+fn obstacle_twin(seed: u64) -> TwinWorld {
+    let scene = Scene::load(Path::new("scenes/obstacle_cell.toml")).unwrap();
+    TwinWorld::new(scene, seed, SensorMode::Analytic).unwrap()
+}
+
+/// The tool pointing straight down with its tip at `(x, y, z)` (BF, m).
+fn tip_down(x: f64, y: f64, z: f64) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::new(x, y, z),
+        UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::PI),
+    )
+}
+
+#[test]
+fn two_boxes_with_parallel_faces_are_as_far_apart_as_their_faces() {
+    // Reference: two axis-aligned boxes whose faces are parallel, 0.4 mm apart along x and
+    // overlapping in y and z: their distance is the gap between the faces, by inspection.
+    // parry 0.25's own cuboid–cuboid distance gave 30 mm for the led box 0.4 mm from the
+    // keep-out zone (dimforge/parry#431); `shape_distance` uses the general convex query.
+    let a = Cuboid::new(Vector3::new(0.025, 0.02, 0.02));
+    let b = Cuboid::new(Vector3::new(0.06, 0.06, 0.07));
+    for (dy, dz) in [(0.0, 0.0), (0.03, -0.05), (-0.07, 0.08)] {
+        let pa = Isometry::translation(0.0, 0.0, 0.0);
+        let pb = Isometry::translation(0.025 + 0.0004 + 0.06, dy, dz);
+        let d = shape_distance(&pa, &a, &pb, &b);
+        assert!((d - 0.0004).abs() < 2e-6, "{dy} {dz}: {d}");
+        let d = shape_distance(&pb, &b, &pa, &a);
+        assert!((d - 0.0004).abs() < 2e-6, "{dy} {dz} (swapped): {d}");
+    }
+}
+
+#[test]
+fn a_joint_move_past_the_post_is_refused_though_both_ends_are_clear() {
+    let mut twin = obstacle_twin(2012);
+    let arm = twin.arm().clone();
+    let model = CellClearance::new(twin.setup(), &arm).unwrap();
+    // The post stands at (0.70, 0.175) m, 0.05 m square, from the table to 0.7 m. The tool
+    // on either side of it at the same height and radius: a turn of joint 1 between them
+    // sweeps the tool through it.
+    let r = (0.70f64.powi(2) + 0.175f64.powi(2)).sqrt();
+    let at = |deg: f64| {
+        let a = deg.to_radians();
+        arm.inverse_nearest(
+            &tip_down(r * a.cos(), r * a.sin(), 0.45),
+            "tool_tip",
+            &twin.setup().clear_joints,
+        )
+        .unwrap()
+    };
+    let (q_a, q_b) = (at(-2.0), at(30.0));
+    for q in [&q_a, &q_b] {
+        let c = model.at(&arm, q);
+        assert!(c.slack_m() > 0.0, "an end is not clear: {c:?}");
+    }
+    let err = model
+        .along(&arm, &[q_a, q_b], "the test's turn")
+        .unwrap_err();
+    match &err {
+        Error::MoveNotClear {
+            what,
+            obstacle,
+            link,
+            ..
+        } => {
+            assert_eq!(what, "the test's turn");
+            assert_eq!(obstacle, "camera post");
+            assert!(!link.is_empty());
+        }
+        other => panic!("{other}"),
+    }
+    // Physical truth: the twin's arm, sent the same move unchecked, runs into the post.
+    twin.move_joints(&q_a, 0.5).unwrap();
+    assert_eq!(twin.collisions(), 0);
+    let touched = twin.move_joints(&q_b, 0.5).unwrap_err();
+    assert!(
+        matches!(&touched, Error::Collision { obstacle, .. } if obstacle == "camera post"),
+        "{touched}"
+    );
+    assert_eq!(twin.collisions(), 1);
+    // Lifted over the post's top (0.7 m) the same turn is clear.
+    let lifted = |deg: f64| {
+        let a = deg.to_radians();
+        arm.inverse_nearest(&tip_down(r * a.cos(), r * a.sin(), 0.76), "tool_tip", &q_a)
+    };
+    if let (Ok(a), Ok(b)) = (lifted(-2.0), lifted(30.0)) {
+        assert!(model.along(&arm, &[a, b], "over the post").is_ok());
+    }
+}
+
+#[test]
+fn the_engine_refuses_a_move_into_the_keep_out_zone_before_sending_it() {
+    // A program whose path runs through the keep-out zone (invisible: only the design knows
+    // it): repeat must refuse it with an error naming the link and the zone, and the arm must
+    // not move.
+    let mut twin = obstacle_twin(2012);
+    let scene = twin.scene().clone();
+    let targets = scene.teach_targets().unwrap();
+    let mut engine = Engine::new(&mut twin, scene.teach.clone()).unwrap();
+    engine.preplan(&mut twin).unwrap();
+    engine.detect(&mut twin).unwrap();
+    let mut program = engine.teach(&mut twin, &targets[..2]).unwrap();
+    // The keep-out zone's centre is (0.69, -0.14, 0.40) m.
+    program.targets[1].bf_from_tool = tip_down(0.69, -0.14, 0.40);
+    let before = twin.joints();
+    let clock = twin.clock_s();
+    let err = engine.run_program(&mut twin, &program).unwrap_err();
+    let text = err.to_string();
+    assert!(
+        text.contains("move not clear") && text.contains("keep-out zone"),
+        "{text}"
+    );
+    assert!(matches!(err, Error::MoveNotClear { .. }), "{err:?}");
+    // Nothing moved after the move above the path's first pose (the check of the path's
+    // moves comes before the path is sent): the arm is where that move left it, and the
+    // twin saw no touch.
+    assert_eq!(twin.collisions(), 0);
+    let after = twin.joints();
+    let moved = (0..6).any(|k| (after[k] - before[k]).abs() > 1e-9);
+    let above = program.targets[0].bf_from_tool * Translation3::new(0.0, 0.0, -0.04);
+    let tip = twin.arm().forward(&after, "tool_tip").unwrap();
+    assert!(
+        !moved || (tip.translation.vector - above.translation.vector).norm() < 1e-3,
+        "the arm went elsewhere: {tip:?}"
+    );
+    assert!(twin.clock_s() >= clock);
+}
+
+#[test]
+fn the_obstacle_cell_is_taught_whole_without_a_touch() {
+    // Measured (analytic sensor): seed 2012 15/15 targets, 10 preplan poses left out, 2
+    // moves routed around, p95 0.48 mm; seed 3 15/15, p95 1.63 mm; no collision on seeds
+    // 2012 and 1–8, nor on the default cell.
+    for seed in [2012, 3] {
+        let mut o = RehearsalOptions::new(Path::new("scenes/obstacle_cell.toml"));
+        o.seed = Some(seed);
+        o.sensor = SensorMode::Analytic;
+        o.out = None;
+        let r = rehearse(&o, Box::new(|_: &str| {})).unwrap();
+        let s = &r.summary;
+        assert_eq!(
+            s.targets_taught, s.targets_total,
+            "seed {seed}: {:?}",
+            r.skipped
+        );
+        assert_eq!(r.collisions, 0, "seed {seed}");
+        assert!(
+            r.preplan.poses_not_clear >= 5,
+            "seed {seed}: {:?}",
+            r.preplan
+        );
+        assert!(r.motion.moves_checked > 300, "seed {seed}: {:?}", r.motion);
+        let slack = r.motion.least_slack_mm.unwrap();
+        assert!(slack >= -0.2, "seed {seed}: {:?}", r.motion);
+        if seed == 2012 {
+            assert!(r.motion.moves_rerouted >= 1, "{:?}", r.motion);
+            assert!(s.p95_error_mm < 0.75, "{}", s.p95_error_mm);
+        }
+    }
+}
+
+#[test]
+fn every_obstacle_of_the_design_is_in_the_engines_model() {
+    let twin = obstacle_twin(1);
+    let model = CellClearance::new(twin.setup(), twin.arm()).unwrap();
+    let names = model.obstacle_names();
+    for want in [
+        "table",
+        "fixture plate",
+        "part",
+        "camera post",
+        "keep-out zone",
+    ] {
+        assert!(names.contains(&want), "{names:?}");
+    }
+    // At the clear pose the arm keeps its clearance from all of them.
+    let c = model.at(twin.arm(), &twin.setup().clear_joints);
+    assert!(c.distance_m > MOVE_CLEARANCE_M, "{c:?}");
+}
