@@ -8,7 +8,7 @@ use std::path::Path;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::parry::math::Isometry;
 use rapier3d::parry::shape::Cuboid;
-use teachless::engine::{CellClearance, Engine, MOVE_CLEARANCE_M};
+use teachless::engine::{CellClearance, Engine, MOVE_CLEARANCE_M, SWEEP_TOLERANCE_M};
 use teachless::robot::shape_distance;
 use teachless::sim::{Scene, SensorMode, TwinWorld};
 use teachless::study::{rehearse, RehearsalOptions};
@@ -93,14 +93,21 @@ fn a_joint_move_past_the_post_is_refused_though_both_ends_are_clear() {
         "{touched}"
     );
     assert_eq!(twin.collisions(), 1);
-    // Lifted over the post's top (0.7 m) the same turn is clear.
-    let lifted = |deg: f64| {
+    // The same turn 0.15 m nearer the arm's axis passes inside the post, and is clear.
+    let inside = |deg: f64| {
         let a = deg.to_radians();
-        arm.inverse_nearest(&tip_down(r * a.cos(), r * a.sin(), 0.76), "tool_tip", &q_a)
+        let r_in = r - 0.15;
+        arm.inverse_nearest(
+            &tip_down(r_in * a.cos(), r_in * a.sin(), 0.45),
+            "tool_tip",
+            &q_a,
+        )
+        .unwrap()
     };
-    if let (Ok(a), Ok(b)) = (lifted(-2.0), lifted(30.0)) {
-        assert!(model.along(&arm, &[a, b], "over the post").is_ok());
-    }
+    let clear = model
+        .along(&arm, &[inside(-2.0), inside(30.0)], "inside the post")
+        .unwrap();
+    assert!(clear.slack_m() >= 0.0, "{clear:?}");
 }
 
 #[test]
@@ -117,8 +124,6 @@ fn the_engine_refuses_a_move_into_the_keep_out_zone_before_sending_it() {
     let mut program = engine.teach(&mut twin, &targets[..2]).unwrap();
     // The keep-out zone's centre is (0.69, -0.14, 0.40) m.
     program.targets[1].bf_from_tool = tip_down(0.69, -0.14, 0.40);
-    let before = twin.joints();
-    let clock = twin.clock_s();
     let err = engine.run_program(&mut twin, &program).unwrap_err();
     let text = err.to_string();
     assert!(
@@ -130,15 +135,13 @@ fn the_engine_refuses_a_move_into_the_keep_out_zone_before_sending_it() {
     // moves comes before the path is sent): the arm is where that move left it, and the
     // twin saw no touch.
     assert_eq!(twin.collisions(), 0);
-    let after = twin.joints();
-    let moved = (0..6).any(|k| (after[k] - before[k]).abs() > 1e-9);
     let above = program.targets[0].bf_from_tool * Translation3::new(0.0, 0.0, -0.04);
-    let tip = twin.arm().forward(&after, "tool_tip").unwrap();
+    let tip = twin.arm().forward(&twin.joints(), "tool_tip").unwrap();
+    let off = (tip.translation.vector - above.translation.vector).norm();
     assert!(
-        !moved || (tip.translation.vector - above.translation.vector).norm() < 1e-3,
-        "the arm went elsewhere: {tip:?}"
+        off < 1e-4,
+        "the arm is {off} m from the path's first pose's standoff"
     );
-    assert!(twin.clock_s() >= clock);
 }
 
 #[test]
@@ -165,11 +168,16 @@ fn the_obstacle_cell_is_taught_whole_without_a_touch() {
             r.preplan
         );
         assert!(r.motion.moves_checked > 300, "seed {seed}: {:?}", r.motion);
+        // What the check guarantees of every configuration it looked at.
         let slack = r.motion.least_slack_mm.unwrap();
-        assert!(slack >= -0.2, "seed {seed}: {:?}", r.motion);
+        assert!(
+            slack >= -SWEEP_TOLERANCE_M / 2.0 * 1e3,
+            "seed {seed}: {:?}",
+            r.motion
+        );
         if seed == 2012 {
             assert!(r.motion.moves_rerouted >= 1, "{:?}", r.motion);
-            assert!(s.p95_error_mm < 0.75, "{}", s.p95_error_mm);
+            assert!(s.p95_error_mm < 0.72, "{}", s.p95_error_mm);
         }
     }
 }

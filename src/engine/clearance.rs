@@ -27,10 +27,11 @@
 //! shape's centre's chord plus its radius times `Σ_j |Δq_j|` plus the path's bulge off the
 //! chord. From a configuration whose least slack (clearance less the pair's required
 //! clearance) is s, the arm may therefore move `s + SWEEP_TOLERANCE_M` before it must be
-//! looked at again (conservative advancement). The start and end keep the required
-//! clearance, the configurations looked at between them are allowed half the tolerance, and
+//! looked at again (conservative advancement). The end keeps the required clearance, the
+//! configurations looked at between start and end are allowed half the tolerance, and
 //! between those no pair comes closer than the required clearance less
-//! [`SWEEP_TOLERANCE_M`].
+//! [`SWEEP_TOLERANCE_M`]. A move may start too close (where a rougher model of the fixture
+//! put it): the pairs too close there may back out, coming no closer than they started.
 
 use nalgebra::{Isometry3, Point3, Vector3};
 use rapier3d::parry::bounding_volume::Aabb;
@@ -388,10 +389,16 @@ impl CellClearance {
             joints_deg: Box::new(q.map(f64::to_degrees)),
         };
         let mut poses_a = self.shape_poses(arm, first);
+        let mut least = self.at_poses(&poses_a, &[]);
         // A move that starts too close to something (the arm where an earlier, rougher
         // model put less in the way) may back out: those pairs may come no closer.
-        let allowed = self.too_close(&poses_a);
-        let mut least = self.at_poses(&poses_a, &allowed);
+        let allowed = if least.slack_m() < 0.0 {
+            let allowed = self.too_close(&poses_a);
+            least = self.at_poses(&poses_a, &allowed);
+            allowed
+        } else {
+            Vec::new()
+        };
         if least.slack_m() < 0.0 {
             return Err(blocked(least, first));
         }

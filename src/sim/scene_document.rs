@@ -22,12 +22,7 @@ pub(super) fn merged_with_design(
     CellDesign::load(&design_path)?;
     let text = read_text(&design_path)?;
     let mut doc: toml::Value = parse_toml(&text, &design_path)?;
-    let base = rel.parent().unwrap_or(Path::new(""));
-    for key in [["robot", "urdf"], ["part", "mesh"], ["part", "glue_path"]] {
-        if let Some(toml::Value::String(p)) = doc.get_mut(key[0]).and_then(|t| t.get_mut(key[1])) {
-            *p = base.join(&*p).to_string_lossy().into_owned();
-        }
-    }
+    rebase_paths(&mut doc, rel.parent().unwrap_or(Path::new("")));
     merge_into(&mut doc, scene, "", &design_path, scene_path)?;
     Ok(doc)
 }
@@ -40,6 +35,20 @@ const PATH_KEYS: [&[&str]; 5] = [
     &["part", "mesh"],
     &["part", "glue_path"],
 ];
+
+/// Rewrites the document's paths ([`PATH_KEYS`]) as seen from a file in the folder
+/// `prefix` is relative to.
+fn rebase_paths(doc: &mut toml::Value, prefix: &Path) {
+    for key in PATH_KEYS {
+        let mut at = Some(&mut *doc);
+        for k in key {
+            at = at.and_then(|v| v.get_mut(*k));
+        }
+        if let Some(toml::Value::String(p)) = at {
+            *p = prefix.join(&*p).to_string_lossy().into_owned();
+        }
+    }
+}
 
 /// How many scenes deep `extends` may go (a loop is refused there).
 const MAX_EXTENDS_DEPTH: usize = 8;
@@ -76,16 +85,7 @@ pub(super) fn resolved_document(
         let text = read_text(&base_path)?;
         let base_doc: toml::Value = parse_toml(&text, &base_path)?;
         let mut base = resolved_document(&base_path, base_doc, depth + 1)?;
-        let prefix = rel.parent().unwrap_or(Path::new(""));
-        for key in PATH_KEYS {
-            let mut at = Some(&mut base);
-            for k in key {
-                at = at.and_then(|v| v.get_mut(*k));
-            }
-            if let Some(toml::Value::String(p)) = at {
-                *p = prefix.join(&*p).to_string_lossy().into_owned();
-            }
-        }
+        rebase_paths(&mut base, rel.parent().unwrap_or(Path::new("")));
         let mut over = doc;
         if let Some(t) = over.as_table_mut() {
             t.remove("extends");
@@ -274,17 +274,13 @@ pub(super) fn scene_digest(path: &Path) -> Result<String> {
     // toml's tables are ordered by key, so the same document renders the same text.
     let mut bytes = doc.to_string().into_bytes();
     let dir = path.parent().unwrap_or(Path::new("."));
-    for key in [
-        ["robot", "urdf"],
-        ["robot", "errors"],
-        ["part", "mesh"],
-        ["part", "glue_path"],
-    ] {
-        if let Some(p) = doc
-            .get(key[0])
-            .and_then(|t| t.get(key[1]))
-            .and_then(|v| v.as_str())
-        {
+    // Every path key but `design` (removed above: its content is in the document).
+    for key in PATH_KEYS {
+        let mut at = Some(&doc);
+        for k in key {
+            at = at.and_then(|v| v.get(*k));
+        }
+        if let Some(p) = at.and_then(toml::Value::as_str) {
             // A file that cannot be read is the scene's error, reported when it loads.
             bytes.extend(std::fs::read(dir.join(p)).unwrap_or_default());
         }
