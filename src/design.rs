@@ -441,9 +441,7 @@ impl CellDesign {
             clear_joints: self.robot.home_joints_deg.map(f64::to_radians),
         })
     }
-}
 
-impl CellDesign {
     /// The boxes of the engine's collision model: the table (BF), the fixture plate (PF) and
     /// the design's obstacles (BF).
     pub fn setup_boxes(&self) -> Vec<SetupBox> {

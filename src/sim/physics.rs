@@ -227,45 +227,29 @@ pub fn cell_obstacles(
     part: &PartSurface,
     bf_from_pf: &Isometry3<f64>,
 ) -> Vec<Obstacle> {
-    let t = &scene.table;
-    let f = &scene.fixture;
-    let half = |s: &[f64; 3]| [s[0] / 2.0, s[1] / 2.0, s[2] / 2.0];
-    let [tx, ty, tz] = half(&t.size_m);
-    let [px, py, pz] = half(&f.plate_size_m);
-    let designed = scene.obstacles.iter().map(|o| {
-        let [ox, oy, oz] = half(&o.size_m);
-        Obstacle {
-            name: o.name.clone(),
-            shape: SharedShape::cuboid(ox as f32, oy as f32, oz as f32),
-            bf_from_obstacle: o.bf_from_box(),
-        }
-    });
-    let mut out = vec![
-        Obstacle {
-            name: "table".into(),
-            shape: SharedShape::cuboid(tx as f32, ty as f32, tz as f32),
-            bf_from_obstacle: Isometry3::translation(
-                t.top_centre_m[0],
-                t.top_centre_m[1],
-                t.top_centre_m[2] - tz,
+    // The design's boxes, as the engine's collision model holds them, placed by the truth.
+    let mut out: Vec<Obstacle> = scene
+        .design()
+        .setup_boxes()
+        .into_iter()
+        .map(|b| Obstacle {
+            name: b.name,
+            shape: SharedShape::cuboid(
+                b.half_size_m.x as f32,
+                b.half_size_m.y as f32,
+                b.half_size_m.z as f32,
             ),
-        },
-        Obstacle {
-            name: "fixture plate".into(),
-            shape: SharedShape::cuboid(px as f32, py as f32, pz as f32),
-            bf_from_obstacle: bf_from_pf
-                * Isometry3::translation(
-                    f.plate_centre_pf_m[0],
-                    f.plate_centre_pf_m[1],
-                    f.plate_centre_pf_m[2],
-                ),
-        },
-        Obstacle {
-            name: "part".into(),
-            shape: part.shape(),
-            bf_from_obstacle: *bf_from_pf,
-        },
-    ];
-    out.extend(designed);
+            bf_from_obstacle: if b.on_fixture {
+                bf_from_pf * b.pose
+            } else {
+                b.pose
+            },
+        })
+        .collect();
+    out.push(Obstacle {
+        name: "part".into(),
+        shape: part.shape(),
+        bf_from_obstacle: *bf_from_pf,
+    });
     out
 }
