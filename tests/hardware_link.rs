@@ -37,6 +37,7 @@ fn serial(faults: &str, reply_timeout_ms: u64) -> RehearsalLink {
         faults: FaultSpec::parse(faults).unwrap(),
         reply_timeout_ms,
         controller_timeout_s: 10.0,
+        baud: None,
     }
 }
 
@@ -119,6 +120,7 @@ fn a_controller_gone_for_good_ends_with_a_clear_error_within_the_timeout() {
         faults: FaultSpec::parse("gone_after=150").unwrap(),
         reply_timeout_ms: 20,
         controller_timeout_s: 1.5,
+        baud: None,
     };
     let started = Instant::now();
     let err = rehearse(&o, Box::new(|_| {})).unwrap_err().to_string();
@@ -321,6 +323,7 @@ fn a_failed_rehearsal_leaves_the_earlier_output_whole() {
         faults: FaultSpec::parse("gone_after=500").unwrap(),
         reply_timeout_ms: 20,
         controller_timeout_s: 1.0,
+        baud: None,
     };
     let e = rehearse(&failing, Box::new(|_| {}))
         .unwrap_err()
@@ -616,4 +619,37 @@ fn a_failure_mid_run_stops_the_controller() {
     let stats = thread.finish().unwrap();
     // The five motions before the failure, and none after it.
     assert_eq!(stats.motions.len(), 5, "{stats:?}");
+}
+
+#[test]
+fn a_paced_controller_takes_the_lines_time_for_every_byte() {
+    use teachless::hardware::message::{encode_reply, encode_request, Reply, Request};
+    // 115200 baud 8N1: 86.8 µs a byte. Each exchange has a request and its reply on the
+    // wire, so 30 of them take at least the two lines' bytes times the byte time (a lower
+    // bound: a loaded machine only adds to it). Unpaced, the pseudo-terminal answers in well
+    // under a millisecond.
+    let link = std::env::temp_dir().join(format!("teachless-paced-{}", std::process::id()));
+    let mut config = LinkConfig::new(&link);
+    let byte = config.byte_time();
+    assert!((byte.as_secs_f64() - 10.0 / 115_200.0).abs() < 1e-9);
+    let vc = VirtualController::with_executor(Box::new(AnswersAtOnce), &link, FaultSpec::default())
+        .paced(byte);
+    let mut thread = ControllerThread::spawn(vc).unwrap();
+    config.reply_timeout_ms = 1000;
+    let mut client = ControllerClient::connect(config).unwrap();
+    let n = 30u32;
+    let started = Instant::now();
+    for _ in 0..n {
+        client.request(&Request::GetJoints).unwrap();
+    }
+    let took = started.elapsed();
+    let request = encode_request(0, &Request::GetJoints).unwrap().len();
+    let reply = encode_reply(Some(0), &Reply::Ok(vec![0; 6])).unwrap().len();
+    let wire = byte * ((request + reply) as u32 * n);
+    assert!(
+        took >= wire,
+        "{took:?} for {n} exchanges, {wire:?} on the wire"
+    );
+    assert_eq!(client.stats().lines_sent, client.stats().requests);
+    thread.finish().unwrap();
 }

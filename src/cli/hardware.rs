@@ -106,9 +106,12 @@ pub fn run_virtual_controller(args: VirtualControllerArgs) -> anyhow::Result<()>
         seed,
         SensorMode::Analytic,
     )?));
+    // The line is paced at the cell file's baud (115200 8N1 without one).
+    let mut line = crate::hardware::LinkConfig::new(&args.link);
     let safety = match &args.cell {
         Some(path) => {
             let cell = CellFile::load(path)?;
+            line = cell.serial.clone();
             Some(
                 cell.require_safety()
                     .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
@@ -123,7 +126,7 @@ pub fn run_virtual_controller(args: VirtualControllerArgs) -> anyhow::Result<()>
             None
         }
     };
-    let vc = twin_controller(twin, &args.link, safety, faults)?;
+    let vc = twin_controller(twin, &args.link, safety, faults)?.paced(line.byte_time());
     let stop = crate::interrupt::install("the virtual controller");
     eprintln!(
         "virtual controller serving at {} (Ctrl-C to stop)",

@@ -51,6 +51,11 @@ pub struct RehearseArgs {
     /// The serial client gives up when the controller has not answered for this long (s).
     #[arg(long, default_value_t = 10.0)]
     pub controller_timeout_s: f64,
+    /// The serial line's baud rate (8N1), which the virtual controller paces its bytes at
+    /// both ways, so that the link takes a real cell's time; 0: the pseudo-terminal's own
+    /// speed, far faster than any serial line.
+    #[arg(long, default_value_t = 115_200)]
+    pub baud: u32,
 }
 
 /// How the rehearsal's engine reaches the twin.
@@ -183,6 +188,7 @@ pub fn run(args: RehearseArgs) -> anyhow::Result<()> {
             faults: crate::hardware::FaultSpec::parse(args.faults.as_deref().unwrap_or(""))?,
             reply_timeout_ms: args.reply_timeout_ms,
             controller_timeout_s: args.controller_timeout_s,
+            baud: (args.baud > 0).then_some(args.baud),
         },
         #[cfg(not(unix))]
         LinkKind::Serial => anyhow::bail!("--link serial needs a Unix pseudo-terminal"),

@@ -105,6 +105,17 @@ impl LinkConfig {
         Ok(())
     }
 
+    /// How long one byte takes on the line (a start bit, 8 data bits, the parity bit if
+    /// any, a stop bit, at `baud`): 86.8 µs at 115200 8N1.
+    pub fn byte_time(&self) -> Duration {
+        let bits = if self.parity == Parity::None {
+            10.0
+        } else {
+            11.0
+        };
+        Duration::from_secs_f64(bits / self.baud.max(1) as f64)
+    }
+
     /// The wait for a reply.
     pub fn reply_timeout(&self) -> Duration {
         Duration::from_millis(self.reply_timeout_ms)

@@ -140,6 +140,9 @@ pub struct VirtualController {
     last: Option<(u8, Request, String)>,
     stats: ControllerStats,
     gone: bool,
+    /// How long a byte takes on the line it stands in for (None: the pseudo-terminal's own
+    /// speed, far faster than a serial line).
+    byte_time: Option<Duration>,
 }
 
 impl VirtualController {
@@ -156,6 +159,22 @@ impl VirtualController {
             last: None,
             stats: ControllerStats::default(),
             gone: false,
+            byte_time: None,
+        }
+    }
+
+    /// Paces the line as a serial line of `byte_time` a byte (both ways): a request is
+    /// handled only after its bytes would have arrived, and a reply is written after its
+    /// bytes would have been sent (the pseudo-terminal itself has no baud rate).
+    pub fn paced(mut self, byte_time: Duration) -> Self {
+        self.byte_time = Some(byte_time);
+        self
+    }
+
+    /// Waits as long as `bytes` bytes take on the paced line.
+    fn on_the_wire(&self, bytes: usize) {
+        if let Some(t) = self.byte_time {
+            std::thread::sleep(t * bytes as u32);
         }
     }
 
@@ -202,6 +221,8 @@ impl VirtualController {
                     lines.reset();
                     break;
                 }
+                // The request's bytes (with its `$` and newline) on the line.
+                self.on_the_wire(l.len() + 2);
                 if self.faults.drop_message() {
                     continue;
                 }
@@ -232,6 +253,7 @@ impl VirtualController {
             return;
         }
         let mut bytes = text.as_bytes().to_vec();
+        self.on_the_wire(bytes.len());
         self.faults.corrupt(&mut bytes);
         // A write to a line nobody reads is lost, as on a cable.
         let _ = port.write_all(&bytes);

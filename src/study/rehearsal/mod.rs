@@ -101,9 +101,15 @@ fn rehearse_into(options: &RehearsalOptions, progress: Progress) -> Result<Rehea
             faults,
             reply_timeout_ms,
             controller_timeout_s,
+            baud,
         } => {
-            let rig =
-                serial_rehearsal_cell(&twin, faults, *reply_timeout_ms, *controller_timeout_s)?;
+            let rig = serial_rehearsal_cell(
+                &twin,
+                faults,
+                *reply_timeout_ms,
+                *controller_timeout_s,
+                *baud,
+            )?;
             controller = Some((rig.thread, rig.stats));
             rig.cell
         }

@@ -50,6 +50,10 @@ pub enum RehearsalLink {
         reply_timeout_ms: u64,
         /// The client's controller timeout (s).
         controller_timeout_s: f64,
+        /// The baud rate the virtual controller paces the line at, 8N1 (115200: 86.8 µs a
+        /// byte each way, as a real cell's line); None: the pseudo-terminal's own speed,
+        /// far faster (for tests of the protocol, not of its timing).
+        baud: Option<u32>,
     },
 }
 

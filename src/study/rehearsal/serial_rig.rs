@@ -34,6 +34,7 @@ pub(super) fn serial_rehearsal_cell(
     faults: &crate::hardware::FaultSpec,
     reply_timeout_ms: u64,
     controller_timeout_s: f64,
+    baud: Option<u32>,
 ) -> Result<SerialRig> {
     use crate::hardware::*;
     static COUNT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
@@ -42,14 +43,19 @@ pub(super) fn serial_rehearsal_cell(
         std::process::id(),
         COUNT.fetch_add(1, std::sync::atomic::Ordering::SeqCst)
     ));
-    let vc = twin_controller(
+    let mut config = LinkConfig::new(&link);
+    let mut vc = twin_controller(
         twin.clone(),
         &link,
         Some(rehearsal_safety()),
         faults.clone(),
     )?;
+    // Paced, the controller's line takes a real cell's time.
+    if let Some(baud) = baud {
+        config.baud = baud;
+        vc = vc.paced(config.byte_time());
+    }
     let thread = ControllerThread::spawn(vc)?;
-    let mut config = LinkConfig::new(&link);
     config.reply_timeout_ms = reply_timeout_ms;
     // The virtual controller answers as soon as the twin has simulated the move.
     config.motion_poll_ms = reply_timeout_ms;
