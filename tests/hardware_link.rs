@@ -64,9 +64,10 @@ fn the_serial_rehearsal_teaches_what_the_in_process_one_does() {
     // either way. (Before it did, the link's rounding shifted a few of the twin's settle
     // times by a 4 ms physics step, the bursts sampled the vibration at other instants, and
     // the taught tips differed by 0.036 mm.)
-    // A clean line: the client's wait (1 s) is far above any reply's time even with the
-    // suite's other tests loading both cores (at 100 ms a starved controller thread once
-    // answered late, and one request went twice).
+    // A clean line. The client's first wait is 1 s; once it has timed the line it waits what
+    // the replies call for (24 ms at least), so with the suite's other tests loading both
+    // cores a starved controller thread may answer late and a request go twice (answered
+    // from the controller's cache: the program is the same).
     let local = rehearse(&options(RehearsalLink::InProcess, false), Box::new(|_| {})).unwrap();
     let remote = rehearse(&options(serial("", 1000), false), Box::new(|_| {})).unwrap();
     let d = taught_difference_mm(&local, &remote);
@@ -78,7 +79,12 @@ fn the_serial_rehearsal_teaches_what_the_in_process_one_does() {
     assert!((local.summary.p95_error_mm - remote.summary.p95_error_mm).abs() < 0.01);
     let link = remote.link.as_ref().unwrap();
     assert_eq!(link.controller.motions.len(), link.moves_commanded);
-    assert_eq!(link.client.lines_sent, link.client.requests);
+    // Measured: 838 lines for 838 requests on an idle machine.
+    assert!(
+        link.client.lines_sent <= link.client.requests + link.client.requests / 100,
+        "{:?}",
+        link.client
+    );
     assert_eq!(local.preplan.samples_seen, remote.preplan.samples_seen);
 }
 
@@ -652,4 +658,164 @@ fn a_paced_controller_takes_the_lines_time_for_every_byte() {
     );
     assert_eq!(client.stats().lines_sent, client.stats().requests);
     thread.finish().unwrap();
+}
+
+/// A controller on a bare pseudo-terminal that answers request line `k` (counting from 0) with
+/// `script(k, reply)`, where `reply` is the proper reply line (`OK`, no values, with its
+/// newline), until `done` is set (closing the pseudo-terminal earlier could lose the last
+/// reply). Returns how many lines it answered.
+fn scripted_controller(
+    link: &Path,
+    done: Arc<std::sync::atomic::AtomicBool>,
+    script: fn(usize, String) -> String,
+) -> std::thread::JoinHandle<usize> {
+    use serialport::{SerialPort, TTYPort};
+    use std::io::{Read, Write};
+    use teachless::hardware::message::{decode_request, encode_reply, LineAssembler, Reply};
+    let (mut master, device) = TTYPort::pair().unwrap();
+    master.set_timeout(Duration::from_millis(5)).unwrap();
+    let _ = std::fs::remove_file(link);
+    std::os::unix::fs::symlink(device.name().unwrap(), link).unwrap();
+    std::thread::spawn(move || {
+        let _device = device;
+        let mut lines = LineAssembler::default();
+        let mut buf = [0u8; 256];
+        let mut answered = 0usize;
+        let started = Instant::now();
+        while !done.load(std::sync::atomic::Ordering::SeqCst)
+            && started.elapsed() < Duration::from_secs(20)
+        {
+            let n = match master.read(&mut buf) {
+                Ok(n) => n,
+                Err(_) => continue,
+            };
+            for l in lines.push(&buf[..n]) {
+                let (seq, _) = decode_request(&l).unwrap();
+                let reply = encode_reply(Some(seq), &Reply::Ok(Vec::new())).unwrap();
+                master
+                    .write_all(script(answered, reply).as_bytes())
+                    .unwrap();
+                answered += 1;
+            }
+        }
+        answered
+    })
+}
+
+#[test]
+fn a_reply_cut_short_is_sent_again_at_once_not_after_the_reply_timeout() {
+    // The torture line lost a reply's newline in about one exchange in ten, and each
+    // such try waited out the whole reply timeout. Now the quiet line after a partial reply
+    // (3 ms, over 30 byte times at 115200) sends the request again at once.
+    let link = std::env::temp_dir().join(format!("teachless-cut-{}", std::process::id()));
+    let done = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    // The first reply loses its newline on the line.
+    let server = scripted_controller(&link, done.clone(), |k, reply| {
+        if k == 0 {
+            reply.trim_end_matches('\n').to_string()
+        } else {
+            reply
+        }
+    });
+    let mut config = LinkConfig::new(&link);
+    config.reply_timeout_ms = 2000;
+    let started = Instant::now();
+    let client = ControllerClient::connect(config).unwrap();
+    let took = started.elapsed();
+    let stats = client.stats();
+    done.store(true, std::sync::atomic::Ordering::SeqCst);
+    drop(client);
+    assert_eq!(server.join().unwrap(), 2);
+    let _ = std::fs::remove_file(&link);
+    // Measured: 5 ms. Waiting out the timeout would take 2 s.
+    assert!(
+        took < Duration::from_millis(500),
+        "took {took:?}; {stats:?}"
+    );
+    assert_eq!(
+        (stats.cut_short, stats.lines_sent, stats.timeouts),
+        (1, 2, 0)
+    );
+}
+
+#[test]
+fn a_lost_message_costs_a_few_round_trips_not_the_reply_timeout() {
+    use teachless::hardware::message::Request;
+    // A paced 115200 line that drops 10 % of the messages each way, at the cell file's default
+    // 300 ms first wait. Once the client has timed the line, its wait adapts down to the line's
+    // floor (two longest lines on the wire plus 10 ms: 24.2 ms), so each lost message costs
+    // about 24 ms instead of 300 ms.
+    let link = std::env::temp_dir().join(format!("teachless-adapt-{}", std::process::id()));
+    let mut config = LinkConfig::new(&link);
+    assert_eq!(config.reply_timeout_ms, 300);
+    let floor = config.wait_floor();
+    assert!((floor.as_secs_f64() - (164.0 * 10.0 / 115_200.0 + 0.010)).abs() < 1e-6);
+    let faults = FaultSpec::parse("drop=0.1,seed=3").unwrap();
+    let vc = VirtualController::with_executor(Box::new(AnswersAtOnce), &link, faults)
+        .paced(config.byte_time());
+    let mut thread = ControllerThread::spawn(vc).unwrap();
+    config.controller_timeout_s = 10.0;
+    let mut client = ControllerClient::connect(config).unwrap();
+    let before = client.stats();
+    let n = 200;
+    let started = Instant::now();
+    for _ in 0..n {
+        client.request(&Request::GetJoints).unwrap();
+    }
+    let took = started.elapsed().as_secs_f64();
+    let stats = client.stats();
+    let controller = thread.finish().unwrap();
+    assert!(controller.dropped_messages > 20, "{controller:?}");
+    assert!(stats.timeouts > 20, "{stats:?}");
+    // The wait came down to the floor and no lower.
+    assert_eq!(
+        stats.shortest_wait_ms,
+        floor.as_millis() as u64,
+        "{stats:?}"
+    );
+    // Measured: 2.2 s for 58 timeouts (0.8 s of it the bytes on the wire, 58 × 24 ms the
+    // waits); at a fixed 300 ms wait the timeouts alone would take 17.4 s.
+    assert!(took < 3.5, "{took:.2} s; {stats:?}");
+    // The line's time is what the client spent in requests (there are no motions).
+    assert_eq!(stats.motion_time_us, 0);
+    let line_s = (stats.line_time_us - before.line_time_us) as f64 * 1e-6;
+    assert!(line_s <= took && line_s > 0.9 * took, "{line_s} of {took}");
+}
+
+#[test]
+fn a_reply_after_a_nak_times_the_line() {
+    use teachless::hardware::message::{encode_reply, Reply, Request};
+    // On the torture line (5 % of bytes corrupted) about one request in fifty gets through at
+    // its first try. Timing the line only from those left the wait at the 300 ms
+    // reply_timeout_ms for dozens of requests, and a request once saw no valid reply for the
+    // whole 10 s controller timeout. A reply after a NAK can only answer the last try (the
+    // controller answers each line once), so it times the line too. Here every request's
+    // first try is NAKed and its second answered.
+    let link = std::env::temp_dir().join(format!("teachless-naks-{}", std::process::id()));
+    let done = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let server = scripted_controller(&link, done.clone(), |k, reply| {
+        if k % 2 == 0 {
+            encode_reply(None, &Reply::Nak).unwrap()
+        } else {
+            reply
+        }
+    });
+    let config = LinkConfig::new(&link);
+    let floor = config.wait_floor();
+    let mut client = ControllerClient::connect(config).unwrap();
+    for _ in 0..10 {
+        client.request(&Request::Ping).unwrap();
+    }
+    let stats = client.stats();
+    done.store(true, std::sync::atomic::Ordering::SeqCst);
+    drop(client);
+    assert_eq!(server.join().unwrap(), 22);
+    let _ = std::fs::remove_file(&link);
+    assert_eq!((stats.naks, stats.timeouts, stats.lines_sent), (11, 0, 22));
+    // The line was timed: the wait came down from 300 ms to the floor (24 ms at 115200).
+    assert_eq!(
+        stats.shortest_wait_ms,
+        floor.as_millis() as u64,
+        "{stats:?}"
+    );
 }

@@ -272,8 +272,14 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let r = teach_and_repeat(&mut cell, &design, &args.out);
     let stats = cell.inner().link_stats();
     eprintln!(
-        "serial link: {} requests, {} lines sent, {} NAKs, {} timeouts, {} reconnects",
-        stats.requests, stats.lines_sent, stats.naks, stats.timeouts, stats.reconnects
+        "serial link: {} requests, {} lines sent, {} NAKs, {} timeouts, {} reconnects; {:.1} s on the line, {:.1} s in motions",
+        stats.requests,
+        stats.lines_sent,
+        stats.naks,
+        stats.timeouts,
+        stats.reconnects,
+        stats.line_time_us as f64 * 1e-6,
+        stats.motion_time_us as f64 * 1e-6
     );
     r
 }

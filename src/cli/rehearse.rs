@@ -45,8 +45,10 @@ pub struct RehearseArgs {
     /// one disconnect after N received messages; `seed=N`). Needs `--link serial`.
     #[arg(long)]
     pub faults: Option<String>,
-    /// The serial client's reply timeout (ms): a request is sent again after it.
-    #[arg(long, default_value_t = 100)]
+    /// The serial client's first reply timeout (ms): a request is sent again after it until
+    /// the line's reply time is measured; then the wait follows the measured reply time
+    /// (at least the two longest lines' time on the wire plus 10 ms). The cell file's default.
+    #[arg(long, default_value_t = 300)]
     pub reply_timeout_ms: u64,
     /// The serial client gives up when the controller has not answered for this long (s).
     #[arg(long, default_value_t = 10.0)]
@@ -164,6 +166,13 @@ pub fn print_report(r: &RehearsalReport) {
             l.controller.corrupted_bytes,
             l.controller.dropped_messages,
             l.controller.disconnects
+        );
+        println!(
+            "serial link: {:.1} s of the teach's {:.1} s on the line ({:.0} %; the wait for a reply adapted down to {} ms)",
+            l.teach_line_s,
+            s.teach_wall_s,
+            100.0 * l.teach_line_share,
+            l.client.shortest_wait_ms
         );
     }
 }

@@ -9,20 +9,35 @@
 //! its server waited for a message the client never sent, and the client waited for an
 //! acknowledgement that never came.)
 //!
-//! A slow controller cannot start a retry storm. The controller answers every line it reads,
-//! the retries too, one after another; if the client sent again every `reply_timeout_ms` while
-//! replies took longer, the controller would fall further behind with every request. So the
-//! wait for a reply adapts to what the line shows. A reply answers the request's last try
-//! or an earlier one, so the time since its last try is a lower bound on the reply time; the
-//! wait grows to twice the largest such bound (up to half the controller timeout), from the
-//! first reply to each request and from late replies to earlier requests (a retry answered
-//! after its request was done). Only a reply to a request sent once, whose delay is exact,
-//! brings the wait back down: to twice the smoothed reply time (RFC 6298's gain of 1/8), never
-//! below `reply_timeout_ms`. A timeout alone does not lengthen the wait (unlike TCP's
-//! back-off: on this line a lost reply is more common than a slow one). A late reply to an
-//! earlier try of the same request is its answer (the sequence number is the same). If a
-//! controller keeps answering only earlier requests, the request fails after
-//! `controller_timeout_s`, saying so.
+//! A slow controller cannot start a retry storm, and a fast line is not held up by a wait
+//! sized for a slow one. The controller answers every line it reads, the retries too, one
+//! after another; if the client sent again every `reply_timeout_ms` while replies took
+//! longer, the controller would fall further behind with every request. So the wait for a
+//! reply adapts to what the line shows; it starts at `reply_timeout_ms`.
+//! - A reply times the line exactly if every earlier try of its request was answered (a NAK,
+//!   a garbled or cut-short reply: the controller answers each line once), so that it can only
+//!   answer the last try; after a try that went unanswered (a timeout, a dropped port) the
+//!   reply may be that try's (Karn's rule). On a very noisy line few requests get through at
+//!   the first try, and timing only those left the wait at `reply_timeout_ms` for dozens of
+//!   requests. From the exact replies the client keeps the smoothed reply time and its mean
+//!   deviation (RFC 6298's SRTT and RTTVAR) and waits the larger of 2 SRTT and SRTT + 4
+//!   RTTVAR, but never less than the line's floor ([`LinkConfig::wait_floor`]: the longest
+//!   request and reply on the wire plus 10 ms, 24 ms at 115200 8N1, or `reply_timeout_ms` if
+//!   less). So a lost message costs a few round trips, not `reply_timeout_ms`.
+//! - A reply answers the request's last try or an earlier one, so the time since its last try
+//!   is a lower bound on the reply time. The wait grows to twice the largest such bound (up to
+//!   half the controller timeout), from the first reply to each request and from late replies
+//!   to earlier requests (a retry answered after its request was done); the next exact reply
+//!   brings it back to what the timed replies call for.
+//! - A timeout alone does not lengthen the wait (unlike TCP's back-off: on this line a lost
+//!   reply is more common than a slow one).
+//! - A late reply to an earlier try of the same request is its answer (the sequence number is
+//!   the same). If a controller keeps answering only earlier requests, the request fails
+//!   after `controller_timeout_s`, saying so.
+//!
+//! A reply cut short (its `$` came, its newline did not) or garbage, followed by a quiet line
+//! for longer than [`QUIET_AFTER_BYTES`], is taken as lost at once: the request goes again
+//! without waiting out the rest of the wait.
 
 use std::io::{ErrorKind, Read, Write};
 use std::time::{Duration, Instant};
@@ -52,13 +67,24 @@ pub struct LinkStats {
     /// The slowest reply seen (ms): the longest time from a request's last try to a reply to
     /// it (a lower bound on that reply's delay).
     pub slowest_reply_ms: u64,
+    /// The shortest wait for a reply the client used once it had timed the line (ms).
+    pub shortest_wait_ms: u64,
+    /// Replies cut short, or garbage, after which the line went quiet (sent again at once).
+    pub cut_short: usize,
+    /// Time spent on the line (µs): in requests, from the first try to the reply, less the
+    /// time motions took between the controller's `AK` and `DN` (the arm's, not the line's).
+    pub line_time_us: u64,
+    /// Time motions took from `AK` to `DN` (µs).
+    pub motion_time_us: u64,
 }
 
 /// The link's statistics, shared (see [`ControllerClient::stats_handle`]).
 pub type SharedLinkStats = std::sync::Arc<std::sync::Mutex<LinkStats>>;
 
-/// A quiet gap after garbage on the line: the reply was lost, send again at once.
-const GARBAGE_QUIET: Duration = Duration::from_millis(3);
+/// A quiet line this long after garbage or a line cut short (a `$` and no newline): the
+/// reply was lost, send again at once. A line's bytes follow each other at the baud rate
+/// (87 µs at 115200), so 3 ms is over 30 byte times.
+pub const QUIET_AFTER_BYTES: Duration = Duration::from_millis(3);
 /// How long one read blocks.
 const READ_SLICE: Duration = Duration::from_millis(2);
 
@@ -95,8 +121,9 @@ pub struct ControllerClient {
     seq: u8,
     /// The current wait for a reply (adapts; see the module's doc).
     wait: Duration,
-    /// The smoothed reply time of requests sent once.
-    smoothed_reply: Option<Duration>,
+    /// The smoothed reply time of requests sent once, and its smoothed mean deviation (RFC
+    /// 6298's SRTT and RTTVAR).
+    smoothed_reply: Option<(Duration, Duration)>,
     /// When each sequence number was last sent, and whether it was a motion (whose later
     /// replies wait for the move, not for the line).
     sent_at: [Option<(Instant, bool)>; SEQ_MODULUS as usize],
@@ -162,14 +189,20 @@ impl ControllerClient {
     /// Sends `request` until its reply comes. Returns the `OK` reply's values, or nothing for
     /// a motion (after `DN`). An `ER` reply is [`Error::Controller`].
     pub fn request(&mut self, request: &Request) -> Result<Vec<i64>> {
-        let r = self.exchange(request);
+        let started = Instant::now();
+        let mut motion = Duration::ZERO;
+        let r = self.exchange(request, &mut motion);
+        let line = started.elapsed().saturating_sub(motion);
+        self.stats.line_time_us += line.as_micros() as u64;
+        self.stats.motion_time_us += motion.as_micros() as u64;
         if let Ok(mut s) = self.shared.lock() {
             *s = self.stats;
         }
         r
     }
 
-    fn exchange(&mut self, request: &Request) -> Result<Vec<i64>> {
+    /// One request until its reply; `motion` is set to the time from `AK` to `DN`.
+    fn exchange(&mut self, request: &Request, motion: &mut Duration) -> Result<Vec<i64>> {
         let seq = self.seq;
         self.seq = (self.seq + 1) % SEQ_MODULUS;
         let line = encode_request(seq, request).map_err(|e| Error::InvalidArgument {
@@ -186,8 +219,9 @@ impl ControllerClient {
             line_reply: None,
             stale_replies: 0,
         };
-        let mut first_sent: Option<Instant> = None;
-        let mut tries = 0usize;
+        // Whether a try of this request went unanswered (it timed out, or the port dropped):
+        // a later reply may be that try's answer, so it does not time the line.
+        let mut unanswered = false;
         let mut why = "no reply";
         loop {
             if progress.last_life.elapsed() > controller_timeout {
@@ -236,10 +270,9 @@ impl ControllerClient {
             }
             self.stats.lines_sent += 1;
             self.sent_at[seq as usize] = Some((Instant::now(), request.is_motion()));
-            tries += 1;
-            first_sent.get_or_insert_with(Instant::now);
+            let sent = Instant::now();
             let wait = if progress.accepted.is_some() {
-                Duration::from_millis(self.config.motion_poll_ms).max(self.wait)
+                self.motion_poll()
             } else {
                 // Not past the controller timeout: the request ends on time, whatever the wait.
                 let left = controller_timeout.saturating_sub(started.elapsed());
@@ -251,19 +284,26 @@ impl ControllerClient {
             }
             let had_reply = progress.line_reply.is_some();
             let outcome = self.await_reply(seq, request, wait, &mut progress)?;
-            if let (false, Some(at), Some(sent)) = (had_reply, progress.line_reply, first_sent) {
-                if tries == 1 {
-                    self.learn_reply_time(at.saturating_duration_since(sent));
-                }
+            if let (false, Some(at), false) = (had_reply, progress.line_reply, unanswered) {
+                self.learn_reply_time(at.saturating_duration_since(sent));
             }
             match outcome {
                 Awaited::Done(values) => {
+                    if let Some(t) = progress.accepted {
+                        *motion = t.elapsed();
+                    }
                     self.stats.requests += 1;
                     return Ok(values);
                 }
-                Awaited::TimedOut | Awaited::Again => {}
+                Awaited::TimedOut => unanswered = true,
+                Awaited::Again => unanswered |= self.port.is_none(),
             }
         }
+    }
+
+    /// How long a running motion's DN is waited for before the motion is asked again.
+    fn motion_poll(&self) -> Duration {
+        Duration::from_millis(self.config.motion_poll_ms).max(self.wait)
     }
 
     /// The longest the wait for a reply may grow to: half the controller timeout (so a
@@ -285,18 +325,42 @@ impl ControllerClient {
         self.wait = self.wait.max(at_least * 2).min(self.longest_wait());
     }
 
-    /// A reply to a request sent once came after `reply`: the wait becomes twice the
-    /// smoothed reply time (gain 1/8, as RFC 6298's SRTT), never below `reply_timeout_ms`.
+    /// The wait the timed replies call for: the larger of 2 SRTT and SRTT + 4 RTTVAR, within
+    /// the line's floor and the longest wait; `reply_timeout_ms` before any reply was timed.
+    fn timed_wait(&self) -> Duration {
+        match self.smoothed_reply {
+            None => self.config.reply_timeout(),
+            Some((smoothed, deviation)) => (smoothed * 2)
+                .max(smoothed + deviation * 4)
+                .max(self.config.wait_floor())
+                .min(self.longest_wait()),
+        }
+    }
+
+    /// A reply to a request sent once came after `reply`. The smoothed reply time and its
+    /// deviation follow RFC 6298 (§2: the first sample sets SRTT = R and RTTVAR = R/2; then
+    /// RTTVAR ← 3/4 RTTVAR + 1/4 |SRTT − R| and SRTT ← 7/8 SRTT + 1/8 R). The wait becomes
+    /// the larger of 2 SRTT and SRTT + 4 RTTVAR, within the line's floor and the longest
+    /// wait.
     fn learn_reply_time(&mut self, reply: Duration) {
         self.stats.slowest_reply_ms = self.stats.slowest_reply_ms.max(reply.as_millis() as u64);
-        let smoothed = match self.smoothed_reply {
-            None => reply,
-            Some(s) => s.mul_f64(7.0 / 8.0) + reply.mul_f64(1.0 / 8.0),
+        let (smoothed, deviation) = match self.smoothed_reply {
+            None => (reply, reply / 2),
+            Some((s, v)) => {
+                let off = s.abs_diff(reply);
+                (
+                    s.mul_f64(7.0 / 8.0) + reply.mul_f64(1.0 / 8.0),
+                    v.mul_f64(3.0 / 4.0) + off.mul_f64(1.0 / 4.0),
+                )
+            }
         };
-        self.smoothed_reply = Some(smoothed);
-        self.wait = (smoothed * 2)
-            .max(self.config.reply_timeout())
-            .min(self.longest_wait());
+        self.smoothed_reply = Some((smoothed, deviation));
+        self.wait = self.timed_wait();
+        let ms = self.wait.as_millis() as u64;
+        self.stats.shortest_wait_ms = match self.stats.shortest_wait_ms {
+            0 => ms,
+            s => s.min(ms),
+        };
     }
 
     fn too_slow(&self, request: &Request, since: Duration, progress: &Progress) -> Error {
@@ -341,9 +405,10 @@ impl ControllerClient {
         wait: Duration,
         progress: &mut Progress,
     ) -> Result<Awaited> {
-        let deadline = Instant::now() + wait;
+        let mut deadline = Instant::now() + wait;
         let mut buf = [0u8; 256];
-        let mut garbage_since: Option<Instant> = None;
+        // When bytes last came while garbage or a partial line was on the line.
+        let mut unfinished_since: Option<Instant> = None;
         while Instant::now() < deadline {
             let Some(port) = self.port.as_mut() else {
                 return Ok(Awaited::Again);
@@ -355,8 +420,9 @@ impl ControllerClient {
                 }
                 Ok(n) => n,
                 Err(e) if e.kind() == ErrorKind::TimedOut || e.kind() == ErrorKind::WouldBlock => {
-                    if garbage_since.is_some_and(|t| t.elapsed() > GARBAGE_QUIET) {
+                    if unfinished_since.is_some_and(|t| t.elapsed() > QUIET_AFTER_BYTES) {
                         self.stats.bad_replies += 1;
+                        self.stats.cut_short += 1;
                         return Ok(Awaited::Again);
                     }
                     continue;
@@ -368,9 +434,8 @@ impl ControllerClient {
             };
             let garbage_before = self.lines.garbage;
             let lines = self.lines.push(&buf[..n]);
-            if self.lines.garbage > garbage_before {
-                garbage_since = Some(Instant::now());
-            }
+            unfinished_since =
+                (self.lines.garbage > garbage_before || self.lines.in_line()).then(Instant::now);
             for l in lines {
                 match decode_reply(&l) {
                     Err(_) => {
@@ -400,10 +465,12 @@ impl ControllerClient {
                                 self.note_reply(seq);
                             }
                         }
-                        garbage_since = None;
                         match reply {
                             Reply::Ack if request.is_motion() => {
                                 progress.accepted.get_or_insert_with(Instant::now);
+                                // The motion runs: its DN is awaited for a poll's time, not
+                                // for the line's.
+                                deadline = deadline.max(Instant::now() + self.motion_poll());
                             }
                             Reply::Done if request.is_motion() => {
                                 return Ok(Awaited::Done(Vec::new()))

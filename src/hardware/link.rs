@@ -6,6 +6,7 @@ use std::time::Duration;
 
 use serde::Deserialize;
 
+use super::message::MAX_LINE;
 use crate::error::{Error, Result};
 
 /// Parity of the serial line.
@@ -33,7 +34,10 @@ pub struct LinkConfig {
     /// Parity. Default none.
     #[serde(default)]
     pub parity: Parity,
-    /// A request is sent again when no reply came within this (ms). Default 300.
+    /// A request is sent again when no reply came within this (ms) — until the line's reply
+    /// time is measured; then the wait follows the measured reply time (see
+    /// [`crate::hardware::ControllerClient`]), never below [`LinkConfig::wait_floor`].
+    /// Default 300.
     #[serde(default = "default_reply_timeout_ms")]
     pub reply_timeout_ms: u64,
     /// A running motion's completion is asked for again (the same request, answered from
@@ -116,9 +120,18 @@ impl LinkConfig {
         Duration::from_secs_f64(bits / self.baud.max(1) as f64)
     }
 
-    /// The wait for a reply.
+    /// The first wait for a reply (before the line's reply time is measured).
     pub fn reply_timeout(&self) -> Duration {
         Duration::from_millis(self.reply_timeout_ms)
+    }
+
+    /// The least the wait for a reply may adapt down to: a request and a reply of the
+    /// longest line ([`MAX_LINE`] and its `$` and newline) on the wire at the baud rate, plus
+    /// 10 ms for the two ends' scheduling (24.2 ms at 115200 8N1); or `reply_timeout_ms` if
+    /// that is less (a line set up faster than its baud, as a pseudo-terminal).
+    pub fn wait_floor(&self) -> Duration {
+        let line = self.byte_time() * (2 * (MAX_LINE as u32 + 2));
+        (line + Duration::from_millis(10)).min(self.reply_timeout())
     }
 
     /// Opens the port (reads return after at most `read_timeout` with what they have).

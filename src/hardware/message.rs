@@ -484,6 +484,11 @@ impl LineAssembler {
         out
     }
 
+    /// Whether a line has begun (its `$` came) and not ended.
+    pub fn in_line(&self) -> bool {
+        self.current.is_some()
+    }
+
     /// Forgets a partial line (after a reconnect).
     pub fn reset(&mut self) {
         self.current = None;

@@ -214,7 +214,12 @@ impl VirtualController {
                 }
                 if self.faults.spec().disconnect_after == Some(received) {
                     // The line goes down mid-conversation and comes back as a new device.
+                    // The link goes first: the kernel hands a freed pseudo-terminal's number
+                    // to the next one opened, anywhere on the machine, and a client opening a
+                    // link that still named it reached another process's controller (seen
+                    // once the suite's tests ran beside a rehearsal over the link).
                     self.stats.disconnects += 1;
+                    remove_controller_link(&self.link);
                     drop(line);
                     std::thread::sleep(Duration::from_millis(50));
                     line = open_line(&self.link)?;

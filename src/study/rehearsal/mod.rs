@@ -123,6 +123,11 @@ fn rehearse_into(options: &RehearsalOptions, progress: Progress) -> Result<Rehea
     let baseline_pf = engine.fixture().expect("detected").bf_from_pf;
     let program = engine.teach(&mut cell, &targets)?;
     let teach_wall_s = started.elapsed().as_secs_f64();
+    #[cfg(unix)]
+    let teach_line_s = controller.as_ref().map_or(0.0, |(_, stats)| {
+        let s = stats.lock().unwrap_or_else(|e| e.into_inner());
+        s.line_time_us as f64 * 1e-6
+    });
     let teach_cell_s = cell.twin().clock_s();
     let mut reports = measure(&cell.twin(), &targets, &program, Some(&baseline_pf))?;
     add_step_errors(&cell, &targets, &mut reports);
@@ -201,6 +206,8 @@ fn rehearse_into(options: &RehearsalOptions, progress: Progress) -> Result<Rehea
                 client,
                 controller: thread.finish()?,
                 moves_commanded: cell.moves(),
+                teach_line_s,
+                teach_line_share: teach_line_s / teach_wall_s.max(1e-9),
             });
         }
         report

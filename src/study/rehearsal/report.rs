@@ -22,6 +22,11 @@ pub struct LinkReport {
     pub controller: crate::hardware::ControllerStats,
     /// Moves the engine commanded (joint, linear, and paths).
     pub moves_commanded: usize,
+    /// The line's time during preplan, detection and teach (s): the client's time in
+    /// requests, less the motions' time from `AK` to `DN` ([`crate::hardware::LinkStats`]).
+    pub teach_line_s: f64,
+    /// That time's share of the teach's wall time (0..1; [`Summary::teach_wall_s`]).
+    pub teach_line_share: f64,
 }
 
 /// One target's outcome, measured against ground truth.
