@@ -85,8 +85,10 @@ def rehearsal_table(rows):
 
 def study_line(name, cmd, s):
     ablation = s.get("no_refit_p95_error_mm")
+    failed = s.get("trials_failed", 0)
+    trials = f"{s['trials']}" + (f" ({failed} stopped)" if failed else "")
     return (
-        f"| {name} | `{cmd}` | {s['trials']} | {mm(s['p50_error_mm'])} mm | "
+        f"| {name} | `{cmd}` | {trials} | {mm(s['p50_error_mm'])} mm | "
         f"{mm(s['p95_error_mm'])} mm | {mm(s['max_error_mm'])} mm | "
         f"{mm(s['baseline_p95_error_mm'])} mm | "
         f"{s['baseline_p95_error_mm'] / s['p95_error_mm']:.2f}× | {mm(s['max_spread_mm'])} mm | "
@@ -190,6 +192,13 @@ def main():
         for n, c, s in found:
             print(study_line(n, c, s))
         print()
+        stopped = [(n, f) for n, _, s in found for f in s.get("failures", [])]
+        if stopped:
+            print("Trials that stopped before they taught (the error figures are over the others):")
+            print()
+            for n, f in stopped:
+                print(f"- {n}: {f}")
+            print()
 
     effects = os.path.join(out, "study_effects")
     if os.path.exists(os.path.join(effects, "summary.json")):

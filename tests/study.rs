@@ -522,3 +522,51 @@ fn resume_refuses_the_trials_of_another_study_naming_what_differs() {
     }
     let _ = std::fs::remove_file(other);
 }
+
+#[test]
+fn a_trial_the_engine_stops_is_kept_with_its_reason_and_the_study_goes_on() {
+    // The rendered study's trial 6 stopped at detection (a glue-covered cue at the detector's
+    // limit), and the whole study ended there, so scripts/results.sh could not finish. Here
+    // the right camera is turned to look 3 m away for the sweep's trials: preplan finds none
+    // of the cues in it, and those trials stop with that reason; the plain trials are whole.
+    let d = out("stopped");
+    let mut o = options(d.clone(), 2, 2);
+    o.vary = vec![teachless::study::Sweep::parse("cameras.1.true.look_at_m.0=3..3").unwrap()];
+    o.vary_steps = 1;
+    let s = run_study(&o, &|_, _| {}).unwrap();
+    assert_eq!((s.trials, s.trials_failed), (2, 0));
+    assert!(s.p95_error_mm.is_finite());
+    let records = results(&d);
+    assert_eq!(records.len(), 4);
+    for r in &records[..2] {
+        assert!(r.failed.is_none() && r.targets.len() == 15, "{r:?}");
+    }
+    for r in &records[2..] {
+        let why = r.failed.as_deref().unwrap();
+        assert!(
+            why.contains("camera 1 (right) sees 0 of the 3 cues"),
+            "{why}"
+        );
+        assert!(r.targets.is_empty());
+    }
+    let csv = std::fs::read_to_string(d.join("sweeps.csv")).unwrap();
+    assert!(csv.starts_with("key,value,trials,trials_failed,"), "{csv}");
+    assert!(
+        csv.contains("cameras.1.true.look_at_m.0,3,2,2,NaN"),
+        "{csv}"
+    );
+    // Resumed, the stopped trials are not run again.
+    o.resume = true;
+    run_study(&o, &|_, _| {}).unwrap();
+    assert_eq!(results(&d), records);
+    // A summary of stopped trials counts them and names why (as `study` prints it).
+    let all = teachless::study::summarise(&records, 0.0);
+    assert_eq!(all.trials_failed, 2);
+    assert!(
+        all.failures[0].starts_with("trial 2 (seed "),
+        "{:?}",
+        all.failures
+    );
+    assert!(all.p95_error_mm.is_finite());
+    let _ = std::fs::remove_dir_all(d);
+}

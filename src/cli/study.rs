@@ -88,6 +88,15 @@ fn print_summary(s: &StudySummary) {
         s.trials, s.p50_error_mm, s.p95_error_mm, s.max_error_mm, s.baseline_p95_error_mm, s.max_spread_mm, s.wall_s
     );
     println!("vision: {}", s.vision);
+    if s.trials_failed > 0 {
+        println!(
+            "{} of {} trials stopped before they taught (the error figures are over the others):",
+            s.trials_failed, s.trials
+        );
+        for f in &s.failures {
+            println!("  {f}");
+        }
+    }
     if let Some(p) = s.no_refit_p95_error_mm {
         println!("ablation: without refinement during the approach, p95 {p:.3} mm");
     }

@@ -16,8 +16,13 @@ use crate::error::Result;
 /// A study's summary (`summary.json`).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct StudySummary {
-    /// Trials summarised.
+    /// Trials summarised (those that stopped included).
     pub trials: usize,
+    /// Trials that stopped before they taught (the engine's error); the error figures are
+    /// over the others.
+    pub trials_failed: usize,
+    /// Each stopped trial: `trial N (seed S): why`.
+    pub failures: Vec<String>,
     /// Median tool-tip error over all targets of all trials (mm).
     pub p50_error_mm: f64,
     /// 95th percentile (mm).
@@ -123,6 +128,15 @@ pub fn summarise(records: &[TrialRecord], wall_s: f64) -> StudySummary {
         .collect();
     StudySummary {
         trials: records.len(),
+        trials_failed: records.iter().filter(|r| r.failed.is_some()).count(),
+        failures: records
+            .iter()
+            .filter_map(|r| {
+                r.failed
+                    .as_ref()
+                    .map(|f| format!("trial {} (seed {}): {f}", r.trial, r.seed))
+            })
+            .collect(),
         p50_error_mm: percentile(&all, 50.0),
         p95_error_mm: percentile(&all, 95.0),
         max_error_mm: all.iter().copied().fold(f64::NAN, f64::max),
@@ -189,12 +203,19 @@ pub fn write_summary(dir: &Path, records: &[TrialRecord], wall_s: f64) -> Result
     }
     let points = sweep_points(records);
     if !points.is_empty() {
-        let mut csv =
-            String::from("key,value,trials,p50_error_mm,p95_error_mm,baseline_p95_error_mm\n");
+        let mut csv = String::from(
+            "key,value,trials,trials_failed,p50_error_mm,p95_error_mm,baseline_p95_error_mm\n",
+        );
         for p in &points {
             csv += &format!(
-                "{},{},{},{:.4},{:.4},{:.4}\n",
-                p.key, p.value, p.trials, p.p50_error_mm, p.p95_error_mm, p.baseline_p95_error_mm
+                "{},{},{},{},{:.4},{:.4},{:.4}\n",
+                p.key,
+                p.value,
+                p.trials,
+                p.trials_failed,
+                p.p50_error_mm,
+                p.p95_error_mm,
+                p.baseline_p95_error_mm
             );
         }
         write_atomic(&dir.join("sweeps.csv"), csv.as_bytes())?;

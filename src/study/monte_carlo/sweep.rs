@@ -64,6 +64,9 @@ pub struct SweepPoint {
     pub value: f64,
     /// Trials at this value.
     pub trials: usize,
+    /// Of those, trials that stopped before they taught (the errors are over the others;
+    /// NaN when all stopped).
+    pub trials_failed: usize,
     /// Median error (mm).
     pub p50_error_mm: f64,
     /// 95th percentile (mm).
@@ -93,6 +96,7 @@ pub fn sweep_points(records: &[TrialRecord]) -> Vec<SweepPoint> {
                 key,
                 value,
                 trials: rs.len(),
+                trials_failed: rs.iter().filter(|r| r.failed.is_some()).count(),
                 p50_error_mm: percentile(&e, 50.0),
                 p95_error_mm: percentile(&e, 95.0),
                 baseline_p95_error_mm: percentile(&b, 95.0),

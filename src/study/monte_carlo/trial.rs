@@ -77,6 +77,11 @@ pub struct TrialRecord {
     /// The sensor it ran with (`rendered`, `analytic`; None in older records).
     #[serde(default)]
     pub sensor: Option<String>,
+    /// Why the trial stopped before it taught (the engine's error: a fixture not found, a
+    /// move that cannot be made clear, ...), or None when it ran to the end. A stopped trial
+    /// has no targets; the study goes on and counts it ([`super::StudySummary::trials_failed`]).
+    #[serde(default)]
+    pub failed: Option<String>,
     /// Per target.
     pub targets: Vec<TrialTarget>,
     /// Targets that could not be taught, and why.
@@ -126,7 +131,34 @@ pub fn run_trial(
     options.sensor = sensor;
     options.reteach = false;
     options.overrides = vary.iter().map(|v| (v.key.clone(), v.value)).collect();
-    let r = rehearse(&options, Box::new(|_: &str| {}))?;
+    let r = match rehearse(&options, Box::new(|_: &str| {})) {
+        Ok(r) => r,
+        // The engine stopped the cell: an outcome of this placement, kept with its reason.
+        // An interrupt, a file that cannot be read or written, or a scene that does not load
+        // end the study.
+        Err(e) if trial_outcome(&e) => {
+            return Ok(TrialRecord {
+                trial: index,
+                seed,
+                vary,
+                variant,
+                scene_digest: Some(scene_digest),
+                sensor: Some(sensor.name().into()),
+                failed: Some(e.to_string()),
+                targets: Vec::new(),
+                skipped: Vec::new(),
+                path_rms_mm: None,
+                path_rms_lines_mm: None,
+                path_max_mm: None,
+                wall_s: started.elapsed().as_secs_f64(),
+                teach_cell_s: 0.0,
+                vision: Default::default(),
+                collisions: 0,
+                least_slack_mm: None,
+            })
+        }
+        Err(e) => return Err(e),
+    };
     let targets = r
         .targets
         .iter()
@@ -150,6 +182,7 @@ pub fn run_trial(
         variant,
         scene_digest: Some(scene_digest),
         sensor: Some(sensor.name().into()),
+        failed: None,
         targets,
         skipped: r
             .skipped
@@ -165,6 +198,19 @@ pub fn run_trial(
         collisions: r.collisions,
         least_slack_mm: r.motion.least_slack_mm,
     })
+}
+
+/// Whether `e`, ending a trial's rehearsal, is that trial's outcome (the engine stopped) rather
+/// than the study's end (an interrupt, input or output that failed).
+fn trial_outcome(e: &Error) -> bool {
+    !matches!(
+        e,
+        Error::Interrupted { .. }
+            | Error::Io { .. }
+            | Error::Parse { .. }
+            | Error::Output { .. }
+            | Error::InvalidArgument { .. }
+    )
 }
 
 /// Reads the trial records of a `trials.jsonl`; a last line cut short (an interrupted
