@@ -131,32 +131,32 @@ pub fn run_trial(
     options.sensor = sensor;
     options.reteach = false;
     options.overrides = vary.iter().map(|v| (v.key.clone(), v.value)).collect();
+    // What every record of this trial has, and no more: a stopped trial's whole record.
+    let bare = |failed: Option<String>| TrialRecord {
+        trial: index,
+        seed,
+        vary: vary.clone(),
+        variant: variant.clone(),
+        scene_digest: Some(scene_digest.clone()),
+        sensor: Some(sensor.name().into()),
+        failed,
+        targets: Vec::new(),
+        skipped: Vec::new(),
+        path_rms_mm: None,
+        path_rms_lines_mm: None,
+        path_max_mm: None,
+        wall_s: started.elapsed().as_secs_f64(),
+        teach_cell_s: 0.0,
+        vision: Default::default(),
+        collisions: 0,
+        least_slack_mm: None,
+    };
     let r = match rehearse(&options, Box::new(|_: &str| {})) {
         Ok(r) => r,
         // The engine stopped the cell: an outcome of this placement, kept with its reason.
         // An interrupt, a file that cannot be read or written, or a scene that does not load
         // end the study.
-        Err(e) if trial_outcome(&e) => {
-            return Ok(TrialRecord {
-                trial: index,
-                seed,
-                vary,
-                variant,
-                scene_digest: Some(scene_digest),
-                sensor: Some(sensor.name().into()),
-                failed: Some(e.to_string()),
-                targets: Vec::new(),
-                skipped: Vec::new(),
-                path_rms_mm: None,
-                path_rms_lines_mm: None,
-                path_max_mm: None,
-                wall_s: started.elapsed().as_secs_f64(),
-                teach_cell_s: 0.0,
-                vision: Default::default(),
-                collisions: 0,
-                least_slack_mm: None,
-            })
-        }
+        Err(e) if trial_outcome(&e) => return Ok(bare(Some(e.to_string()))),
         Err(e) => return Err(e),
     };
     let targets = r
@@ -176,13 +176,6 @@ pub fn run_trial(
         })
         .collect();
     Ok(TrialRecord {
-        trial: index,
-        seed,
-        vary,
-        variant,
-        scene_digest: Some(scene_digest),
-        sensor: Some(sensor.name().into()),
-        failed: None,
         targets,
         skipped: r
             .skipped
@@ -197,6 +190,7 @@ pub fn run_trial(
         vision: r.vision,
         collisions: r.collisions,
         least_slack_mm: r.motion.least_slack_mm,
+        ..bare(None)
     })
 }
 
