@@ -216,8 +216,7 @@ impl VirtualController {
                     // The line goes down mid-conversation and comes back as a new device.
                     // The link goes first: the kernel hands a freed pseudo-terminal's number
                     // to the next one opened, anywhere on the machine, and a client opening a
-                    // link that still named it reached another process's controller (seen
-                    // once the suite's tests ran beside a rehearsal over the link).
+                    // link that still named it could reach another process's terminal.
                     self.stats.disconnects += 1;
                     remove_controller_link(&self.link);
                     drop(line);
