@@ -800,8 +800,12 @@ fn a_reply_after_a_nak_times_the_line() {
             reply
         }
     });
-    let config = LinkConfig::new(&link);
+    // At 9600 baud the line's floor is 181 ms, so a controller thread starved by the suite's
+    // other tests does not time out (the scripted controller answers at once, unpaced).
+    let mut config = LinkConfig::new(&link);
+    config.baud = 9600;
     let floor = config.wait_floor();
+    assert!(floor < config.reply_timeout());
     let mut client = ControllerClient::connect(config).unwrap();
     for _ in 0..10 {
         client.request(&Request::Ping).unwrap();
@@ -812,7 +816,7 @@ fn a_reply_after_a_nak_times_the_line() {
     assert_eq!(server.join().unwrap(), 22);
     let _ = std::fs::remove_file(&link);
     assert_eq!((stats.naks, stats.timeouts, stats.lines_sent), (11, 0, 22));
-    // The line was timed: the wait came down from 300 ms to the floor (24 ms at 115200).
+    // The line was timed: the wait came down from 300 ms to the floor.
     assert_eq!(
         stats.shortest_wait_ms,
         floor.as_millis() as u64,
