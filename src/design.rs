@@ -394,16 +394,20 @@ impl CellDesign {
         if !self.targets.is_empty() {
             return Ok(self.targets.clone());
         }
+        let (glue, mesh) = self.part_cad()?;
+        Ok(crate::cad::extract_targets(&mesh, &glue)?.targets)
+    }
+
+    /// The part's glue path, and its mesh read in the glue path's unit (PF, m).
+    fn part_cad(&self) -> Result<(crate::cad::GluePath, crate::cad::PartMesh)> {
         let glue = crate::cad::GluePath::load(&self.resolve(&self.part.glue_path))?;
         let mesh = crate::cad::PartMesh::load(&self.resolve(&self.part.mesh), glue.unit)?;
-        Ok(crate::cad::extract_targets(&mesh, &glue)?.targets)
+        Ok((glue, mesh))
     }
 
     /// The part's bounding box in PF (m), from its mesh in the glue path's unit.
     pub fn part_bounds_pf_m(&self) -> Result<[[f64; 3]; 2]> {
-        let glue = crate::cad::GluePath::load(&self.resolve(&self.part.glue_path))?;
-        let mesh = crate::cad::PartMesh::load(&self.resolve(&self.part.mesh), glue.unit)?;
-        Ok(mesh.bounds_pf())
+        Ok(self.part_cad()?.1.bounds_pf())
     }
 
     /// What the engine is told of the cell ([`CellSetup`]): the nominal cameras, the cue
@@ -424,8 +428,7 @@ impl CellDesign {
             })
             .collect::<Result<Vec<_>>>()?;
         let f = &self.fixture;
-        let glue = crate::cad::GluePath::load(&self.resolve(&self.part.glue_path))?;
-        let mesh = crate::cad::PartMesh::load(&self.resolve(&self.part.mesh), glue.unit)?;
+        let (_, mesh) = self.part_cad()?;
         Ok(CellSetup {
             cameras,
             cues_pf_m: f.cues_pf_m.map(Vector3::from),

@@ -727,9 +727,10 @@ fn a_reply_cut_short_is_sent_again_at_once_not_after_the_reply_timeout() {
     drop(client);
     assert_eq!(server.join().unwrap(), 2);
     let _ = std::fs::remove_file(&link);
-    // Measured: 5 ms. Waiting out the timeout would take 2 s.
+    // Measured: 5 ms. Waiting out the timeout would take 2 s; the counts below show it was
+    // not a timeout, and the bound leaves room for a loaded machine.
     assert!(
-        took < Duration::from_millis(500),
+        took < Duration::from_millis(200),
         "took {took:?}; {stats:?}"
     );
     assert_eq!(

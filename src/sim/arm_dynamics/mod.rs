@@ -94,11 +94,7 @@ impl ArmDynamics {
         let mut multibodies = MultibodyJointSet::new();
         let base = bodies.insert(RigidBodyBuilder::fixed().build());
         // The collision shapes in the URDF's order, with the moving body (1..=6) each rides on.
-        let shapes: Vec<(usize, String, Isometry3<f64>, SharedShape)> =
-            arm_collision_shapes(chain, tip_tool0_m.norm())
-                .into_iter()
-                .map(|s| (s.after_joints, s.link, s.joint_from_shape, s.shape))
-                .collect();
+        let shapes = arm_collision_shapes(chain, tip_tool0_m.norm());
         let mut link_bodies = vec![base];
         let mut joints = Vec::with_capacity(6);
         let w = 2.0 * std::f64::consts::PI * spec.bandwidth_hz;
@@ -127,8 +123,8 @@ impl ArmDynamics {
             // colliders and then the additional ones (an earlier version attached the
             // collision shapes as colliders: this keeps its dynamics to the last bit).
             let mut summed = MassProperties::default();
-            for (_, _, pose, _) in shapes.iter().filter(|s| s.0 == i + 1) {
-                summed += MassProperties::default().transform_by(&pose.cast::<f32>());
+            for s in shapes.iter().filter(|s| s.after_joints == i + 1) {
+                summed += MassProperties::default().transform_by(&s.joint_from_shape.cast::<f32>());
             }
             summed += mprops;
             let body = bodies.insert(
@@ -164,8 +160,13 @@ impl ArmDynamics {
         }
         let arm_shapes = shapes
             .into_iter()
-            .map(|(k, link, pose, shape)| {
-                ArmShape::new(link, link_bodies[k], pose.cast::<f32>(), shape)
+            .map(|s| {
+                ArmShape::new(
+                    s.link,
+                    link_bodies[s.after_joints],
+                    s.joint_from_shape.cast::<f32>(),
+                    s.shape,
+                )
             })
             .collect();
         let mut world = ArmDynamics {
