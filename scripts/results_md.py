@@ -200,6 +200,49 @@ def main():
                 print(f"- {n}: {f}")
             print()
 
+    comparisons = [
+        (d, cmd) for d, cmd in (
+            ("compare_200", "--trials 200 --seed 1"),
+            ("compare_rendered_10", "--trials 10 --seed 1 --sensor rendered"),
+        ) if os.path.exists(os.path.join(out, d, "compare.json"))
+    ]
+    if comparisons:
+        print("## Cell designs compared")
+        print()
+        print(
+            "`teachless study compare`: the same study (the same trial seeds: the same "
+            "placements and noise draws) on each scene; errors pooled over every target of "
+            "every trial that taught. What each tool is: the scenes' own comments, and "
+            "[findings.md](findings.md)."
+        )
+        print()
+        for d, cmd in comparisons:
+            c = load(os.path.join(out, d, "compare.json"))
+            scenes = " ".join(str(r["path"]) for r in c["rows"])
+            print(f"`teachless study compare --scenes {scenes} {cmd}`")
+            print()
+            print("| scene | trials | p50 | p95 | max | baseline p95 | baseline / method | "
+                  "largest spread of one target |")
+            print("|---|---|---|---|---|---|---|---|")
+            for r in c["rows"]:
+                trials = str(r["trials"])
+                if r.get("trials_failed"):
+                    trials += f" ({r['trials_failed']} stopped)"
+                p95, base = r["p95_error_mm"], r["baseline_p95_error_mm"]
+                gain = f"{base / p95:.2f}×" if p95 and base is not None else "–"
+                print(f"| `{r['path']}` | {trials} | {mm(r['p50_error_mm'])} mm | "
+                      f"{mm(r['p95_error_mm'])} mm | {mm(r['max_error_mm'])} mm | "
+                      f"{mm(r['baseline_p95_error_mm'])} mm | {gain} | "
+                      f"{mm(r['max_spread_mm'])} mm |")
+            print()
+            stopped = [(r["scene"], f) for r in c["rows"] for f in r.get("failures", [])]
+            if stopped:
+                print("Trials that stopped before they taught:")
+                print()
+                for n, f in stopped:
+                    print(f"- {n}: {f}")
+                print()
+
     effects = os.path.join(out, "study_effects")
     if os.path.exists(os.path.join(effects, "summary.json")):
         print("## What each effect of the harsh twin costs")

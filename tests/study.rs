@@ -8,8 +8,8 @@ use std::path::{Path, PathBuf};
 
 use teachless::sim::SensorMode;
 use teachless::study::{
-    merge_studies, read_trials, rehearse, run_study, trial_seed, RehearsalOptions, StudyOptions,
-    TrialRecord,
+    merge_comparisons, merge_studies, read_trials, rehearse, run_compare, run_study, trial_seed,
+    CompareOptions, CompareRow, RehearsalOptions, StudyOptions, TrialRecord,
 };
 
 fn scene() -> PathBuf {
@@ -569,4 +569,123 @@ fn a_trial_the_engine_stops_is_kept_with_its_reason_and_the_study_goes_on() {
     );
     assert!(all.p95_error_mm.is_finite());
     let _ = std::fs::remove_dir_all(d);
+}
+
+fn compare_options(out: PathBuf, trials: usize) -> CompareOptions {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    CompareOptions {
+        scenes: vec![
+            root.join("scenes/glue_cell.toml"),
+            root.join("scenes/tip_led_cell.toml"),
+        ],
+        trials,
+        jobs: 2,
+        seed: 77,
+        sensor: SensorMode::Analytic,
+        shard: (1, 1),
+        resume: false,
+        out,
+        interrupt: None,
+    }
+}
+
+#[test]
+fn a_comparison_runs_the_same_trials_on_each_scene_and_tabulates_them() {
+    let dir = out("compare");
+    let rows = run_compare(&compare_options(dir.clone(), 3), &|_, _, _| {}).unwrap();
+    let names: Vec<&str> = rows.iter().map(|r| r.scene.as_str()).collect();
+    assert_eq!(names, ["glue_cell", "tip_led_cell"]);
+    // Each scene's study is the study `study` runs: the same records as a plain study of the
+    // scene with the same seed and trials.
+    let alone = out("compare-alone");
+    let s = run_study(&options(alone.clone(), 3, 2), &|_, _| {}).unwrap();
+    assert_eq!(results(&dir.join("glue_cell")), results(&alone));
+    assert_eq!(rows[0].p95_error_mm, s.p95_error_mm);
+    assert_eq!(rows[0].max_spread_mm, s.max_spread_mm);
+    // The same trial seeds in every scene.
+    let seeds = |d: &str| -> Vec<u64> { results(&dir.join(d)).iter().map(|r| r.seed).collect() };
+    assert_eq!(seeds("glue_cell"), seeds("tip_led_cell"));
+    assert_eq!(
+        seeds("glue_cell"),
+        (0..3).map(|i| trial_seed(77, i)).collect::<Vec<_>>()
+    );
+    // compare.csv: the header the issue names and a row per scene, as in each study's summary.
+    let csv = std::fs::read_to_string(dir.join("compare.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(
+        lines[0],
+        "scene,trials,p50_error_mm,p95_error_mm,max_error_mm,baseline_p95_error_mm,max_spread_mm"
+    );
+    assert_eq!(lines.len(), 3);
+    for (line, row) in lines[1..].iter().zip(&rows) {
+        let summary: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.join(&row.scene).join("summary.json")).unwrap(),
+        )
+        .unwrap();
+        let cells: Vec<&str> = line.split(',').collect();
+        assert_eq!(cells[0], row.scene);
+        assert_eq!(cells[1], "3");
+        for (cell, key) in cells[2..].iter().zip([
+            "p50_error_mm",
+            "p95_error_mm",
+            "max_error_mm",
+            "baseline_p95_error_mm",
+            "max_spread_mm",
+        ]) {
+            let v: f64 = cell.parse().unwrap();
+            assert!(
+                (v - summary[key].as_f64().unwrap()).abs() < 1e-4,
+                "{key}: {line}"
+            );
+        }
+    }
+    let png = image::open(dir.join("compare.png")).unwrap().to_rgb8();
+    assert!(png.width() >= 480 && png.pixels().any(|p| p.0 != [255, 255, 255]));
+    // Again without --resume: refused; with it, nothing runs and the table is the same.
+    let again = run_compare(&compare_options(dir.clone(), 3), &|_, _, _| {}).unwrap_err();
+    assert!(again.to_string().contains("--resume"), "{again}");
+    let mut o = compare_options(dir.clone(), 3);
+    o.resume = true;
+    let runs = std::sync::atomic::AtomicUsize::new(0);
+    let resumed = run_compare(&o, &|_, _, _| {
+        runs.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+    })
+    .unwrap();
+    assert_eq!(runs.into_inner(), 0);
+    assert_eq!(resumed, rows);
+    // Two shards merge into the whole comparison.
+    let (s1, s2, merged) = (out("cmp-s1"), out("cmp-s2"), out("cmp-merged"));
+    for (k, d) in [(1, &s1), (2, &s2)] {
+        let mut o = compare_options(d.clone(), 3);
+        o.shard = (k, 2);
+        run_compare(&o, &|_, _, _| {}).unwrap();
+    }
+    let m = merge_comparisons(&[s1.clone(), s2.clone()], &merged).unwrap();
+    let m: Vec<CompareRow> = m;
+    assert_eq!(m, rows);
+    assert_eq!(
+        results(&merged.join("tip_led_cell")),
+        results(&dir.join("tip_led_cell"))
+    );
+    for d in [dir, alone, s1, s2, merged] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+#[test]
+fn a_bad_comparison_is_refused_before_anything_is_written() {
+    let dir = out("compare-bad");
+    let mut o = compare_options(dir.clone(), 2);
+    o.scenes.truncate(1);
+    let e = run_compare(&o, &|_, _, _| {}).unwrap_err().to_string();
+    assert!(e.contains("at least two scenes"), "{e}");
+    let mut o = compare_options(dir.clone(), 2);
+    o.scenes.push(PathBuf::from("scenes/no_such_cell.toml"));
+    let e = run_compare(&o, &|_, _, _| {}).unwrap_err().to_string();
+    assert!(e.contains("no_such_cell.toml"), "{e}");
+    let mut o = compare_options(dir.clone(), 2);
+    o.scenes[1] = PathBuf::from("elsewhere/glue_cell.toml");
+    let e = run_compare(&o, &|_, _, _| {}).unwrap_err().to_string();
+    assert!(e.contains("two scenes are named `glue_cell`"), "{e}");
+    assert!(!dir.exists(), "nothing is written for a bad comparison");
 }

@@ -7,13 +7,20 @@
 //! `teachless study --trials T --seed S --shard K/N --out shards/K`, and afterwards
 //! `teachless study merge shards/* --out all` combines them (every trial's seed depends only on
 //! the study's seed and its index, so the shards are independent).
+//!
+//! `teachless study compare --scenes A.toml B.toml …` runs the same study on each scene (the
+//! same trial seeds) and writes `compare.csv`, `compare.json` and `compare.png` beside each
+//! scene's study folder; `study merge` combines the shards of a comparison as of a study.
 
 use std::path::PathBuf;
 
 use anyhow::Context;
 
 use crate::sim::SensorMode;
-use crate::study::{merge_studies, run_study, StudyOptions, StudySummary, Sweep};
+use crate::study::{
+    is_comparison, merge_comparisons, merge_studies, run_compare, run_study, CompareOptions,
+    CompareRow, StudyOptions, StudySummary, Sweep,
+};
 
 /// The twin's sensor for a study.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -28,9 +35,9 @@ pub enum StudySensor {
 #[derive(Debug, clap::Args)]
 #[command(args_conflicts_with_subcommands = true)]
 pub struct StudyArgs {
-    /// `merge`: combine shard folders.
+    /// `merge`: combine shard folders; `compare`: compare scenes.
     #[command(subcommand)]
-    pub merge: Option<StudySubcommand>,
+    pub command: Option<StudySubcommand>,
     /// Scene file.
     #[arg(long, default_value = "scenes/glue_cell.toml")]
     pub scene: PathBuf,
@@ -68,18 +75,132 @@ pub struct StudyArgs {
     pub out: Option<PathBuf>,
 }
 
-/// `teachless study merge`.
+/// `teachless study merge` and `teachless study compare`.
 #[derive(Debug, clap::Subcommand)]
 pub enum StudySubcommand {
-    /// Combine the trials of shard folders into one study.
+    /// Combine the trials of shard folders into one study (or the shards of a comparison into
+    /// one comparison).
     Merge {
-        /// The shard folders (each with a trials.jsonl).
+        /// The shard folders (each with a trials.jsonl, or each a comparison's folder).
         #[arg(required = true)]
         dirs: Vec<PathBuf>,
         /// Where to write the merged trials and summary.
         #[arg(long)]
         out: PathBuf,
     },
+    /// Run the same study (the same trial seeds: the same fixture placements and noise draws)
+    /// on several scenes, and compare them: `compare.csv`, `compare.json`, `compare.png`, and
+    /// each scene's study in a folder named for its file.
+    Compare(CompareArgs),
+}
+
+/// Arguments of `teachless study compare`.
+#[derive(Debug, clap::Args)]
+pub struct CompareArgs {
+    /// The scene files to compare (at least two, with different file names).
+    #[arg(long, num_args = 2.., required = true)]
+    pub scenes: Vec<PathBuf>,
+    /// Trials per scene.
+    #[arg(long, default_value_t = 20)]
+    pub trials: usize,
+    /// Worker threads (0: one per core; capped at the cores).
+    #[arg(long, default_value_t = 0)]
+    pub jobs: usize,
+    /// The seed of every scene's study.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// The twin's sensor.
+    #[arg(long, value_enum, default_value_t = StudySensor::Analytic)]
+    pub sensor: StudySensor,
+    /// Run only shard K of N of every scene's study (`K/N`, 1-based).
+    #[arg(long, default_value = "1/1")]
+    pub shard: String,
+    /// Add to the trials already in the output folder, skipping them.
+    #[arg(long)]
+    pub resume: bool,
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+fn sensor_mode(s: StudySensor) -> SensorMode {
+    match s {
+        StudySensor::Rendered => SensorMode::Rendered,
+        StudySensor::Analytic => SensorMode::Analytic,
+    }
+}
+
+fn print_comparison(rows: &[CompareRow]) {
+    println!(
+        "{:<24} {:>16} {:>8} {:>8} {:>8} {:>12} {:>10}",
+        "scene", "trials", "p50 mm", "p95 mm", "max mm", "baseline p95", "spread mm"
+    );
+    for r in rows {
+        let trials = if r.trials_failed > 0 {
+            format!("{} ({} stopped)", r.trials, r.trials_failed)
+        } else {
+            r.trials.to_string()
+        };
+        println!(
+            "{:<24} {:>16} {:>8.3} {:>8.3} {:>8.3} {:>12.3} {:>10.3}",
+            r.scene,
+            trials,
+            r.p50_error_mm,
+            r.p95_error_mm,
+            r.max_error_mm,
+            r.baseline_p95_error_mm,
+            r.max_spread_mm
+        );
+    }
+    for r in rows.iter().filter(|r| !r.failures.is_empty()) {
+        println!(
+            "{}: stopped before they taught (the figures are over the others):",
+            r.scene
+        );
+        for f in &r.failures {
+            println!("  {f}");
+        }
+    }
+}
+
+fn run_compare_command(args: CompareArgs) -> anyhow::Result<()> {
+    let jobs = crate::study::effective_jobs(args.jobs);
+    let options = CompareOptions {
+        scenes: args.scenes,
+        trials: args.trials,
+        jobs,
+        seed: args.seed,
+        sensor: sensor_mode(args.sensor),
+        shard: parse_shard(&args.shard)?,
+        resume: args.resume,
+        out: args.out.clone(),
+        interrupt: Some(crate::interrupt::install(
+            "the comparison (running trials finish and are kept)",
+        )),
+    };
+    let labels: Vec<String> = options
+        .scenes
+        .iter()
+        .map(|s| s.display().to_string())
+        .collect();
+    let bar = indicatif::ProgressBar::new(0);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{msg} {bar:30} {pos}/{len} trials, {elapsed} elapsed, ETA {eta}",
+        )
+        .expect("a valid template"),
+    );
+    let n = labels.len();
+    let rows = run_compare(&options, &|i, done, total| {
+        bar.set_message(format!("scene {}/{n} {}", i + 1, labels[i]));
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    });
+    bar.finish_and_clear();
+    let rows = rows?;
+    print_comparison(&rows);
+    println!("wrote {}", args.out.display());
+    Ok(())
 }
 
 fn print_summary(s: &StudySummary) {
@@ -123,7 +244,16 @@ fn parse_shard(s: &str) -> anyhow::Result<(usize, usize)> {
 
 /// Runs `teachless study`.
 pub fn run(args: StudyArgs) -> anyhow::Result<()> {
-    if let Some(StudySubcommand::Merge { dirs, out }) = args.merge {
+    if let Some(StudySubcommand::Compare(c)) = args.command {
+        return run_compare_command(c);
+    }
+    if let Some(StudySubcommand::Merge { dirs, out }) = args.command {
+        if dirs.iter().any(|d| is_comparison(d)) {
+            let rows = merge_comparisons(&dirs, &out)?;
+            print_comparison(&rows);
+            println!("wrote {}", out.display());
+            return Ok(());
+        }
         let s = merge_studies(&dirs, &out, &args.scene)?;
         print_summary(&s);
         println!("wrote {}", out.display());
@@ -142,10 +272,7 @@ pub fn run(args: StudyArgs) -> anyhow::Result<()> {
         trials: args.trials,
         jobs,
         seed: args.seed,
-        sensor: match args.sensor {
-            StudySensor::Rendered => SensorMode::Rendered,
-            StudySensor::Analytic => SensorMode::Analytic,
-        },
+        sensor: sensor_mode(args.sensor),
         shard: parse_shard(&args.shard)?,
         resume: args.resume,
         vary: args

@@ -13,6 +13,7 @@ use plotters::prelude::*;
 
 use super::monte_carlo::TrialRecord;
 use super::path_deviation::IdealPath;
+use super::stats::percentile;
 use crate::error::{Error, Result};
 use crate::vision::{draw_label, write_png};
 
@@ -427,7 +428,7 @@ pub fn error_vs_step(records: &[TrialRecord], path: &Path) -> Result<()> {
         for k in 0..steps {
             let at: Vec<f64> = curves.iter().filter_map(|c| c.get(k).copied()).collect();
             if at.len() * 2 >= curves.len() {
-                medians.push(((k + 1) as f64, super::stats::percentile(&at, 50.0)));
+                medians.push(((k + 1) as f64, percentile(&at, 50.0)));
             }
         }
         chart
@@ -471,5 +472,139 @@ pub fn error_vs_step(records: &[TrialRecord], path: &Path) -> Result<()> {
         &format!("step {steps}"),
         BLACK_LABEL,
     );
+    write_png(path, &img)
+}
+
+/// One column of [`compare_plot`]: a scene's pooled tool-tip errors (mm).
+#[derive(Debug, Clone)]
+pub struct Distribution {
+    /// The scene's label, written under its column.
+    pub label: String,
+    /// Every target's error of every trial (mm).
+    pub errors_mm: Vec<f64>,
+    /// The calibrated-once baseline's 95th percentile (mm).
+    pub baseline_p95_mm: f64,
+}
+
+/// The error distributions of a comparison side by side, one column per scene on a shared
+/// millimetre axis: every error a dot (spread across its column so that the density shows),
+/// a box from the 25th to the 75th percentile with the median across it, a bold bar at the
+/// 95th percentile, and a grey bar at the calibrated-once baseline's 95th percentile.
+pub fn compare_plot(columns: &[Distribution], path: &Path) -> Result<()> {
+    if columns.iter().all(|c| c.errors_mm.is_empty()) {
+        return Err(plot_err("no taught targets to compare"));
+    }
+    let y1 = columns
+        .iter()
+        .flat_map(|c| c.errors_mm.iter().copied().chain([c.baseline_p95_mm]))
+        .filter(|v| v.is_finite())
+        .fold(0.1, f64::max)
+        * 1.1;
+    let n = columns.len();
+    let (w, h) = ((160 * n as u32).max(480) + 80, 520u32);
+    let x1 = n as f64;
+    let mut buf = vec![255u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        let area = root.margin(50, 60, 60, 20);
+        let mut chart = ChartBuilder::on(&area)
+            .build_cartesian_2d(0.0..x1, 0.0..y1)
+            .map_err(plot_err)?;
+        let step = if y1 > 5.0 { 1.0 } else { 0.25 };
+        let mut y = 0.0;
+        while y <= y1 {
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![(0.0, y), (x1, y)],
+                    RGBColor(225, 225, 232),
+                )))
+                .map_err(plot_err)?;
+            y += step;
+        }
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                vec![(0.0, y1), (0.0, 0.0), (x1, 0.0)],
+                BLACK,
+            )))
+            .map_err(plot_err)?;
+        let blue = RGBColor(40, 90, 200);
+        for (k, c) in columns.iter().enumerate() {
+            let mid = k as f64 + 0.5;
+            // Dots: spread across the column by a fixed low-discrepancy sequence (no RNG,
+            // so the picture is the same every time).
+            chart
+                .draw_series(c.errors_mm.iter().enumerate().map(|(i, e)| {
+                    let jitter = ((i as f64 * 0.618_034) % 1.0 - 0.5) * 0.5;
+                    Circle::new((mid + jitter, *e), 2, RGBColor(150, 170, 220).filled())
+                }))
+                .map_err(plot_err)?;
+            if c.errors_mm.is_empty() {
+                continue;
+            }
+            let q = |p: f64| percentile(&c.errors_mm, p);
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(mid - 0.3, q(25.0)), (mid + 0.3, q(75.0))],
+                    blue.stroke_width(2),
+                )))
+                .map_err(plot_err)?;
+            for (value, colour, half) in [
+                (q(50.0), blue, 0.3),
+                (q(95.0), blue, 0.38),
+                (c.baseline_p95_mm, RGBColor(130, 130, 130), 0.38),
+            ] {
+                if value.is_finite() {
+                    chart
+                        .draw_series(std::iter::once(PathElement::new(
+                            vec![(mid - half, value), (mid + half, value)],
+                            colour.stroke_width(3),
+                        )))
+                        .map_err(plot_err)?;
+                }
+            }
+        }
+        root.present().map_err(plot_err)?;
+    }
+    let mut img = RgbImage::from_raw(w, h, buf).expect("buffer size");
+    draw_label(
+        &mut img,
+        10,
+        10,
+        "tool-tip error per scene: a dot per target per trial",
+        BLACK_LABEL,
+    );
+    draw_label(
+        &mut img,
+        10,
+        26,
+        "box p25-p75 and median, blue p95, grey baseline p95",
+        BLACK_LABEL,
+    );
+    draw_label(
+        &mut img,
+        w as i32 - 230,
+        h as i32 - 18,
+        &format!(
+            "grid {} mm, top {y1:.2} mm",
+            if y1 > 5.0 { "1" } else { "0.25" }
+        ),
+        BLACK_LABEL,
+    );
+    // The chart's area: 60 px in from the left, 20 from the right.
+    let col_w = (w - 80) as f64 / n as f64;
+    for (k, c) in columns.iter().enumerate() {
+        let x = 60.0 + col_w * k as f64;
+        draw_label(&mut img, x as i32 + 4, h as i32 - 50, &c.label, BLACK_LABEL);
+        if !c.errors_mm.is_empty() {
+            draw_label(
+                &mut img,
+                x as i32 + 4,
+                h as i32 - 34,
+                &format!("p95 {:.2} mm", percentile(&c.errors_mm, 95.0)),
+                BLACK_LABEL,
+            );
+        }
+    }
     write_png(path, &img)
 }
