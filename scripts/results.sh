@@ -4,7 +4,7 @@
 # them with the commit and the machine they were measured on. Nothing in docs/results.md is
 # typed by hand.
 #
-#   scripts/results.sh              everything (about 40 min on 2 cores)
+#   scripts/results.sh              everything (about 50 min on 2 cores)
 #   scripts/results.sh --no-bench   all but the benchmarks (about 30 min)
 #   scripts/results.sh --quick      the analytic rehearsals and studies only (about 3 min)
 #
@@ -61,9 +61,9 @@ if [ $quick = 0 ]; then
     --vary lighting.glare=0..0 --vary cue_cover.probability=0..0 \
     --vary-steps 1 --out "$out/study_effects" >/dev/null 2>&1
 fi
-# Cell designs side by side (`study compare`): the paper's tool and the near-tip LED on the
-# same 200 placements (analytic), and (full run) on ten rendered ones.
-compare_scenes="scenes/paper_cell.toml scenes/tip_led_cell.toml"
+# Cell designs side by side (`study compare`): the paper's tool, the near-tip LED and three
+# cameras on the same 200 placements (analytic), and (full run) on ten rendered ones.
+compare_scenes="scenes/paper_cell.toml scenes/tip_led_cell.toml scenes/three_camera_cell.toml"
 log "study compare --scenes $compare_scenes --trials 200 --seed 1"
 # shellcheck disable=SC2086
 "$bin" study compare --scenes $compare_scenes --trials 200 --seed 1 --out "$out/compare_200" >/dev/null 2>&1

@@ -684,3 +684,105 @@ fn the_engine_stops_the_cell_on_every_error() {
     assert!(r.is_err(), "the panic goes on");
     assert_eq!((motions, stops), ((after_preplan + after_teach) / 2 + 1, 1));
 }
+
+fn three_camera_scene() -> Scene {
+    Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/three_camera_cell.toml"))
+        .unwrap()
+}
+
+/// The largest distance (mm) between where two fixture poses put the part's teach targets.
+fn target_error_mm(s: &Scene, a: &Isometry3<f64>, b: &Isometry3<f64>) -> f64 {
+    s.teach_targets()
+        .unwrap()
+        .iter()
+        .map(|t| {
+            let p = nalgebra::Point3::from(t.position_pf());
+            (a * p - b * p).norm() * 1e3
+        })
+        .fold(0.0, f64::max)
+}
+
+/// A third camera that misses a cue (hidden, say, by the part) is left out of the fixture
+/// estimate and named in a note; the other two go on. The first camera missing one hands the
+/// matching to the other two. With two cameras the same loss stops detection
+/// (`lost_cue_is_a_named_error`).
+#[test]
+fn a_camera_that_misses_a_cue_is_left_out_and_detection_goes_on() {
+    let s = three_camera_scene();
+    for (cam, name) in [(2, "side"), (0, "left")] {
+        let mut twin = TwinWorld::new(s.clone(), 4, SensorMode::Analytic).unwrap();
+        let mut cell = Spoiled::new(&mut twin);
+        let mut e = Engine::new(&mut cell, s.teach.clone()).unwrap();
+        e.preplan(&mut cell).unwrap();
+        cell.drop_cue_in_camera = Some(cam);
+        let f = e.detect(&mut cell).unwrap();
+        assert!(
+            f.cues_uv_px[cam].is_none(),
+            "camera {cam}: {:?}",
+            f.cues_uv_px
+        );
+        assert_eq!(f.cues_uv_px.iter().flatten().count(), 2);
+        let want = format!("camera {cam} ({name}) sees 2 of the 3 cues");
+        assert!(
+            e.notes()
+                .iter()
+                .any(|n| n.contains(&want) && n.contains("left out")),
+            "{:?}",
+            e.notes()
+        );
+        drop(cell);
+        let err = target_error_mm(&s, &f.bf_from_pf, &twin.truth().bf_from_pf);
+        assert!(
+            err < 5.0,
+            "camera {cam} left out: the pair's estimate is {err} mm off"
+        );
+    }
+}
+
+/// The third camera's cues are matched by the rays of all three meeting, not by their
+/// nearness to the pair's estimate: on this placement (a study trial's seed) the pair's
+/// estimate is millimetres off along its line of sight, and its cues reproject more than
+/// 3 px from the side camera's detections. Matched by nearness, the side camera was left out
+/// and the trial's p95 was 3.6 mm; matched by the rays it takes part (p95 0.64 mm).
+#[test]
+fn a_third_camera_is_matched_by_the_rays_meeting_not_by_the_pairs_estimate() {
+    let s = three_camera_scene();
+    let mut twin = TwinWorld::new(s.clone(), 16490336266968443936, SensorMode::Analytic).unwrap();
+    let mut e = Engine::new(&mut twin, s.teach.clone()).unwrap();
+    e.preplan(&mut twin).unwrap();
+    let f = e.detect(&mut twin).unwrap();
+    assert_eq!(f.cues_uv_px.iter().flatten().count(), 3, "{:?}", e.notes());
+    let err = target_error_mm(&s, &f.bf_from_pf, &twin.truth().bf_from_pf);
+    eprintln!("three cameras: fixture estimate puts the targets {err:.3} mm off at most");
+    // Measured 1.23 mm (before the teach's local correction).
+    assert!(err < 2.0, "{err} mm");
+}
+
+/// What the third camera buys at detection: over 12 placements, the fixture estimate with all
+/// three cameras against the stereo pair's alone (the side camera's cues dropped), each
+/// measured by how far it puts the part's targets from the true ones.
+#[test]
+fn a_third_camera_makes_the_fixture_estimate_better_than_the_pairs() {
+    let s = three_camera_scene();
+    let (mut trio, mut pair) = (Vec::new(), Vec::new());
+    for seed in 0..12 {
+        for (dropped, out) in [(None, &mut trio), (Some(2), &mut pair)] {
+            let mut twin = TwinWorld::new(s.clone(), seed, SensorMode::Analytic).unwrap();
+            let mut cell = Spoiled::new(&mut twin);
+            let mut e = Engine::new(&mut cell, s.teach.clone()).unwrap();
+            e.preplan(&mut cell).unwrap();
+            cell.drop_cue_in_camera = dropped;
+            let f = e.detect(&mut cell).unwrap();
+            drop(cell);
+            out.push(target_error_mm(&s, &f.bf_from_pf, &twin.truth().bf_from_pf));
+        }
+    }
+    let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+    let (t, p) = (rms(&trio), rms(&pair));
+    eprintln!("fixture estimate, worst target, RMS over 12 placements: three cameras {t:.3} mm, the pair {p:.3} mm");
+    // Measured 1.19 mm against 1.77 mm (1.49×).
+    assert!(
+        t < 1.8 && p / t > 1.25,
+        "three cameras {t} mm, the pair {p} mm"
+    );
+}

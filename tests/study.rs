@@ -689,3 +689,28 @@ fn a_bad_comparison_is_refused_before_anything_is_written() {
     assert!(e.contains("two scenes are named `glue_cell`"), "{e}");
     assert!(!dir.exists(), "nothing is written for a bad comparison");
 }
+
+/// What the README claims of the third camera, on six placements (seed 5): the p95 and the
+/// spread of one target between trials come down from the pair's. Measured: p95 0.579 mm
+/// against 1.932 mm (3.3×), largest spread 0.354 mm against 3.363 mm.
+#[test]
+fn a_third_camera_brings_the_error_and_the_spread_down() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = out("compare-three");
+    let mut o = compare_options(dir.clone(), 6);
+    o.seed = 5;
+    o.scenes = vec![
+        root.join("scenes/paper_cell.toml"),
+        root.join("scenes/three_camera_cell.toml"),
+    ];
+    let rows = run_compare(&o, &|_, _, _| {}).unwrap();
+    let (pair, three) = (&rows[0], &rows[1]);
+    assert_eq!(three.trials_failed, 0);
+    assert!(three.p95_error_mm < 0.9, "{three:?}");
+    assert!(
+        pair.p95_error_mm / three.p95_error_mm > 2.2,
+        "{pair:?} {three:?}"
+    );
+    assert!(three.max_spread_mm < 0.6, "{three:?}");
+    let _ = std::fs::remove_dir_all(dir);
+}

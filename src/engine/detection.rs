@@ -54,10 +54,15 @@ impl Engine {
             self.config.max_cue_residual_px,
             self.config.min_side_difference_m,
         )?;
+        for why in &labelled.left_out {
+            let note = format!("detection: {why}; left out of the fixture estimate");
+            self.say(&note);
+            self.notes.push(note);
+        }
         let f = estimate_fixture(
             &self.models,
             &self.setup,
-            &labelled,
+            &labelled.per_camera,
             self.config.level_fixture,
         )?;
         self.set_fixture(f.clone());

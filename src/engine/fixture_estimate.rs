@@ -3,8 +3,8 @@
 //! and the fixture pose `bf_from_pf` fitted to the cues' designed positions in PF.
 //!
 //! Three choices beyond the paper, each for precision or robustness:
-//! - Correspondence and labels come from geometry: of all ways to pair the detections of the
-//!   first two cameras, the one whose triangulated triangle has the smallest reprojection
+//! - Correspondence and labels come from geometry: of all ways to pair the detections of two
+//!   cameras (the first two that see every cue), the one whose triangulated triangle has the smallest reprojection
 //!   residual and best matches the designed cue triangle wins; the labels (which cue is which)
 //!   follow from the triangle's side lengths, so the cue triangle must be scalene.
 //! - The pose is the least-squares rigid fit of the designed cues to the triangulated ones
@@ -36,8 +36,9 @@ pub struct FixtureEstimate {
     /// The cue centres triangulated (BF, m), in the design's order.
     pub cues_bf_m: [Vector3<f64>; 3],
     /// The cues as each camera measured them (px), design order: the paper's `P_C^U`, and the
-    /// fixture's camera-space signature that repeat compares against.
-    pub cues_uv_px: Vec<[Vector2<f64>; 3]>,
+    /// fixture's camera-space signature that repeat compares against. None for a camera that
+    /// did not see every cue (left out of the estimate).
+    pub cues_uv_px: Vec<Option<[Vector2<f64>; 3]>>,
     /// Largest distance between a triangulated cue and its designed place under the fitted pose
     /// (m): how well the cue triangle matches the design.
     pub shape_residual_m: f64,
@@ -147,41 +148,42 @@ fn check_design(setup: &CellSetup, min_side_difference_m: f64) -> Result<()> {
     Ok(())
 }
 
-/// Finds and labels the cues: `detections[i]` are camera i's cue detections (px, most
-/// confident first). Every camera must see all three cues. Returns each camera's cues in
-/// design order.
-pub fn match_cues(
+/// One camera's images of the three cues (px), in the design's order.
+pub type CueImages = [Vector2<f64>; 3];
+
+/// The cues as detection matched them: each camera's cues in design order, or None for a
+/// camera that does not see all three (left out of the fixture estimate, with the reason).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MatchedCues {
+    /// Camera i's cues (px, design order), None where camera i is left out.
+    pub per_camera: Vec<Option<[Vector2<f64>; 3]>>,
+    /// Why each left-out camera is: `camera i (name) …`.
+    pub left_out: Vec<String>,
+}
+
+/// The best labelling of the cues seen by cameras `a` and `b`: of every way to pair three of
+/// each one's detections, the one whose triangulated triangle has the smallest reprojection
+/// residual and best matches the designed cue triangle. Returns their cues in design order, or
+/// None when no pairing forms the triangle.
+fn match_pair(
     models: &[Cahvor],
     setup: &CellSetup,
     detections: &[Vec<Vector2<f64>>],
+    (ia, ib): (usize, usize),
     max_residual_px: f64,
-    min_side_difference_m: f64,
-) -> Result<Vec<[Vector2<f64>; 3]>> {
-    check_design(setup, min_side_difference_m)?;
-    if models.len() < 2 || detections.len() != models.len() {
-        return Err(Error::InvalidArgument {
-            name: "cameras".into(),
-            message: format!(
-                "detection needs at least two cameras with detections each; got {} models and {} detection lists",
-                models.len(),
-                detections.len()
-            ),
-        });
-    }
-    for (i, d) in detections.iter().enumerate() {
-        if d.len() < 3 {
-            return Err(Error::CuesNotFound(format!(
-                "camera {} ({}) sees {} of the 3 cues: a cue is lost (occluded, off the image, or not lit)",
-                i,
-                setup.cameras[i].name,
-                d.len()
-            )));
-        }
-    }
-    let a: Vec<Vector2<f64>> = detections[0].iter().take(MAX_CANDIDATES).copied().collect();
-    let b: Vec<Vector2<f64>> = detections[1].iter().take(MAX_CANDIDATES).copied().collect();
-    let pair = [models[0], models[1]];
-    // (score, camera 0's cues, camera 1's cues), in candidate order.
+) -> Result<Option<(CueImages, CueImages)>> {
+    let a: Vec<Vector2<f64>> = detections[ia]
+        .iter()
+        .take(MAX_CANDIDATES)
+        .copied()
+        .collect();
+    let b: Vec<Vector2<f64>> = detections[ib]
+        .iter()
+        .take(MAX_CANDIDATES)
+        .copied()
+        .collect();
+    let pair = [models[ia], models[ib]];
+    // (score, camera a's cues, camera b's cues), in candidate order.
     type Match = (f64, [Vector2<f64>; 3], [Vector2<f64>; 3]);
     let mut best: Option<Match> = None;
     for i in 0..a.len() {
@@ -226,53 +228,140 @@ pub fn match_cues(
             }
         }
     }
-    let (_, ta, tb) = best.ok_or_else(|| {
-        Error::CuesNotFound(format!(
-            "no three detections in cameras {} and {} form the fixture's cue triangle (reprojection ≤ {max_residual_px} px, sides within {} mm of the design)",
-            setup.cameras[0].name,
-            setup.cameras[1].name,
-            MAX_SHAPE_ERROR_M * 1e3
-        ))
-    })?;
+    let Some((_, ta, tb)) = best else {
+        return Ok(None);
+    };
     let mut pts = [Vector3::zeros(); 3];
     for c in 0..3 {
         pts[c] = triangulate(&pair, &[ta[c], tb[c]])?.point;
     }
     let (perm, _) = label_by_shape(&pts, &setup.cues_pf_m);
-    let mut out = vec![
+    Ok(Some((
         [ta[perm[0]], ta[perm[1]], ta[perm[2]]],
         [tb[perm[0]], tb[perm[1]], tb[perm[2]]],
-    ];
-    let labelled = [pts[perm[0]], pts[perm[1]], pts[perm[2]]];
-    // Further cameras: each cue is the detection nearest its reprojection.
-    for (i, m) in models.iter().enumerate().skip(2) {
-        let mut cues = [Vector2::zeros(); 3];
-        for (c, p) in labelled.iter().enumerate() {
-            let uv = m.project(p).ok_or_else(|| {
-                Error::Triangulation(format!(
-                    "cue {c} is behind camera {} ({})",
-                    i, setup.cameras[i].name
-                ))
-            })?;
-            let near = detections[i]
-                .iter()
-                .min_by(|x, y| (*x - uv).norm().total_cmp(&(*y - uv).norm()))
-                .expect("at least three detections");
-            if (near - uv).norm() > max_residual_px {
-                return Err(Error::CuesNotFound(format!(
-                    "camera {} ({}) has no detection within {max_residual_px} px of cue {c}",
-                    i, setup.cameras[i].name
-                )));
-            }
-            cues[c] = *near;
-        }
-        out.push(cues);
+    )))
+}
+
+/// Finds and labels the cues: `detections[i]` are camera i's cue detections (px, most
+/// confident first).
+///
+/// The correspondence comes from a pair of cameras: the first two, in camera order, that each
+/// have three detections and whose detections form the cue triangle ([`match_pair`]). Every
+/// other camera's cues are its detections nearest to the labelled cues' reprojections; a
+/// camera with no detection near a cue is left out (named in [`MatchedCues::left_out`]), so a
+/// third camera adds to the estimate where it sees every cue and never stops it. At least two
+/// cameras must see all three cues.
+pub fn match_cues(
+    models: &[Cahvor],
+    setup: &CellSetup,
+    detections: &[Vec<Vector2<f64>>],
+    max_residual_px: f64,
+    min_side_difference_m: f64,
+) -> Result<MatchedCues> {
+    check_design(setup, min_side_difference_m)?;
+    if models.len() < 2 || detections.len() != models.len() {
+        return Err(Error::InvalidArgument {
+            name: "cameras".into(),
+            message: format!(
+                "detection needs at least two cameras with detections each; got {} models and {} detection lists",
+                models.len(),
+                detections.len()
+            ),
+        });
     }
-    Ok(out)
+    let name = |i: usize| format!("camera {} ({})", i, setup.cameras[i].name);
+    let lost = |i: usize| {
+        format!(
+            "{} sees {} of the 3 cues: a cue is lost (occluded, off the image, or not lit)",
+            name(i),
+            detections[i].len()
+        )
+    };
+    let seeing: Vec<usize> = (0..models.len())
+        .filter(|&i| detections[i].len() >= 3)
+        .collect();
+    if seeing.len() < 2 {
+        let why: Vec<String> = (0..models.len())
+            .filter(|i| !seeing.contains(i))
+            .map(lost)
+            .collect();
+        return Err(Error::CuesNotFound(why.join("; ")));
+    }
+    let mut found = None;
+    'pairs: for (k, &ia) in seeing.iter().enumerate() {
+        for &ib in &seeing[k + 1..] {
+            if let Some(m) = match_pair(models, setup, detections, (ia, ib), max_residual_px)? {
+                found = Some((ia, ib, m));
+                break 'pairs;
+            }
+        }
+    }
+    let Some((ia, ib, (ta, tb))) = found else {
+        let names: Vec<String> = seeing
+            .iter()
+            .map(|&i| setup.cameras[i].name.clone())
+            .collect();
+        return Err(Error::CuesNotFound(format!(
+            "no three detections in cameras {} form the fixture's cue triangle (reprojection ≤ {max_residual_px} px, sides within {} mm of the design)",
+            if names.len() == 2 {
+                format!("{} and {}", names[0], names[1])
+            } else {
+                format!("{} (any two)", names.join(", "))
+            },
+            MAX_SHAPE_ERROR_M * 1e3
+        )));
+    };
+    let mut per_camera: Vec<Option<[Vector2<f64>; 3]>> = vec![None; models.len()];
+    per_camera[ia] = Some(ta);
+    per_camera[ib] = Some(tb);
+    let mut left_out = Vec::new();
+    // Further cameras: each cue is the detection that, triangulated with the pair's, leaves
+    // the smallest reprojection residual in all three views. (Not the detection nearest the
+    // pair's triangulated cue: along the pair's line of sight a pixel of disparity is 14 mm,
+    // and a camera that sees that depth across its image puts its cue millimetres from the
+    // pair's estimate, which is what it is there to correct.)
+    'cameras: for i in 0..models.len() {
+        if i == ia || i == ib {
+            continue;
+        }
+        if detections[i].len() < 3 {
+            left_out.push(lost(i));
+            continue;
+        }
+        let trio = [models[ia], models[ib], models[i]];
+        let mut cues = [Vector2::zeros(); 3];
+        for c in 0..3 {
+            let best = detections[i]
+                .iter()
+                .take(MAX_CANDIDATES)
+                .filter_map(|d| {
+                    let t = triangulate(&trio, &[ta[c], tb[c], *d]).ok()?;
+                    let worst = t.residuals_px.iter().map(|r| r.norm()).fold(0.0, f64::max);
+                    Some((worst, *d))
+                })
+                .min_by(|x, y| x.0.total_cmp(&y.0));
+            match best {
+                Some((worst, d)) if worst <= max_residual_px => cues[c] = d,
+                _ => {
+                    left_out.push(format!(
+                        "{}: no detection meets the other cameras' rays through cue {c} within {max_residual_px} px",
+                        name(i)
+                    ));
+                    continue 'cameras;
+                }
+            }
+        }
+        per_camera[i] = Some(cues);
+    }
+    Ok(MatchedCues {
+        per_camera,
+        left_out,
+    })
 }
 
 /// Algorithm 1's `estimate3DPose(P_C^U, Γ_C)`: the fixture pose from labelled cue images
-/// (`cues_uv_px[i]` for camera i, design order) and the current models.
+/// (`cues_uv_px[i]` for camera i, design order; None for a camera left out) and the current
+/// models. Every camera with cues takes part; at least two must.
 ///
 /// With `level`, the fixture is taken to rest on a level table, as the cell file says (its
 /// PF axis along the cue plane's normal is BF's z, as at its nominal pose): the cue plane's
@@ -284,10 +373,36 @@ pub fn match_cues(
 pub fn estimate_fixture(
     models: &[Cahvor],
     setup: &CellSetup,
-    cues_uv_px: &[[Vector2<f64>; 3]],
+    cues_uv_px: &[Option<[Vector2<f64>; 3]>],
     level: bool,
 ) -> Result<FixtureEstimate> {
-    let mut corrected: Vec<[Vector2<f64>; 3]> = cues_uv_px.to_vec();
+    if cues_uv_px.len() != models.len() {
+        return Err(Error::InvalidArgument {
+            name: "cues_uv_px".into(),
+            message: format!(
+                "{} cameras' cues for {} models: one entry per camera",
+                cues_uv_px.len(),
+                models.len()
+            ),
+        });
+    }
+    // The cameras that saw every cue, their models and their cues.
+    let used: Vec<usize> = (0..models.len())
+        .filter(|&i| cues_uv_px[i].is_some())
+        .collect();
+    if used.len() < 2 {
+        return Err(Error::Triangulation(format!(
+            "{} camera(s) saw every cue: the fixture needs two",
+            used.len()
+        )));
+    }
+    let models: Vec<Cahvor> = used.iter().map(|&i| models[i]).collect();
+    let measured: Vec<[Vector2<f64>; 3]> = used
+        .iter()
+        .map(|&i| cues_uv_px[i].expect("a used camera"))
+        .collect();
+    let models = &models[..];
+    let mut corrected: Vec<[Vector2<f64>; 3]> = measured.clone();
     let mut result = None;
     for round in 0..3 {
         let mut pts = [Vector3::zeros(); 3];
@@ -349,7 +464,7 @@ pub fn estimate_fixture(
                     (Some(e), Some(p)) => e - p,
                     _ => Vector2::zeros(),
                 };
-                corrected[i][c] = cues_uv_px[i][c] - offset;
+                corrected[i][c] = measured[i][c] - offset;
             }
         }
     }

@@ -40,7 +40,9 @@ pub use clearance::{
     SWEEP_TOLERANCE_M,
 };
 pub use config::{LocalModel, TeachConfig};
-pub use fixture_estimate::{estimate_fixture, level_fit, match_cues, rigid_fit, FixtureEstimate};
+pub use fixture_estimate::{
+    estimate_fixture, level_fit, match_cues, rigid_fit, FixtureEstimate, MatchedCues,
+};
 pub use led_choice::{
     choose_led, LedChoice, Surface, AMBIGUITY_RATIO, BELOW_SURFACE_MARGIN_M, GATE_RMS_FACTOR,
     MIN_GATE_PX, NOMINAL_GATE_PX,

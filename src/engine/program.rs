@@ -87,8 +87,9 @@ pub struct TaughtProgram {
 }
 
 impl TaughtProgram {
-    /// The fixture's camera-space signature: each camera's cues (px, design order).
-    pub fn signature(&self) -> &[[Vector2<f64>; 3]] {
+    /// The fixture's camera-space signature: each camera's cues (px, design order; None for
+    /// a camera left out of the fixture estimate).
+    pub fn signature(&self) -> &[Option<[Vector2<f64>; 3]>] {
         &self.fixture.cues_uv_px
     }
 
@@ -115,6 +116,12 @@ impl TaughtProgram {
                 "{} cameras and {} fixture signatures: need two or more, one each",
                 self.cameras.len(),
                 self.fixture.cues_uv_px.len()
+            )));
+        }
+        let seen = self.fixture.cues_uv_px.iter().flatten().count();
+        if seen < 2 {
+            return Err(bad(format!(
+                "the fixture's cues are given for {seen} camera(s): need two or more"
             )));
         }
         for c in &self.cameras {

@@ -61,7 +61,11 @@ impl Engine {
     ) -> Result<f64> {
         self.clear_view(cell)?;
         let mut worst: f64 = 0.0;
+        // A camera that did not see every cue at the teach has no signature to compare.
         for (cam, sig) in program.signature().iter().enumerate() {
+            let Some(sig) = sig else {
+                continue;
+            };
             let d = self.observe_every_cue(cell, cam)?;
             for c in sig {
                 let near = d

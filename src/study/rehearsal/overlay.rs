@@ -11,7 +11,7 @@ use crate::vision::draw_label;
 pub(super) fn overlay(img: &mut RgbImage, program: &TaughtProgram, cam: usize, setup: &CellSetup) {
     use imageproc::drawing::{draw_cross_mut, draw_hollow_circle_mut};
     let model = program.cameras[cam].model;
-    for uv in &program.fixture.cues_uv_px[cam] {
+    for uv in program.fixture.cues_uv_px[cam].iter().flatten() {
         draw_hollow_circle_mut(
             img,
             (uv.x.round() as i32, uv.y.round() as i32),
