@@ -221,6 +221,8 @@ struct Spoiled<'a> {
     hide_led_calls: std::ops::Range<usize>,
     bend_led_calls: std::ops::Range<usize>,
     drop_cue_in_camera: Option<usize>,
+    /// This camera never sees the LED.
+    hide_led_in_camera: Option<usize>,
     scramble_led: bool,
     /// LED observations answered "the view changed during the burst" (someone passing).
     view_changed_calls: std::ops::Range<usize>,
@@ -236,6 +238,7 @@ impl<'a> Spoiled<'a> {
             hide_led_calls: 0..0,
             bend_led_calls: 0..0,
             drop_cue_in_camera: None,
+            hide_led_in_camera: None,
             scramble_led: false,
             view_changed_calls: 0..0,
             led_log: Vec::new(),
@@ -280,7 +283,7 @@ impl Cell for Spoiled<'_> {
             .project(&self.twin.truth().led_bf)
             .unwrap();
         self.led_log.push((cam, truth, uv.clone()));
-        if self.hide_led_calls.contains(&k) {
+        if self.hide_led_calls.contains(&k) || self.hide_led_in_camera == Some(cam) {
             return Ok(Vec::new());
         }
         if self.bend_led_calls.contains(&k) {
@@ -785,4 +788,35 @@ fn a_third_camera_makes_the_fixture_estimate_better_than_the_pairs() {
         t < 1.8 && p / t > 1.25,
         "three cameras {t} mm, the pair {p} mm"
     );
+}
+
+/// With three cameras, a camera that loses the LED during a target's approach (the part in its
+/// way) costs no step: the other two triangulate it, the local shift uses them, and the target
+/// is taught to the pair's precision (measured 1.09 mm, against 0.45 mm with all three). With
+/// two cameras the same loss is a miss at every step and skips the target
+/// (`lost_led_skips_the_target_with_a_reason`).
+#[test]
+fn with_three_cameras_the_led_lost_by_one_is_not_a_miss() {
+    let s = three_camera_scene();
+    let target = &s.teach_targets().unwrap()[0];
+    let mut errors = Vec::new();
+    for hidden in [None, Some(2)] {
+        let mut twin = TwinWorld::new(s.clone(), 3, SensorMode::Analytic).unwrap();
+        let mut cell = Spoiled::new(&mut twin);
+        let mut e = Engine::new(&mut cell, s.teach.clone()).unwrap();
+        e.preplan(&mut cell).unwrap();
+        e.detect(&mut cell).unwrap();
+        cell.hide_led_in_camera = hidden;
+        let t = e.teach_target(&mut cell, target).unwrap();
+        assert_eq!(t.led_misses, 0, "{hidden:?}: {:?}", e.notes());
+        drop(cell);
+        let tip = twin.truth_at(&t.joints_rad).unwrap().tip_bf;
+        let want = twin.truth().bf_from_pf * nalgebra::Point3::from(target.position_pf());
+        errors.push((tip - want.coords).norm() * 1e3);
+    }
+    eprintln!(
+        "target {}: {:.3} mm with three cameras, {:.3} mm with the side camera blind",
+        target.id, errors[0], errors[1]
+    );
+    assert!(errors[0] < 0.8 && errors[1] < 2.0, "{errors:?}");
 }

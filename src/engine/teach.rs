@@ -48,20 +48,28 @@ impl Engine {
     }
 
     /// The local part of the model (`LocalModel::RigidShift`): the weighted mean, over the
-    /// samples every camera saw, of the reported LED minus the LED triangulated with the
+    /// samples two or more cameras saw (each triangulated from the cameras that saw it and did
+    /// not flag it an outlier), of the reported LED minus the LED triangulated with the
     /// current models, weights `exp(−(d/r)²)` around `focus_bf`. Zero with no sample near.
     pub(super) fn update_local_shift(&mut self, focus_bf: &Vector3<f64>) {
         let r = self.config.near_radius_m;
         let (mut sum, mut wsum) = (Vector3::zeros(), 0.0);
         for s in &self.samples {
             let w = (-((s.led_bf_m - focus_bf).norm() / r).powi(2)).exp();
-            if w < 1e-3 || s.outlier.iter().any(|&o| o) {
+            if w < 1e-3 {
                 continue;
             }
-            let Some(uvs) = s.uv_px.iter().copied().collect::<Option<Vec<_>>>() else {
+            let (models, uvs): (Vec<_>, Vec<_>) = s
+                .uv_px
+                .iter()
+                .zip(&self.models)
+                .zip(&s.outlier)
+                .filter_map(|((uv, m), &outlier)| Some((*m, (*uv)?)).filter(|_| !outlier))
+                .unzip();
+            if uvs.len() < 2 {
                 continue;
-            };
-            if let Ok(t) = triangulate(&self.models, &uvs) {
+            }
+            if let Ok(t) = triangulate(&models, &uvs) {
                 sum += w * (s.led_bf_m - t.point);
                 wsum += w;
             }
@@ -297,10 +305,12 @@ impl Engine {
             x_r = cell.reported_pose(&tip)?.translation.vector;
             let led_bf = cell.reported_pose(&led)?.translation.vector;
             let uvs = self.observe_led_all(cell, &led_bf)?;
-            if uvs.iter().any(Option::is_none) {
+            // A step is a miss when fewer than two cameras saw the LED (it cannot be
+            // triangulated); with more cameras, one that missed it leaves the others' sample.
+            if uvs.iter().flatten().count() < 2 {
                 misses += 1;
                 let note = format!(
-                    "target {}: step {steps}: the LED was not seen by every camera",
+                    "target {}: step {steps}: the LED was not seen by two cameras",
                     target.id
                 );
                 self.say(&note);
