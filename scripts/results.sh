@@ -67,6 +67,21 @@ compare_scenes="scenes/paper_cell.toml scenes/tip_led_cell.toml scenes/three_cam
 log "study compare --scenes $compare_scenes --trials 200 --seed 1"
 # shellcheck disable=SC2086
 "$bin" study compare --scenes $compare_scenes --trials 200 --seed 1 --out "$out/compare_200" >/dev/null 2>&1
+# The local models near each target (`[teach] local_model`) on the paper's cell and on three
+# cameras: scenes that extend the shipped ones by that key alone, written beside the results.
+lm="$out/local_model_scenes"
+mkdir -p "$lm"
+lm_scenes=""
+for cell in paper_cell three_camera_cell; do
+  for model in rigid_shift weighted_refit none; do
+    printf 'extends = "../../../scenes/%s.toml"\n[teach]\nlocal_model = "%s"\n' "$cell" "$model" \
+      >"$lm/${cell%_cell}_$model.toml"
+    lm_scenes="$lm_scenes $lm/${cell%_cell}_$model.toml"
+  done
+done
+log "study compare --scenes (local models) --trials 40 --seed 1"
+# shellcheck disable=SC2086
+"$bin" study compare --scenes $lm_scenes --trials 40 --seed 1 --out "$out/compare_local_models" >/dev/null 2>&1
 if [ $quick = 0 ]; then
   log "study compare --scenes $compare_scenes --trials 10 --seed 1 --sensor rendered"
   # shellcheck disable=SC2086

@@ -204,6 +204,7 @@ def main():
         (d, cmd) for d, cmd in (
             ("compare_200", "--trials 200 --seed 1"),
             ("compare_rendered_10", "--trials 10 --seed 1 --sensor rendered"),
+            ("compare_local_models", "--trials 40 --seed 1"),
         ) if os.path.exists(os.path.join(out, d, "compare.json"))
     ]
     if comparisons:
@@ -218,7 +219,12 @@ def main():
         print()
         for d, cmd in comparisons:
             c = load(os.path.join(out, d, "compare.json"))
-            scenes = " ".join(str(r["path"]) for r in c["rows"])
+            scenes = " ".join(os.path.relpath(str(r["path"])) for r in c["rows"])
+            if d == "compare_local_models":
+                print("The local model near each target (`[teach] local_model`: the rigid shift, "
+                      "the paper's weighted refit, none), each scene the shipped one with that "
+                      "key alone (written by the script into `out/results/local_model_scenes/`):")
+                print()
             print(f"`teachless study compare --scenes {scenes} {cmd}`")
             print()
             print("| scene | trials | p50 | p95 | max | baseline p95 | baseline / method | "
@@ -235,12 +241,16 @@ def main():
                       f"{mm(r['baseline_p95_error_mm'])} mm | {gain} | "
                       f"{mm(r['max_spread_mm'])} mm |")
             print()
-            stopped = [(r["scene"], f) for r in c["rows"] for f in r.get("failures", [])]
+            stopped = [r for r in c["rows"] if r.get("failures")]
             if stopped:
-                print("Trials that stopped before they taught:")
+                print("Trials that stopped before they taught (at most five a scene; every one "
+                      "is in the comparison's `compare.json`):")
                 print()
-                for n, f in stopped:
-                    print(f"- {n}: {f}")
+                for r in stopped:
+                    for f in r["failures"][:5]:
+                        print(f"- {r['scene']}: {f}")
+                    if len(r["failures"]) > 5:
+                        print(f"- {r['scene']}: … and {len(r['failures']) - 5} more")
                 print()
 
     effects = os.path.join(out, "study_effects")

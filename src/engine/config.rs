@@ -21,7 +21,11 @@ pub enum LocalModel {
     /// twin; see README.)
     RigidShift,
     /// The paper's literal form: refit every CAHVOR model with weights
-    /// `W_k = 1 + near_weight·exp(−(d/r)²)`.
+    /// `W_k = 1 + near_weight·exp(−(d/r)²)`. Not for a real cell: in the twin (analytic, 100
+    /// placements) 76 of 100 trials stopped on the paper's cell and 35 on three cameras, most
+    /// with the tool run into the part, because the refit models move the fixture estimate, and
+    /// the part the collision check keeps clear of with it (docs/findings.md, "The local model
+    /// near the target").
     WeightedRefit,
     /// No refinement during the approach: the preplan's models and the detected fixture as
     /// they are (the approach still steps and samples). An ablation, to measure what the
