@@ -501,7 +501,14 @@ pub fn compare_plot(columns: &[Distribution], path: &Path) -> Result<()> {
         .fold(0.1, f64::max)
         * 1.1;
     let n = columns.len();
-    let (w, h) = ((160 * n as u32).max(480) + 80, 520u32);
+    // A column is wide enough for its label (8 px a character) and at least 160 px.
+    let longest = columns
+        .iter()
+        .map(|c| c.label.chars().count())
+        .max()
+        .unwrap_or(0);
+    let col_px = (longest as u32 * 8 + 16).max(160);
+    let (w, h) = ((col_px * n as u32).max(480) + 80, 520u32);
     let x1 = n as f64;
     let mut buf = vec![255u8; (w * h * 3) as usize];
     {
