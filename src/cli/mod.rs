@@ -42,7 +42,7 @@ pub enum Command {
     #[command(subcommand)]
     Robot(robot::RobotCommand),
     /// A precision study on the twin: many trials over fixture placements and noise
-    /// (`study merge` combines shards).
+    /// (`study merge` combines shards, `study compare` compares cell designs).
     Study(study::StudyArgs),
     /// A live cell: the ABB controller over its serial line and real cameras
     /// (`--hardware --cell CELL.toml`; `--dry-run` prints every move and sends none).

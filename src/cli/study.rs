@@ -31,17 +31,10 @@ pub enum StudySensor {
     Analytic,
 }
 
-/// Arguments of `teachless study`.
+/// What a study runs with, in `study` and `study compare` alike.
 #[derive(Debug, clap::Args)]
-#[command(args_conflicts_with_subcommands = true)]
-pub struct StudyArgs {
-    /// `merge`: combine shard folders; `compare`: compare scenes.
-    #[command(subcommand)]
-    pub command: Option<StudySubcommand>,
-    /// Scene file.
-    #[arg(long, default_value = "scenes/glue_cell.toml")]
-    pub scene: PathBuf,
-    /// Trials in the whole study.
+pub struct TrialArgs {
+    /// Trials in the whole study (of each scene, in a comparison).
     #[arg(long, default_value_t = 20)]
     pub trials: usize,
     /// Worker threads (0: one per core; capped at the cores, as trials are CPU-bound).
@@ -59,6 +52,21 @@ pub struct StudyArgs {
     /// Add to the trials already in the output folder, skipping them.
     #[arg(long)]
     pub resume: bool,
+}
+
+/// Arguments of `teachless study`.
+#[derive(Debug, clap::Args)]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct StudyArgs {
+    /// `merge`: combine shard folders; `compare`: compare scenes.
+    #[command(subcommand)]
+    pub command: Option<StudySubcommand>,
+    /// Scene file.
+    #[arg(long, default_value = "scenes/glue_cell.toml")]
+    pub scene: PathBuf,
+    /// The trials, seed, sensor, threads, shard and resume.
+    #[command(flatten)]
+    pub run: TrialArgs,
     /// Sweep a scene value, `KEY=LO..HI` (its dotted path, e.g. `teach.alpha=0.3..0.8`,
     /// `vibration.amplitude_px=0..0.3`, `teach.preplan_grid.0=3..6`); repeatable: each is
     /// swept alone over `--vary-steps` values, `--trials` trials each.
@@ -100,24 +108,9 @@ pub struct CompareArgs {
     /// The scene files to compare (at least two, with different file names).
     #[arg(long, num_args = 2.., required = true)]
     pub scenes: Vec<PathBuf>,
-    /// Trials per scene.
-    #[arg(long, default_value_t = 20)]
-    pub trials: usize,
-    /// Worker threads (0: one per core; capped at the cores).
-    #[arg(long, default_value_t = 0)]
-    pub jobs: usize,
-    /// The seed of every scene's study.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// The twin's sensor.
-    #[arg(long, value_enum, default_value_t = StudySensor::Analytic)]
-    pub sensor: StudySensor,
-    /// Run only shard K of N of every scene's study (`K/N`, 1-based).
-    #[arg(long, default_value = "1/1")]
-    pub shard: String,
-    /// Add to the trials already in the output folder, skipping them.
-    #[arg(long)]
-    pub resume: bool,
+    /// The trials, seed, sensor, threads, shard and resume of every scene's study.
+    #[command(flatten)]
+    pub run: TrialArgs,
     /// Output folder.
     #[arg(long)]
     pub out: PathBuf,
@@ -163,16 +156,27 @@ fn print_comparison(rows: &[CompareRow]) {
     }
 }
 
+/// The worker threads for `--jobs`, saying so when it is capped.
+fn jobs_capped(asked: usize) -> usize {
+    let jobs = crate::study::effective_jobs(asked);
+    if asked > jobs {
+        eprintln!(
+            "note: --jobs {asked} capped at {jobs}, the threads this machine runs at once (trials are CPU-bound)"
+        );
+    }
+    jobs
+}
+
 fn run_compare_command(args: CompareArgs) -> anyhow::Result<()> {
-    let jobs = crate::study::effective_jobs(args.jobs);
+    let jobs = jobs_capped(args.run.jobs);
     let options = CompareOptions {
         scenes: args.scenes,
-        trials: args.trials,
+        trials: args.run.trials,
         jobs,
-        seed: args.seed,
-        sensor: sensor_mode(args.sensor),
-        shard: parse_shard(&args.shard)?,
-        resume: args.resume,
+        seed: args.run.seed,
+        sensor: sensor_mode(args.run.sensor),
+        shard: parse_shard(&args.run.shard)?,
+        resume: args.run.resume,
         out: args.out.clone(),
         interrupt: Some(crate::interrupt::install(
             "the comparison (running trials finish and are kept)",
@@ -260,21 +264,15 @@ pub fn run(args: StudyArgs) -> anyhow::Result<()> {
         return Ok(());
     }
     let out = args.out.context("--out is required")?;
-    let jobs = crate::study::effective_jobs(args.jobs);
-    if args.jobs > jobs {
-        eprintln!(
-            "note: --jobs {} capped at {jobs}, the threads this machine runs at once (trials are CPU-bound)",
-            args.jobs
-        );
-    }
+    let jobs = jobs_capped(args.run.jobs);
     let options = StudyOptions {
         scene: args.scene,
-        trials: args.trials,
+        trials: args.run.trials,
         jobs,
-        seed: args.seed,
-        sensor: sensor_mode(args.sensor),
-        shard: parse_shard(&args.shard)?,
-        resume: args.resume,
+        seed: args.run.seed,
+        sensor: sensor_mode(args.run.sensor),
+        shard: parse_shard(&args.run.shard)?,
+        resume: args.run.resume,
         vary: args
             .vary
             .iter()
