@@ -124,8 +124,13 @@ fn sensor_mode(s: StudySensor) -> SensorMode {
 }
 
 fn print_comparison(rows: &[CompareRow]) {
+    // The scene column as wide as the longest label.
+    let w = rows
+        .iter()
+        .map(|r| r.scene.chars().count())
+        .fold(5, usize::max);
     println!(
-        "{:<24} {:>16} {:>8} {:>8} {:>8} {:>12} {:>10}",
+        "{:<w$} {:>16} {:>8} {:>8} {:>8} {:>12} {:>10}",
         "scene", "trials", "p50 mm", "p95 mm", "max mm", "baseline p95", "spread mm"
     );
     for r in rows {
@@ -135,7 +140,7 @@ fn print_comparison(rows: &[CompareRow]) {
             r.trials.to_string()
         };
         println!(
-            "{:<24} {:>16} {:>8.3} {:>8.3} {:>8.3} {:>12.3} {:>10.3}",
+            "{:<w$} {:>16} {:>8.3} {:>8.3} {:>8.3} {:>12.3} {:>10.3}",
             r.scene,
             trials,
             r.p50_error_mm,
