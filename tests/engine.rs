@@ -735,8 +735,12 @@ fn a_camera_that_misses_a_cue_is_left_out_and_detection_goes_on() {
         );
         drop(cell);
         let err = target_error_mm(&s, &f.bf_from_pf, &twin.truth().bf_from_pf);
+        eprintln!(
+            "camera {cam} left out: the fixture estimate puts the targets {err:.3} mm off at most"
+        );
+        // Measured 1.57 mm (camera 2 left out) and 1.08 mm (camera 0), before the teach.
         assert!(
-            err < 5.0,
+            err < 2.5,
             "camera {cam} left out: the pair's estimate is {err} mm off"
         );
     }

@@ -4,9 +4,10 @@
 //!
 //! Three choices beyond the paper, each for precision or robustness:
 //! - Correspondence and labels come from geometry: of all ways to pair the detections of two
-//!   cameras (the first two that see every cue), the one whose triangulated triangle has the smallest reprojection
-//!   residual and best matches the designed cue triangle wins; the labels (which cue is which)
-//!   follow from the triangle's side lengths, so the cue triangle must be scalene.
+//!   cameras (the first two that see every cue), the one whose triangulated triangle has the
+//!   smallest reprojection residual and best matches the designed cue triangle wins; the
+//!   labels (which cue is which) follow from the triangle's side lengths, so the cue triangle
+//!   must be scalene. A further camera's cues are the detections whose rays meet the pair's.
 //! - The pose is the least-squares rigid fit of the designed cues to the triangulated ones
 //!   (all three cues weigh alike), rather than the paper's frame built from two cue-to-cue
 //!   directions ([`crate::fixture_frame`]), which trusts one cue more than the others.
@@ -27,6 +28,9 @@ const MAX_CANDIDATES: usize = 6;
 /// cue triangle.
 const MAX_SHAPE_ERROR_M: f64 = 0.008;
 
+/// One camera's images of the three cues (px), in the design's order.
+pub type CueImages = [Vector2<f64>; 3];
+
 /// The fixture as the cameras see it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -38,7 +42,7 @@ pub struct FixtureEstimate {
     /// The cues as each camera measured them (px), design order: the paper's `P_C^U`, and the
     /// fixture's camera-space signature that repeat compares against. None for a camera that
     /// did not see every cue (left out of the estimate).
-    pub cues_uv_px: Vec<Option<[Vector2<f64>; 3]>>,
+    pub cues_uv_px: Vec<Option<CueImages>>,
     /// Largest distance between a triangulated cue and its designed place under the fitted pose
     /// (m): how well the cue triangle matches the design.
     pub shape_residual_m: f64,
@@ -148,15 +152,12 @@ fn check_design(setup: &CellSetup, min_side_difference_m: f64) -> Result<()> {
     Ok(())
 }
 
-/// One camera's images of the three cues (px), in the design's order.
-pub type CueImages = [Vector2<f64>; 3];
-
 /// The cues as detection matched them: each camera's cues in design order, or None for a
 /// camera that does not see all three (left out of the fixture estimate, with the reason).
 #[derive(Debug, Clone, PartialEq)]
 pub struct MatchedCues {
     /// Camera i's cues (px, design order), None where camera i is left out.
-    pub per_camera: Vec<Option<[Vector2<f64>; 3]>>,
+    pub per_camera: Vec<Option<CueImages>>,
     /// Why each left-out camera is: `camera i (name) …`.
     pub left_out: Vec<String>,
 }
@@ -184,7 +185,7 @@ fn match_pair(
         .collect();
     let pair = [models[ia], models[ib]];
     // (score, camera a's cues, camera b's cues), in candidate order.
-    type Match = (f64, [Vector2<f64>; 3], [Vector2<f64>; 3]);
+    type Match = (f64, CueImages, CueImages);
     let mut best: Option<Match> = None;
     for i in 0..a.len() {
         for j in i + 1..a.len() {
@@ -247,10 +248,10 @@ fn match_pair(
 ///
 /// The correspondence comes from a pair of cameras: the first two, in camera order, that each
 /// have three detections and whose detections form the cue triangle ([`match_pair`]). Every
-/// other camera's cues are its detections nearest to the labelled cues' reprojections; a
-/// camera with no detection near a cue is left out (named in [`MatchedCues::left_out`]), so a
-/// third camera adds to the estimate where it sees every cue and never stops it. At least two
-/// cameras must see all three cues.
+/// other camera's cue is its detection whose ray meets the pair's rays through that cue best
+/// (within `max_residual_px` in all three views); a camera with no such detection for a cue is
+/// left out (named in [`MatchedCues::left_out`]), so a further camera adds to the estimate
+/// where it sees every cue and never stops it. At least two cameras must see all three cues.
 pub fn match_cues(
     models: &[Cahvor],
     setup: &CellSetup,
@@ -311,7 +312,7 @@ pub fn match_cues(
             MAX_SHAPE_ERROR_M * 1e3
         )));
     };
-    let mut per_camera: Vec<Option<[Vector2<f64>; 3]>> = vec![None; models.len()];
+    let mut per_camera: Vec<Option<CueImages>> = vec![None; models.len()];
     per_camera[ia] = Some(ta);
     per_camera[ib] = Some(tb);
     let mut left_out = Vec::new();
@@ -373,7 +374,7 @@ pub fn match_cues(
 pub fn estimate_fixture(
     models: &[Cahvor],
     setup: &CellSetup,
-    cues_uv_px: &[Option<[Vector2<f64>; 3]>],
+    cues_uv_px: &[Option<CueImages>],
     level: bool,
 ) -> Result<FixtureEstimate> {
     if cues_uv_px.len() != models.len() {
@@ -396,13 +397,10 @@ pub fn estimate_fixture(
             used.len()
         )));
     }
-    let models: Vec<Cahvor> = used.iter().map(|&i| models[i]).collect();
-    let measured: Vec<[Vector2<f64>; 3]> = used
-        .iter()
-        .map(|&i| cues_uv_px[i].expect("a used camera"))
-        .collect();
-    let models = &models[..];
-    let mut corrected: Vec<[Vector2<f64>; 3]> = measured.clone();
+    let used_models: Vec<Cahvor> = used.iter().map(|&i| models[i]).collect();
+    let models = used_models.as_slice();
+    let measured: Vec<CueImages> = used.iter().filter_map(|&i| cues_uv_px[i]).collect();
+    let mut corrected: Vec<CueImages> = measured.clone();
     let mut result = None;
     for round in 0..3 {
         let mut pts = [Vector3::zeros(); 3];

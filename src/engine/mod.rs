@@ -41,7 +41,7 @@ pub use clearance::{
 };
 pub use config::{LocalModel, TeachConfig};
 pub use fixture_estimate::{
-    estimate_fixture, level_fit, match_cues, rigid_fit, FixtureEstimate, MatchedCues,
+    estimate_fixture, level_fit, match_cues, rigid_fit, CueImages, FixtureEstimate, MatchedCues,
 };
 pub use led_choice::{
     choose_led, LedChoice, Surface, AMBIGUITY_RATIO, BELOW_SURFACE_MARGIN_M, GATE_RMS_FACTOR,

@@ -5,10 +5,10 @@
 
 use std::path::{Path, PathBuf};
 
-use nalgebra::{Isometry3, Vector2};
+use nalgebra::Isometry3;
 use serde::{Deserialize, Serialize};
 
-use super::fixture_estimate::FixtureEstimate;
+use super::fixture_estimate::{CueImages, FixtureEstimate};
 use super::samples::Sample;
 use super::target::Motion;
 use crate::atomic_file::write_atomic;
@@ -89,7 +89,7 @@ pub struct TaughtProgram {
 impl TaughtProgram {
     /// The fixture's camera-space signature: each camera's cues (px, design order; None for
     /// a camera left out of the fixture estimate).
-    pub fn signature(&self) -> &[Option<[Vector2<f64>; 3]>] {
+    pub fn signature(&self) -> &[Option<CueImages>] {
         &self.fixture.cues_uv_px
     }
 

@@ -15,8 +15,9 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
-use super::monte_carlo::{merge_studies, read_trials, run_study, StudyOptions, StudySummary};
-use super::stats::percentile;
+use super::monte_carlo::{
+    merge_studies, plain_trials, pooled, read_trials, run_study, StudyOptions, StudySummary,
+};
 use crate::atomic_file::write_atomic;
 use crate::error::{Error, Result};
 use crate::sim::SensorMode;
@@ -276,22 +277,15 @@ pub fn compare_csv(rows: &[CompareRow]) -> String {
 }
 
 /// Writes `compare.csv`, `compare.json` and `compare.png` into `out`, the picture from the
-/// trials in each scene's folder.
+/// plain trials in each scene's folder (pooled as the scene's summary pools them).
 fn write_compare(out: &Path, file: &CompareFile) -> Result<()> {
     let mut columns = Vec::with_capacity(file.rows.len());
     for r in &file.rows {
         let records = read_trials(&out.join(&r.scene).join("trials.jsonl"))?;
-        let pooled = |f: fn(&super::TrialTarget) -> f64| -> Vec<f64> {
-            records
-                .iter()
-                .filter(|t| t.vary.is_none() && t.variant.is_none())
-                .flat_map(|t| t.targets.iter().map(f))
-                .collect()
-        };
         columns.push(super::plots::Distribution {
             label: r.scene.clone(),
-            errors_mm: pooled(|t| t.error_mm),
-            baseline_p95_mm: percentile(&pooled(|t| t.baseline_error_mm), 95.0),
+            errors_mm: pooled(&plain_trials(&records), |t| t.error_mm),
+            baseline_p95_mm: r.baseline_p95_error_mm,
         });
     }
     super::plots::compare_plot(&columns, &out.join("compare.png"))?;

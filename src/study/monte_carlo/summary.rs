@@ -69,7 +69,7 @@ pub struct TargetSummary {
 }
 
 /// One value of every target of every record, pooled.
-pub(super) fn pooled<'a>(
+pub(crate) fn pooled<'a>(
     records: impl IntoIterator<Item = &'a TrialRecord>,
     value: impl Fn(&TrialTarget) -> f64,
 ) -> Vec<f64> {
@@ -80,7 +80,7 @@ pub(super) fn pooled<'a>(
 }
 
 /// The trials on the scene as it is (no sweep, no ablation).
-pub(super) fn plain_trials(records: &[TrialRecord]) -> Vec<TrialRecord> {
+pub(crate) fn plain_trials(records: &[TrialRecord]) -> Vec<TrialRecord> {
     records
         .iter()
         .filter(|r| r.vary.is_none() && r.variant.is_none())
