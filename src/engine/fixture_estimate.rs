@@ -247,11 +247,12 @@ fn match_pair(
 /// confident first).
 ///
 /// The correspondence comes from a pair of cameras: the first two, in camera order, that each
-/// have three detections and whose detections form the cue triangle (matched as the paper's pair is). Every
-/// other camera's cue is its detection whose ray meets the pair's rays through that cue best
-/// (within `max_residual_px` in all three views); a camera with no such detection for a cue is
-/// left out (named in [`MatchedCues::left_out`]), so a further camera adds to the estimate
-/// where it sees every cue and never stops it. At least two cameras must see all three cues.
+/// have three detections and whose detections form the cue triangle, matched as the paper's
+/// pair is. Every other camera's cue is its detection whose ray meets the pair's rays through
+/// that cue best (within `max_residual_px` in all three views); a camera with no such detection
+/// for a cue is left out (named in [`MatchedCues::left_out`]), so a further camera adds to the
+/// estimate where it sees every cue and never stops it. At least two cameras must see all three
+/// cues.
 pub fn match_cues(
     models: &[Cahvor],
     setup: &CellSetup,
