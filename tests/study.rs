@@ -690,9 +690,11 @@ fn a_bad_comparison_is_refused_before_anything_is_written() {
     assert!(!dir.exists(), "nothing is written for a bad comparison");
 }
 
-/// What the README claims of the third camera, on six placements (seed 5): the p95 and the
-/// spread of one target between trials come down from the pair's. Measured: p95 0.579 mm
-/// against 1.932 mm (3.3×), largest spread 0.354 mm against 3.363 mm.
+/// What the README claims of the third camera and of the near-tip LED with it, on six
+/// placements (seed 5): the p95 and the spread of one target between trials come down from the
+/// pair's, and the near-tip LED brings the p95 down further. Measured: p95 0.580 mm against
+/// 1.932 mm (3.3×), largest spread 0.354 mm against 3.363 mm; with the near-tip LED p95
+/// 0.460 mm (1.26× better than three cameras alone), spread 0.327 mm.
 #[test]
 fn a_third_camera_brings_the_error_and_the_spread_down() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -702,9 +704,10 @@ fn a_third_camera_brings_the_error_and_the_spread_down() {
     o.scenes = vec![
         root.join("scenes/paper_cell.toml"),
         root.join("scenes/three_camera_cell.toml"),
+        root.join("scenes/three_camera_tip_led_cell.toml"),
     ];
     let rows = run_compare(&o, &|_, _, _| {}).unwrap();
-    let (pair, three) = (&rows[0], &rows[1]);
+    let (pair, three, three_tip) = (&rows[0], &rows[1], &rows[2]);
     assert_eq!(three.trials_failed, 0);
     assert!(three.p95_error_mm < 0.9, "{three:?}");
     assert!(
@@ -712,5 +715,12 @@ fn a_third_camera_brings_the_error_and_the_spread_down() {
         "{pair:?} {three:?}"
     );
     assert!(three.max_spread_mm < 0.6, "{three:?}");
+    assert_eq!(three_tip.trials_failed, 0);
+    assert!(three_tip.p95_error_mm < 0.7, "{three_tip:?}");
+    assert!(
+        three.p95_error_mm / three_tip.p95_error_mm > 1.1,
+        "{three:?} {three_tip:?}"
+    );
+    assert!(three_tip.max_spread_mm < 0.6, "{three_tip:?}");
     let _ = std::fs::remove_dir_all(dir);
 }
