@@ -116,8 +116,12 @@ pub struct DesignFixture {
     pub plate_size_m: [f64; 3],
     /// The plate's centre in PF (m).
     pub plate_centre_pf_m: [f64; 3],
-    /// Cue centres in PF (m), as designed (the cue plane is y = 0 of PF; scalene triangle).
-    pub cues_pf_m: [[f64; 3]; 3],
+    /// Cue centres in PF (m), as designed: three to six ([`crate::engine::MIN_CUES`] to
+    /// [`crate::engine::MAX_CUES`]), all on
+    /// the cue plane y = 0 of PF, placed so that their distances tell them apart (no
+    /// relabelling of the cues keeps every distance within `teach.min_side_difference_m`;
+    /// three cues: a scalene triangle).
+    pub cues_pf_m: Vec<[f64; 3]>,
     /// Cue radius (m).
     pub cue_radius_m: f64,
 }
@@ -355,6 +359,17 @@ impl CellDesign {
         for c in &f.cues_pf_m {
             finite("fixture.cues_pf_m", c)?;
         }
+        let n_cues = f.cues_pf_m.len();
+        if !(crate::engine::MIN_CUES..=crate::engine::MAX_CUES).contains(&n_cues) {
+            return bad(
+                "fixture.cues_pf_m",
+                format!(
+                    "lists {n_cues} cues: a fixture has {} to {}",
+                    crate::engine::MIN_CUES,
+                    crate::engine::MAX_CUES
+                ),
+            );
+        }
         for (i, o) in self.obstacles.iter().enumerate() {
             let key = |k: &str| format!("obstacles[{i}].{k}");
             finite(&key("centre_m"), &o.centre_m)?;
@@ -367,13 +382,20 @@ impl CellDesign {
             }
         }
         self.teach.validate()?;
-        // The cues are told apart by their triangle's sides (detection labels them so, and the
-        // paper's PF construction needs it): a near-isosceles design would flip with noise.
-        crate::fixture_frame::fixture_frame_from_cues(
-            &f.cues_pf_m.map(Vector3::from),
-            self.teach.min_side_difference_m,
-        )
-        .map_err(|e| Error::InvalidArgument {
+        // The cues are told apart by their distances (detection labels them so, and the paper's
+        // PF construction needs a scalene triangle): a near-symmetric design would flip with
+        // noise.
+        let cues: Vec<Vector3<f64>> = f.cues_pf_m.iter().map(|c| Vector3::from(*c)).collect();
+        let told_apart = if n_cues == 3 {
+            crate::fixture_frame::fixture_frame_from_cues(
+                &[cues[0], cues[1], cues[2]],
+                self.teach.min_side_difference_m,
+            )
+            .and_then(|_| crate::engine::check_cue_design(&cues, self.teach.min_side_difference_m))
+        } else {
+            crate::engine::check_cue_design(&cues, self.teach.min_side_difference_m)
+        };
+        told_apart.map_err(|e| Error::InvalidArgument {
             name: "key `fixture.cues_pf_m`".into(),
             message: format!("the cues cannot be told apart: {e}"),
         })?;
@@ -431,7 +453,7 @@ impl CellDesign {
         let (_, mesh) = self.part_cad()?;
         Ok(CellSetup {
             cameras,
-            cues_pf_m: f.cues_pf_m.map(Vector3::from),
+            cues_pf_m: f.cues_pf_m.iter().map(|c| Vector3::from(*c)).collect(),
             cue_radius_m: f.cue_radius_m,
             cue_normal_pf: Vector3::y(),
             led_frame: "led".into(),

@@ -8,6 +8,10 @@ use std::path::{Path, PathBuf};
 use teachless::design::CellDesign;
 use teachless::sim::Scene;
 
+/// The default design's cue line, which the cases below replace whole.
+const DEFAULT_CUES_LINE: &str =
+    "cues_pf_m = [[0.0, 0.0, 0.0], [0.30, 0.0, 0.0], [0.08, 0.0, 0.17]]";
+
 fn scenes() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes")
 }
@@ -86,6 +90,29 @@ fn a_design_refuses_every_true_value() {
             "[0.08, 0.0, 0.17]]",
             "[0.15, 0.0, 0.17]]",
             "the cues cannot be told apart",
+        ),
+        // Four cues at a rectangle's corners: a mirror relabelling keeps every distance.
+        (
+            DEFAULT_CUES_LINE,
+            "cues_pf_m = [[0.0, 0.0, 0.0], [0.30, 0.0, 0.0], [0.30, 0.0, 0.17], [0.0, 0.0, 0.17]]",
+            "the cues cannot be told apart",
+        ),
+        // A cue off the cue plane (PF y = 0).
+        (
+            DEFAULT_CUES_LINE,
+            "cues_pf_m = [[0.0, 0.0, 0.0], [0.30, 0.0, 0.0], [0.08, 0.0, 0.17], [0.33, 0.02, 0.21]]",
+            "every cue is on the cue plane",
+        ),
+        // Too few and too many cues.
+        (
+            DEFAULT_CUES_LINE,
+            "cues_pf_m = [[0.0, 0.0, 0.0], [0.30, 0.0, 0.0]]",
+            "lists 2 cues: a fixture has 3 to 6",
+        ),
+        (
+            DEFAULT_CUES_LINE,
+            "cues_pf_m = [[0.0, 0.0, 0.0], [0.30, 0.0, 0.0], [0.08, 0.0, 0.17], [0.33, 0.0, 0.21], [-0.03, 0.0, 0.10], [0.20, 0.0, 0.21], [0.1, 0.0, -0.04]]",
+            "lists 7 cues",
         ),
     ] {
         assert!(good.contains(from), "{from}");

@@ -300,8 +300,12 @@ impl Cell for Spoiled<'_> {
         }
         Ok(uv)
     }
-    fn observe_cues(&mut self, cam: usize) -> teachless::Result<Vec<Vector2<f64>>> {
-        let mut d = Cell::observe_cues(self.twin, cam)?;
+    fn observe_cues(
+        &mut self,
+        cam: usize,
+        max_cues: usize,
+    ) -> teachless::Result<Vec<Vector2<f64>>> {
+        let mut d = Cell::observe_cues(self.twin, cam, max_cues)?;
         if self.drop_cue_in_camera == Some(cam) {
             // The same cue every time, as an obstacle would hide it: the rightmost in the image
             // (the sensor reports cues in no particular order).
@@ -791,6 +795,36 @@ fn a_third_camera_makes_the_fixture_estimate_better_than_the_pairs() {
     assert!(
         t < 1.8 && p / t > 1.25,
         "three cameras {t} mm, the pair {p} mm"
+    );
+}
+
+/// What six cues buy at detection on the paper's pair: over 12 placements (the same seeds),
+/// the fixture estimate of `scenes/six_cue_cell.toml` against the default cell's three cues,
+/// each measured by how far it puts the part's targets from the true ones. Six cues average
+/// the pair's depth noise (14 mm a pixel of disparity) that three carry into every target.
+#[test]
+fn six_cues_make_the_fixture_estimate_better_than_three() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut rms = Vec::new();
+    for name in ["scenes/glue_cell.toml", "scenes/six_cue_cell.toml"] {
+        let s = Scene::load(&root.join(name)).unwrap();
+        let mut sq = 0.0;
+        for seed in 0..12 {
+            let mut twin = TwinWorld::new(s.clone(), seed, SensorMode::Analytic).unwrap();
+            let mut e = Engine::new(&mut twin, s.teach.clone()).unwrap();
+            e.preplan(&mut twin).unwrap();
+            let f = e.detect(&mut twin).unwrap();
+            assert_eq!(f.cues_bf_m.len(), s.fixture.cues_pf_m.len());
+            sq += target_error_mm(&s, &f.bf_from_pf, &twin.truth().bf_from_pf).powi(2);
+        }
+        rms.push((sq / 12.0).sqrt());
+    }
+    let (three, six) = (rms[0], rms[1]);
+    eprintln!("fixture estimate, worst target, RMS over 12 placements: three cues {three:.3} mm, six cues {six:.3} mm");
+    // Measured 1.715 mm against 1.185 mm (1.45×), before the teach's local correction.
+    assert!(
+        six < 1.8 && three / six > 1.25,
+        "three cues {three} mm, six cues {six} mm"
     );
 }
 

@@ -122,6 +122,58 @@ fn detections_in_rendered_frames_match_the_true_models() {
 }
 
 #[test]
+fn six_cues_are_all_found_in_rendered_frames() {
+    // scenes/six_cue_cell.toml: the default cell with six cues on its plate.
+    let scene =
+        Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/six_cue_cell.toml"))
+            .unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(6);
+    let twin = match CellRenderer::new(scene, &mut rng) {
+        Ok(t) => t,
+        Err(e @ teachless::Error::NoGraphicsAdapter(_)) => {
+            assert!(std::env::var_os("CI").is_none(), "{e}");
+            eprintln!("note: {e}; skipping");
+            return;
+        }
+        Err(e) => panic!("{e}"),
+    };
+    let q = twin.scene.robot.home_joints_deg.map(f64::to_radians);
+    let mut worst = 0.0f64;
+    for placement in 0..3 {
+        let fixture = if placement == 0 {
+            twin.nominal_bf_from_pf()
+        } else {
+            twin.random_bf_from_pf(&mut rng)
+        };
+        let truth = twin.truth(&q, &fixture, None::<&mut ChaCha8Rng>).unwrap();
+        assert_eq!(truth.cues_bf.len(), 6);
+        for (i, cam) in twin.cameras.iter().enumerate() {
+            // A noisy burst, as the engine reads it.
+            let (frames, _, _) = burst_and_leds(&twin, i, &truth, &mut rng);
+            let cues = cues_in_burst(&frames, 6);
+            assert_eq!(
+                cues.len(),
+                6,
+                "{} placement {placement}: {cues:?}",
+                cam.name
+            );
+            for c in &truth.cues_bf {
+                let want = cam.true_model.project(c).unwrap();
+                let e = cues
+                    .iter()
+                    .map(|d| (d - want).norm())
+                    .fold(f64::INFINITY, f64::min);
+                worst = worst.max(e);
+            }
+        }
+    }
+    eprintln!("six cues, rendered bursts against the true models: worst {worst:.3} px");
+    // Measured: 0.233 px at worst over 36 views (noise, vibration, glare, and the ellipse
+    // centre's offset from the disc centre's projection, which the engine removes).
+    assert!(worst < 0.35, "worst {worst} px");
+}
+
+#[test]
 fn same_seed_same_frames_and_noise_has_the_configured_statistics() {
     // In steady light: the room's flicker (tested below) would swamp the sensor's noise.
     let steady = [("lighting.flicker_depth".to_string(), 0.0)];
@@ -297,7 +349,7 @@ fn analytic_sensor_matches_rendered_detections() {
             led_sq += (leds[0].uv - a).norm_squared();
             n_led += 1.0;
             // The cues as the engine measures them: the mean over the burst's frames.
-            let cues = cues_in_burst(&frames);
+            let cues = cues_in_burst(&frames, 3);
             // A partly covered cue is measured on its own (below).
             let covered = truth.cue_cover.map(|c| c.cue);
             for (k, a) in analytic_cues(
@@ -569,7 +621,7 @@ fn someone_walking_past_hides_what_is_behind_them_and_fakes_nothing() {
                         }) += 1;
                     }
                 }
-                let cues = cues_in_burst(&frames);
+                let cues = cues_in_burst(&frames, 3);
                 for c in &truth.cues_bf {
                     let want = cam.true_model.project(c).unwrap();
                     let hidden = crossing.covers_in_burst((want.x, want.y), CUE_MARGIN_PX, n, w, h);
@@ -653,7 +705,7 @@ fn a_partly_covered_cue_is_found_at_its_centre_or_not_at_all() {
         let cover = truth.cue_cover.expect("every placement covered");
         for (i, cam) in twin.cameras.iter().enumerate() {
             let (frames, draw, _) = burst_and_leds(&twin, i, &truth, &mut rng);
-            let cues = cues_in_burst(&frames);
+            let cues = cues_in_burst(&frames, 3);
             let want = analytic_cues(
                 &exact,
                 i,
@@ -752,7 +804,7 @@ fn a_steeply_seen_covered_cue_is_fitted_on_its_uncovered_arc() {
         for (i, cam) in twin.cameras.iter().enumerate() {
             let (frames, _, _) = burst_and_leds(&twin, i, &truth, &mut rng);
             let want = cam.true_model.project(&truth.cues_bf[cover.cue]).unwrap();
-            let e = cues_in_burst(&frames)
+            let e = cues_in_burst(&frames, 3)
                 .iter()
                 .map(|d| (d - want).norm())
                 .fold(f64::INFINITY, f64::min);

@@ -43,7 +43,7 @@ fn analytic_world_moves_reports_and_observes() {
             (led - want).norm() < 0.5,
             "camera {cam}: {led:?} vs {want:?}"
         );
-        assert_eq!(w.observe_cues(cam).unwrap().len(), 3);
+        assert_eq!(w.observe_cues(cam, 3).unwrap().len(), 3);
     }
     // Same seed, same world.
     let a = TwinWorld::new(scene(), 7, SensorMode::Analytic).unwrap();
@@ -122,7 +122,7 @@ fn rendered_world_observes_like_the_truth() {
             "camera {cam}: {:.3} px",
             (led - want).norm()
         );
-        assert_eq!(w.observe_cues(cam).unwrap().len(), 3);
+        assert_eq!(w.observe_cues(cam, 3).unwrap().len(), 3);
     }
     assert!(w.clock_s() > 0.0);
 }

@@ -26,11 +26,14 @@ pub enum DetectCommand {
         #[arg(long)]
         overlay: Option<PathBuf>,
     },
-    /// The fixture's circular cues in one frame (the best three).
+    /// The fixture's circular cues in one frame (the most confident `--cues`).
     Fiducials {
         /// The frame (PNG; colour or grey).
         #[arg(long)]
         image: PathBuf,
+        /// How many cues the fixture has: the detector keeps this many, most confident first.
+        #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u16).range(1..=6))]
+        cues: u16,
         /// Write the frame with the detections drawn on it (PNG).
         #[arg(long)]
         overlay: Option<PathBuf>,
@@ -69,9 +72,17 @@ pub fn run(cmd: DetectCommand) -> anyhow::Result<()> {
                 write_png(&path, &img)?;
             }
         }
-        DetectCommand::Fiducials { image, overlay } => {
+        DetectCommand::Fiducials {
+            image,
+            cues,
+            overlay,
+        } => {
             let img = read_frame(&image, false)?;
-            let cues = detect_fiducials(&img, &FiducialOptions::default());
+            let options = FiducialOptions {
+                max_cues: cues.into(),
+                ..FiducialOptions::default()
+            };
+            let cues = detect_fiducials(&img, &options);
             for d in &cues {
                 writeln!(
                     out,

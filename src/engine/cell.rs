@@ -139,13 +139,18 @@ pub const CUE_CONFIDENCE_SHARE: f64 = 0.5;
 /// The cues in a burst (px): the fiducial detector on every third frame (the cues are
 /// still; the LED's blink does not matter), each cue the mean of its detections, which
 /// averages sensor noise and vibration; detections much less confident than the same cue's
-/// best are left out ([`CUE_CONFIDENCE_SHARE`]). Most often detected first.
-pub fn cues_in_burst(frames: &[RgbImage]) -> Vec<Vector2<f64>> {
+/// best are left out ([`CUE_CONFIDENCE_SHARE`]). The detector keeps the `max_cues` most
+/// confident round blobs of each frame (the fixture's cue count). Most often detected first.
+pub fn cues_in_burst(frames: &[RgbImage], max_cues: usize) -> Vec<Vector2<f64>> {
+    let options = FiducialOptions {
+        max_cues,
+        ..FiducialOptions::default()
+    };
     let per_frame: Vec<Vec<(Vector2<f64>, f64)>> = frames
         .iter()
         .step_by(3)
         .map(|f| {
-            detect_fiducials(f, &FiducialOptions::default())
+            detect_fiducials(f, &options)
                 .iter()
                 .map(|d| (d.uv, d.confidence))
                 .collect()
@@ -204,8 +209,8 @@ pub struct CameraSetup {
 pub struct CellSetup {
     /// The cameras, in the order `Cell` methods index them.
     pub cameras: Vec<CameraSetup>,
-    /// The cue centres in PF as designed (m).
-    pub cues_pf_m: [Vector3<f64>; 3],
+    /// The cue centres in PF as designed (m): three to six, on the plane y = 0 of PF.
+    pub cues_pf_m: Vec<Vector3<f64>>,
     /// The cues' radius (m).
     pub cue_radius_m: f64,
     /// The cue plane's normal in PF (unit; the side the cameras see).
@@ -294,10 +299,11 @@ pub trait Cell {
         self.observe_leds(cam)
     }
 
-    /// The cues' image positions in camera `cam` (px), any order, the ones not seen left out.
+    /// The cues' image positions in camera `cam` (px), any order, the ones not seen left out:
+    /// at most `max_cues`, the fixture's cue count (a detector keeps its most confident).
     /// Default: [`cues_in_burst`] on a captured burst.
-    fn observe_cues(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
-        Ok(cues_in_burst(&self.capture_burst(cam)?))
+    fn observe_cues(&mut self, cam: usize, max_cues: usize) -> Result<Vec<Vector2<f64>>> {
+        Ok(cues_in_burst(&self.capture_burst(cam)?, max_cues))
     }
 
     /// Stops the robot (end of a job, or on an error).

@@ -87,7 +87,9 @@ pub struct TeachConfig {
     pub approach_speed_m_s: f64,
     /// Repeat runs the taught path at this process speed (m/s). Default 0.1.
     pub process_speed_m_s: f64,
-    /// Two cue triangle sides closer than this cannot label the cues (m). Default 0.005.
+    /// Two distances between cues closer than this cannot label the cues (m): a fixture design
+    /// must keep every relabelling of its cues this far from the design (for three cues, the
+    /// triangle's sides differ pairwise by this much). Default 0.005.
     pub min_side_difference_m: f64,
     /// Stereo matches of the cues whose reprojection is worse than this are rejected (px).
     /// Default 3.0.

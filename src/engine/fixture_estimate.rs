@@ -1,15 +1,19 @@
-//! Detection (paper section III-C) and Algorithm 1's `estimate3DPose`: the three cues found
-//! in every camera, put in correspondence and labelled, triangulated with the current models,
+//! Detection (paper section III-C) and Algorithm 1's `estimate3DPose`: the cues found in
+//! every camera, put in correspondence and labelled, triangulated with the current models,
 //! and the fixture pose `bf_from_pf` fitted to the cues' designed positions in PF.
+//!
+//! The paper's fixture has three cues; a design may have up to six ([`MAX_CUES`]), which
+//! average the stereo depth noise that the fixture estimate carries into every target.
 //!
 //! Three choices beyond the paper, each for precision or robustness:
 //! - Correspondence and labels come from geometry: of all ways to pair the detections of two
-//!   cameras (the first two that see every cue), the one whose triangulated triangle has the
-//!   smallest reprojection residual and best matches the designed cue triangle wins; the
-//!   labels (which cue is which) follow from the triangle's side lengths, so the cue triangle
-//!   must be scalene. A further camera's cues are the detections whose rays meet the pair's.
+//!   cameras (the first two that see every cue) and to label the pairs as the design's cues,
+//!   the one whose triangulated points have the smallest reprojection residual and best match
+//!   the designed distances between the cues wins. So the design's distances must tell the
+//!   cues apart ([`check_cue_design`]; for three cues, a scalene triangle). A further camera's
+//!   cues are the detections whose rays meet the pair's.
 //! - The pose is the least-squares rigid fit of the designed cues to the triangulated ones
-//!   (all three cues weigh alike), rather than the paper's frame built from two cue-to-cue
+//!   (every cue weighs alike), rather than the paper's frame built from two cue-to-cue
 //!   directions ([`crate::fixture_frame`]), which trusts one cue more than the others.
 //! - The detector measures the centre of each cue's image ellipse, which perspective moves off
 //!   the projection of the disc's centre; the estimate predicts that offset from the current
@@ -22,14 +26,21 @@ use super::cell::CellSetup;
 use crate::camera::{disc_image_centre, triangulate, Cahvor};
 use crate::error::{Error, Result};
 
-/// Detections beyond this many per camera (most confident first) are not tried in matching.
-const MAX_CANDIDATES: usize = 6;
-/// A candidate triangle whose sides differ from the design's by more than this (m) is not the
-/// cue triangle.
+/// The fewest cues a fixture design may have: three fix a rigid pose.
+pub const MIN_CUES: usize = 3;
+/// The most cues a fixture design may have (matching tries every labelling of the pairs of
+/// detections that meet; six keep that search to milliseconds).
+pub const MAX_CUES: usize = 6;
+
+/// Detections beyond this many more than the design's cues per camera (most confident first)
+/// are not tried in matching (six for three cues, as before more cues were allowed).
+const EXTRA_CANDIDATES: usize = 3;
+/// A candidate labelling whose distances between cues differ from the design's by more than
+/// this (m) is not the cues.
 const MAX_SHAPE_ERROR_M: f64 = 0.008;
 
-/// One camera's images of the three cues (px), in the design's order.
-pub type CueImages = [Vector2<f64>; 3];
+/// One camera's images of the cues (px), in the design's order (one per designed cue).
+pub type CueImages = Vec<Vector2<f64>>;
 
 /// The fixture as the cameras see it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -38,24 +49,26 @@ pub struct FixtureEstimate {
     /// The paper's `H_p`: PF → BF.
     pub bf_from_pf: Isometry3<f64>,
     /// The cue centres triangulated (BF, m), in the design's order.
-    pub cues_bf_m: [Vector3<f64>; 3],
+    pub cues_bf_m: Vec<Vector3<f64>>,
     /// The cues as each camera measured them (px), design order: the paper's `P_C^U`, and the
     /// fixture's camera-space signature that repeat compares against. None for a camera that
     /// did not see every cue (left out of the estimate).
     pub cues_uv_px: Vec<Option<CueImages>>,
     /// Largest distance between a triangulated cue and its designed place under the fitted pose
-    /// (m): how well the cue triangle matches the design.
+    /// (m): how well the cues match the design.
     pub shape_residual_m: f64,
     /// Largest reprojection residual of a triangulated cue (px), after the ellipse correction.
     pub reprojection_residual_px: f64,
 }
 
 /// The rigid transform `T` minimising `Σ |T·from_i − to_i|²` (Kabsch/Horn, via the SVD of the
-/// cross-covariance; the determinant guard excludes reflections). Written here because
-/// nalgebra has the SVD but no rigid registration, and three points need nothing more.
-pub fn rigid_fit(from: &[Vector3<f64>; 3], to: &[Vector3<f64>; 3]) -> Result<Isometry3<f64>> {
-    let cf = (from[0] + from[1] + from[2]) / 3.0;
-    let ct = (to[0] + to[1] + to[2]) / 3.0;
+/// cross-covariance; the determinant guard excludes reflections), over three or more pairs
+/// of points (m). Written here because nalgebra has the SVD but no rigid registration, and a
+/// handful of points need nothing more.
+pub fn rigid_fit(from: &[Vector3<f64>], to: &[Vector3<f64>]) -> Result<Isometry3<f64>> {
+    check_point_sets(from, to)?;
+    let cf = centroid(from);
+    let ct = centroid(to);
     let mut h = Matrix3::zeros();
     for (f, t) in from.iter().zip(to) {
         h += (f - cf) * (t - ct).transpose();
@@ -79,15 +92,17 @@ pub fn rigid_fit(from: &[Vector3<f64>; 3], to: &[Vector3<f64>; 3]) -> Result<Iso
 
 /// The transform `T = shift · Rz(ψ) · level` minimising `Σ |T·from_i − to_i|²` over the shift
 /// and the turn ψ about BF's z, `level` fixed (a fixture resting on a level table): the 2-D
-/// Kabsch solution in the horizontal plane, the height from the mean.
+/// Kabsch solution in the horizontal plane, the height from the mean (three or more pairs of
+/// points, m).
 pub fn level_fit(
-    from: &[Vector3<f64>; 3],
-    to: &[Vector3<f64>; 3],
+    from: &[Vector3<f64>],
+    to: &[Vector3<f64>],
     level: &UnitQuaternion<f64>,
 ) -> Result<Isometry3<f64>> {
+    check_point_sets(from, to)?;
     let f: Vec<Vector3<f64>> = from.iter().map(|p| level * p).collect();
-    let cf = (f[0] + f[1] + f[2]) / 3.0;
-    let ct = (to[0] + to[1] + to[2]) / 3.0;
+    let cf = centroid(&f);
+    let ct = centroid(to);
     let (mut sxx, mut sxy) = (0.0, 0.0);
     for (a, b) in f.iter().zip(to) {
         let (a, b) = (a - cf, b - ct);
@@ -105,55 +120,129 @@ pub fn level_fit(
     Ok(Isometry3::from_parts(Translation3::from(ct - turn * cf), q))
 }
 
-fn sides(p: &[Vector3<f64>; 3]) -> [f64; 3] {
-    [
-        (p[1] - p[2]).norm(),
-        (p[0] - p[2]).norm(),
-        (p[0] - p[1]).norm(),
-    ]
+fn centroid(p: &[Vector3<f64>]) -> Vector3<f64> {
+    p.iter().sum::<Vector3<f64>>() / p.len() as f64
 }
 
-/// The labelling of three points that best matches the design: `perm[k]` is the index of the
-/// measured point that is design cue `k`, with the largest side-length mismatch (m).
-fn label_by_shape(measured: &[Vector3<f64>; 3], design: &[Vector3<f64>; 3]) -> ([usize; 3], f64) {
-    const PERMS: [[usize; 3]; 6] = [
-        [0, 1, 2],
-        [0, 2, 1],
-        [1, 0, 2],
-        [1, 2, 0],
-        [2, 0, 1],
-        [2, 1, 0],
-    ];
-    let ds = sides(design);
-    PERMS
-        .iter()
-        .map(|p| {
-            let m = sides(&[measured[p[0]], measured[p[1]], measured[p[2]]]);
-            let e = (0..3).map(|k| (m[k] - ds[k]).abs()).fold(0.0, f64::max);
-            (*p, e)
-        })
-        .min_by(|a, b| a.1.total_cmp(&b.1))
-        .expect("six permutations")
-}
-
-/// Checks that the design's cue triangle can be labelled by its sides.
-fn check_design(setup: &CellSetup, min_side_difference_m: f64) -> Result<()> {
-    let mut s = sides(&setup.cues_pf_m);
-    s.sort_by(f64::total_cmp);
-    if s[1] - s[0] < min_side_difference_m || s[2] - s[1] < min_side_difference_m {
-        return Err(Error::DegeneratePoints {
-            what: "fixture design",
-            detail: format!(
-                "the cue triangle's sides ({:.4}, {:.4}, {:.4} m) must differ by at least {min_side_difference_m} m to tell the cues apart",
-                s[0], s[1], s[2]
+fn check_point_sets(from: &[Vector3<f64>], to: &[Vector3<f64>]) -> Result<()> {
+    if from.len() != to.len() || from.len() < MIN_CUES {
+        return Err(Error::InvalidArgument {
+            name: "points".into(),
+            message: format!(
+                "a fit needs two equal sets of at least {MIN_CUES} points; got {} and {}",
+                from.len(),
+                to.len()
             ),
         });
     }
     Ok(())
 }
 
+/// The largest difference (m) between the distances of the cues `p` and the design's `d`,
+/// over every pair, with `p[k]` taken as design cue `perm[k]`.
+fn distance_mismatch(p: &[Vector3<f64>], d: &[Vector3<f64>], perm: &[usize]) -> f64 {
+    let mut worst: f64 = 0.0;
+    for a in 0..p.len() {
+        for b in a + 1..p.len() {
+            let measured = (p[a] - p[b]).norm();
+            let design = (d[perm[a]] - d[perm[b]]).norm();
+            worst = worst.max((measured - design).abs());
+        }
+    }
+    worst
+}
+
+/// Calls `f` with every permutation of `0..n` but the identity (Heap's algorithm).
+fn for_each_relabelling(n: usize, mut f: impl FnMut(&[usize])) {
+    let mut perm: Vec<usize> = (0..n).collect();
+    let mut c = vec![0usize; n];
+    let mut i = 0;
+    while i < n {
+        if c[i] < i {
+            if i % 2 == 0 {
+                perm.swap(0, i);
+            } else {
+                perm.swap(c[i], i);
+            }
+            f(&perm);
+            c[i] += 1;
+            i = 0;
+        } else {
+            c[i] = 0;
+            i += 1;
+        }
+    }
+}
+
+/// Checks that a fixture design's cues (PF, m) can be found and labelled: between
+/// [`MIN_CUES`] and [`MAX_CUES`] of them, finite, on the cue plane y = 0 of PF, not all on one
+/// line, and told apart by their distances — every relabelling of the cues (other than none)
+/// changes some distance between two of them by at least `min_side_difference_m`, so that
+/// measurement noise cannot swap two cues. For three cues this is a scalene triangle whose
+/// sides differ pairwise by that much.
+pub fn check_cue_design(cues_pf_m: &[Vector3<f64>], min_side_difference_m: f64) -> Result<()> {
+    let n = cues_pf_m.len();
+    let degenerate = |detail: String| Error::DegeneratePoints {
+        what: "fixture design",
+        detail,
+    };
+    if !(MIN_CUES..=MAX_CUES).contains(&n) {
+        return Err(degenerate(format!(
+            "{n} cues: a fixture needs {MIN_CUES} to {MAX_CUES}"
+        )));
+    }
+    for (k, p) in cues_pf_m.iter().enumerate() {
+        if let Some(x) = p.iter().copied().find(|x| !x.is_finite()) {
+            return Err(Error::NotFinite {
+                what: format!("cue {k} position"),
+                value: x,
+            });
+        }
+        if p.y.abs() > 1e-9 {
+            return Err(degenerate(format!(
+                "cue {k} is at y = {:.4} m: every cue is on the cue plane y = 0 of PF",
+                p.y
+            )));
+        }
+    }
+    let spread = cues_pf_m
+        .iter()
+        .map(|p| (p - cues_pf_m[0]).norm())
+        .fold(0.0, f64::max);
+    let collinear = (1..n).all(|a| {
+        (a + 1..n).all(|b| {
+            (cues_pf_m[a] - cues_pf_m[0])
+                .cross(&(cues_pf_m[b] - cues_pf_m[0]))
+                .norm()
+                < 1e-6 * spread * spread
+        })
+    });
+    if collinear {
+        return Err(degenerate("the cues are on one line".into()));
+    }
+    let mut closest = (f64::INFINITY, Vec::new());
+    for_each_relabelling(n, |perm| {
+        let e = distance_mismatch(cues_pf_m, cues_pf_m, perm);
+        if e < closest.0 {
+            closest = (e, perm.to_vec());
+        }
+    });
+    if closest.0 < min_side_difference_m {
+        let moved: Vec<String> = (0..n)
+            .filter(|&k| closest.1[k] != k)
+            .map(|k| format!("{k}→{}", closest.1[k]))
+            .collect();
+        return Err(degenerate(format!(
+            "relabelling the cues {} keeps every distance between them within {:.4} m: they must differ by at least {min_side_difference_m} m to tell the cues apart",
+            moved.join(", "),
+            closest.0
+        )));
+    }
+    Ok(())
+}
+
 /// The cues as detection matched them: each camera's cues in design order, or None for a
-/// camera that does not see all three (left out of the fixture estimate, with the reason).
+/// camera that does not see every cue (left out of the fixture estimate, with the reason).
 #[derive(Debug, Clone, PartialEq)]
 pub struct MatchedCues {
     /// Camera i's cues (px, design order), None where camera i is left out.
@@ -162,10 +251,16 @@ pub struct MatchedCues {
     pub left_out: Vec<String>,
 }
 
-/// The best labelling of the cues seen by cameras `a` and `b`: of every way to pair three of
-/// each one's detections, the one whose triangulated triangle has the smallest reprojection
-/// residual and best matches the designed cue triangle. Returns their cues in design order, or
-/// None when no pairing forms the triangle.
+/// The best labelling of the cues seen by cameras `a` and `b`: of every way to take one
+/// detection of each camera for each designed cue, the one whose triangulated points have the
+/// smallest reprojection residual and best match the designed distances between the cues
+/// (score: the worst residual over `max_residual_px` plus the worst distance mismatch over
+/// [`MAX_SHAPE_ERROR_M`], both within their bound). Returns their cues in design order, or
+/// None when no labelling forms the design.
+///
+/// The search triangulates each pair of detections once, keeps those whose rays meet, and
+/// labels them cue by cue, cutting a branch as soon as a distance to an earlier cue is off by
+/// more than the bound or its score cannot beat the best.
 fn match_pair(
     models: &[Cahvor],
     setup: &CellSetup,
@@ -173,86 +268,92 @@ fn match_pair(
     (ia, ib): (usize, usize),
     max_residual_px: f64,
 ) -> Result<Option<(CueImages, CueImages)>> {
-    let a: Vec<Vector2<f64>> = detections[ia]
-        .iter()
-        .take(MAX_CANDIDATES)
-        .copied()
-        .collect();
-    let b: Vec<Vector2<f64>> = detections[ib]
-        .iter()
-        .take(MAX_CANDIDATES)
-        .copied()
-        .collect();
+    let design = &setup.cues_pf_m;
+    let n = design.len();
+    let take = n + EXTRA_CANDIDATES;
+    let a: Vec<Vector2<f64>> = detections[ia].iter().take(take).copied().collect();
+    let b: Vec<Vector2<f64>> = detections[ib].iter().take(take).copied().collect();
     let pair = [models[ia], models[ib]];
-    // (score, camera a's cues, camera b's cues), in candidate order.
-    type Match = (f64, CueImages, CueImages);
-    let mut best: Option<Match> = None;
-    for i in 0..a.len() {
-        for j in i + 1..a.len() {
-            for k in j + 1..a.len() {
-                let ta = [a[i], a[j], a[k]];
-                for p in 0..b.len() {
-                    for q in 0..b.len() {
-                        for r in 0..b.len() {
-                            if p == q || q == r || p == r {
-                                continue;
-                            }
-                            let tb = [b[p], b[q], b[r]];
-                            let mut pts = [Vector3::zeros(); 3];
-                            let mut worst_px: f64 = 0.0;
-                            let mut ok = true;
-                            for c in 0..3 {
-                                match triangulate(&pair, &[ta[c], tb[c]]) {
-                                    Ok(t) => {
-                                        pts[c] = t.point;
-                                        for res in &t.residuals_px {
-                                            worst_px = worst_px.max(res.norm());
-                                        }
-                                    }
-                                    Err(_) => ok = false,
-                                }
-                            }
-                            if !ok || worst_px > max_residual_px {
-                                continue;
-                            }
-                            let (_, shape) = label_by_shape(&pts, &setup.cues_pf_m);
-                            if shape > MAX_SHAPE_ERROR_M {
-                                continue;
-                            }
-                            let score = worst_px / max_residual_px + shape / MAX_SHAPE_ERROR_M;
-                            if best.as_ref().is_none_or(|bb| score < bb.0) {
-                                best = Some((score, ta, tb));
-                            }
-                        }
-                    }
+    // Every pair of detections whose rays meet: (index in a, index in b, point, worst px).
+    let mut meets: Vec<(usize, usize, Vector3<f64>, f64)> = Vec::new();
+    for (i, ua) in a.iter().enumerate() {
+        for (j, ub) in b.iter().enumerate() {
+            if let Ok(t) = triangulate(&pair, &[*ua, *ub]) {
+                let worst = t.residuals_px.iter().map(|r| r.norm()).fold(0.0, f64::max);
+                if worst <= max_residual_px {
+                    meets.push((i, j, t.point, worst));
                 }
             }
         }
     }
-    let Some((_, ta, tb)) = best else {
-        return Ok(None);
-    };
-    let mut pts = [Vector3::zeros(); 3];
-    for c in 0..3 {
-        pts[c] = triangulate(&pair, &[ta[c], tb[c]])?.point;
+    struct Search<'a> {
+        meets: &'a [(usize, usize, Vector3<f64>, f64)],
+        design: &'a [Vector3<f64>],
+        max_residual_px: f64,
+        chosen: Vec<usize>,
+        best: Option<(f64, Vec<usize>)>,
     }
-    let (perm, _) = label_by_shape(&pts, &setup.cues_pf_m);
-    Ok(Some((
-        [ta[perm[0]], ta[perm[1]], ta[perm[2]]],
-        [tb[perm[0]], tb[perm[1]], tb[perm[2]]],
-    )))
+    impl Search<'_> {
+        fn go(&mut self, worst_px: f64, shape: f64) {
+            let score = worst_px / self.max_residual_px + shape / MAX_SHAPE_ERROR_M;
+            if self.best.as_ref().is_some_and(|b| score >= b.0) {
+                return;
+            }
+            let k = self.chosen.len();
+            if k == self.design.len() {
+                self.best = Some((score, self.chosen.clone()));
+                return;
+            }
+            for m in 0..self.meets.len() {
+                let (i, j, p, px) = self.meets[m];
+                if self
+                    .chosen
+                    .iter()
+                    .any(|&c| self.meets[c].0 == i || self.meets[c].1 == j)
+                {
+                    continue;
+                }
+                let mut sh = shape;
+                for (l, &c) in self.chosen.iter().enumerate() {
+                    let measured = (p - self.meets[c].2).norm();
+                    let designed = (self.design[k] - self.design[l]).norm();
+                    sh = sh.max((measured - designed).abs());
+                }
+                if sh > MAX_SHAPE_ERROR_M {
+                    continue;
+                }
+                self.chosen.push(m);
+                self.go(worst_px.max(px), sh);
+                self.chosen.pop();
+            }
+        }
+    }
+    let mut search = Search {
+        meets: &meets,
+        design,
+        max_residual_px,
+        chosen: Vec::with_capacity(n),
+        best: None,
+    };
+    search.go(0.0, 0.0);
+    Ok(search.best.map(|(_, chosen)| {
+        (
+            chosen.iter().map(|&m| a[meets[m].0]).collect(),
+            chosen.iter().map(|&m| b[meets[m].1]).collect(),
+        )
+    }))
 }
 
 /// Finds and labels the cues: `detections[i]` are camera i's cue detections (px, most
 /// confident first).
 ///
 /// The correspondence comes from a pair of cameras: the first two, in camera order, that each
-/// have three detections and whose detections form the cue triangle, matched as the paper's
-/// pair is. Every other camera's cue is its detection whose ray meets the pair's rays through
+/// have a detection for every cue and whose detections form the design's cues, matched as
+/// the paper's pair is. Every other camera's cue is its detection whose ray meets the pair's rays through
 /// that cue best (within `max_residual_px` in all three views); a camera with no such detection
 /// for a cue is left out (named in [`MatchedCues::left_out`]), so a further camera adds to the
-/// estimate where it sees every cue and never stops it. At least two cameras must see all three
-/// cues.
+/// estimate where it sees every cue and never stops it. At least two cameras must see every
+/// cue.
 pub fn match_cues(
     models: &[Cahvor],
     setup: &CellSetup,
@@ -260,7 +361,7 @@ pub fn match_cues(
     max_residual_px: f64,
     min_side_difference_m: f64,
 ) -> Result<MatchedCues> {
-    check_design(setup, min_side_difference_m)?;
+    check_cue_design(&setup.cues_pf_m, min_side_difference_m)?;
     if models.len() < 2 || detections.len() != models.len() {
         return Err(Error::InvalidArgument {
             name: "cameras".into(),
@@ -271,16 +372,17 @@ pub fn match_cues(
             ),
         });
     }
+    let n = setup.cues_pf_m.len();
     let name = |i: usize| format!("camera {} ({})", i, setup.cameras[i].name);
     let lost = |i: usize| {
         format!(
-            "{} sees {} of the 3 cues: a cue is lost (occluded, off the image, or not lit)",
+            "{} sees {} of the {n} cues: a cue is lost (occluded, off the image, or not lit)",
             name(i),
             detections[i].len()
         )
     };
     let seeing: Vec<usize> = (0..models.len())
-        .filter(|&i| detections[i].len() >= 3)
+        .filter(|&i| detections[i].len() >= n)
         .collect();
     if seeing.len() < 2 {
         let why: Vec<String> = (0..models.len())
@@ -304,7 +406,7 @@ pub fn match_cues(
             .map(|&i| setup.cameras[i].name.clone())
             .collect();
         return Err(Error::CuesNotFound(format!(
-            "no three detections in cameras {} form the fixture's cue triangle (reprojection ≤ {max_residual_px} px, sides within {} mm of the design)",
+            "no {n} detections in cameras {} form the fixture's cues (reprojection ≤ {max_residual_px} px, distances between cues within {} mm of the design)",
             if names.len() == 2 {
                 format!("{} and {}", names[0], names[1])
             } else {
@@ -314,8 +416,8 @@ pub fn match_cues(
         )));
     };
     let mut per_camera: Vec<Option<CueImages>> = vec![None; models.len()];
-    per_camera[ia] = Some(ta);
-    per_camera[ib] = Some(tb);
+    per_camera[ia] = Some(ta.clone());
+    per_camera[ib] = Some(tb.clone());
     let mut left_out = Vec::new();
     // Further cameras: each cue is the detection that, triangulated with the pair's, leaves
     // the smallest reprojection residual in all three views. (Not the detection nearest the
@@ -326,16 +428,16 @@ pub fn match_cues(
         if i == ia || i == ib {
             continue;
         }
-        if detections[i].len() < 3 {
+        if detections[i].len() < n {
             left_out.push(lost(i));
             continue;
         }
         let trio = [models[ia], models[ib], models[i]];
-        let mut cues = [Vector2::zeros(); 3];
-        for c in 0..3 {
+        let mut cues = vec![Vector2::zeros(); n];
+        for c in 0..n {
             let best = detections[i]
                 .iter()
-                .take(MAX_CANDIDATES)
+                .take(n + EXTRA_CANDIDATES)
                 .filter_map(|d| {
                     let t = triangulate(&trio, &[ta[c], tb[c], *d]).ok()?;
                     let worst = t.residuals_px.iter().map(|r| r.norm()).fold(0.0, f64::max);
@@ -400,13 +502,23 @@ pub fn estimate_fixture(
     }
     let used_models: Vec<Cahvor> = used.iter().map(|&i| models[i]).collect();
     let models = used_models.as_slice();
-    let measured: Vec<CueImages> = used.iter().filter_map(|&i| cues_uv_px[i]).collect();
+    let measured: Vec<CueImages> = used.iter().filter_map(|&i| cues_uv_px[i].clone()).collect();
     let mut corrected: Vec<CueImages> = measured.clone();
+    let n = setup.cues_pf_m.len();
+    if let Some(bad) = measured.iter().find(|cam| cam.len() != n) {
+        return Err(Error::InvalidArgument {
+            name: "cues_uv_px".into(),
+            message: format!(
+                "a camera has {} cue images for the design's {n} cues",
+                bad.len()
+            ),
+        });
+    }
     let mut result = None;
     for round in 0..3 {
-        let mut pts = [Vector3::zeros(); 3];
+        let mut pts = vec![Vector3::zeros(); n];
         let mut worst_px: f64 = 0.0;
-        for c in 0..3 {
+        for c in 0..n {
             let uvs: Vec<Vector2<f64>> = corrected.iter().map(|cam| cam[c]).collect();
             let t = triangulate(models, &uvs)?;
             pts[c] = t.point;
@@ -415,7 +527,7 @@ pub fn estimate_fixture(
             }
         }
         let bf_from_pf = if level {
-            let height = (pts[0].z + pts[1].z + pts[2].z) / 3.0;
+            let height = centroid(&pts).z;
             for (c, p) in pts.iter_mut().enumerate() {
                 let mut sum = Vector3::zeros();
                 for (m, cam) in models.iter().zip(&corrected) {
@@ -434,7 +546,7 @@ pub fn estimate_fixture(
         } else {
             rigid_fit(&setup.cues_pf_m, &pts)?
         };
-        let shape = (0..3)
+        let shape = (0..n)
             .map(|c| {
                 (bf_from_pf * nalgebra::Point3::from(setup.cues_pf_m[c])
                     - nalgebra::Point3::from(pts[c]))
@@ -454,7 +566,7 @@ pub fn estimate_fixture(
         // The ellipse-centre offset predicted at the designed cue places under this pose.
         let normal = bf_from_pf.rotation * setup.cue_normal_pf;
         for (i, m) in models.iter().enumerate() {
-            for c in 0..3 {
+            for c in 0..n {
                 let centre = bf_from_pf * nalgebra::Point3::from(setup.cues_pf_m[c]);
                 let offset = match (
                     disc_image_centre(m, &centre.coords, &normal, setup.cue_radius_m),

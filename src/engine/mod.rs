@@ -41,7 +41,8 @@ pub use clearance::{
 };
 pub use config::{LocalModel, TeachConfig};
 pub use fixture_estimate::{
-    estimate_fixture, level_fit, match_cues, rigid_fit, CueImages, FixtureEstimate, MatchedCues,
+    check_cue_design, estimate_fixture, level_fit, match_cues, rigid_fit, CueImages,
+    FixtureEstimate, MatchedCues, MAX_CUES, MIN_CUES,
 };
 pub use led_choice::{
     choose_led, LedChoice, Surface, AMBIGUITY_RATIO, BELOW_SURFACE_MARGIN_M, GATE_RMS_FACTOR,
@@ -248,7 +249,7 @@ impl Engine {
         cell: &mut dyn Cell,
         cam: usize,
     ) -> Result<Vec<Vector2<f64>>> {
-        let d = cell.observe_cues(cam)?;
+        let d = cell.observe_cues(cam, self.setup.cues_pf_m.len())?;
         self.vision.count_cues(d.len(), self.setup.cues_pf_m.len());
         Ok(d)
     }

@@ -2,7 +2,7 @@
 //! every camera sees, and each camera's CAHVOR model fitted to the robot's reported LED
 //! positions and their images.
 
-use nalgebra::{Isometry3, Point3, Translation3, Vector3};
+use nalgebra::{Isometry3, Point3, Translation3, Vector2, Vector3};
 use serde::Serialize;
 
 use super::aim::in_configuration;
@@ -59,16 +59,18 @@ impl Engine {
         for cam in 0..self.models.len() {
             let d = self.observe_every_cue(cell, cam)?;
             let c = &self.setup.cameras[cam];
-            if d.len() < 3 {
+            let want = self.setup.cues_pf_m.len();
+            if d.len() < want {
                 return Err(Error::CuesNotFound(format!(
-                    "preplan: camera {} ({}) sees {} of the 3 cues (best of {} bursts); the fixture must be in view",
+                    "preplan: camera {} ({}) sees {} of the {want} cues (best of {} bursts); the fixture must be in view",
                     cam,
                     c.name,
                     d.len(),
                     super::CUE_TRIES
                 )));
             }
-            let ray = Cahvor::from(c.nominal.to_cahv()).unproject(&((d[0] + d[1] + d[2]) / 3.0));
+            let mean_uv = d[..want].iter().sum::<Vector2<f64>>() / want as f64;
+            let ray = Cahvor::from(c.nominal.to_cahv()).unproject(&mean_uv);
             let t = (self.setup.floor_z_bf_m - ray.origin.z) / ray.direction.z;
             if !(t.is_finite() && t > 0.0) {
                 return Err(Error::Triangulation(format!(
@@ -318,7 +320,7 @@ impl Engine {
     fn rough_bf_from_pf(&self, centre_bf: &Vector3<f64>) -> Isometry3<f64> {
         let rot = self.setup.nominal_bf_from_pf.rotation;
         let cues = &self.setup.cues_pf_m;
-        let centroid_pf = (cues[0] + cues[1] + cues[2]) / 3.0;
+        let centroid_pf = cues.iter().sum::<Vector3<f64>>() / cues.len() as f64;
         Isometry3::from_parts(Translation3::from(centre_bf - rot * centroid_pf), rot)
     }
 }

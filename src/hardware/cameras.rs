@@ -35,9 +35,9 @@ pub trait CameraSource: Send {
         self.observe_leds(cam)
     }
 
-    /// The cues' image positions (px); default: the detector on a burst.
-    fn observe_cues(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
-        Ok(cues_in_burst(&self.capture_burst(cam)?))
+    /// The cues' image positions (px), at most `max_cues`; default: the detector on a burst.
+    fn observe_cues(&mut self, cam: usize, max_cues: usize) -> Result<Vec<Vector2<f64>>> {
+        Ok(cues_in_burst(&self.capture_burst(cam)?, max_cues))
     }
 }
 

@@ -194,8 +194,8 @@ impl<C: Cell> Cell for GuardedCell<C> {
     fn observe_leds_in(&mut self, cam: usize, window: &PixelWindow) -> Result<Vec<Vector2<f64>>> {
         self.inner.observe_leds_in(cam, window)
     }
-    fn observe_cues(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
-        self.inner.observe_cues(cam)
+    fn observe_cues(&mut self, cam: usize, max_cues: usize) -> Result<Vec<Vector2<f64>>> {
+        self.inner.observe_cues(cam, max_cues)
     }
     fn stop(&mut self) -> Result<()> {
         self.inner.stop()

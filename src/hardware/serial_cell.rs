@@ -272,11 +272,14 @@ impl Cell for SerialCell {
         self.cameras.observe_leds_in(cam, window)
     }
 
-    fn observe_cues(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
+    fn observe_cues(&mut self, cam: usize, max_cues: usize) -> Result<Vec<Vector2<f64>>> {
         if self.recording.is_some() {
-            return Ok(crate::engine::cues_in_burst(&self.capture_burst(cam)?));
+            return Ok(crate::engine::cues_in_burst(
+                &self.capture_burst(cam)?,
+                max_cues,
+            ));
         }
-        self.cameras.observe_cues(cam)
+        self.cameras.observe_cues(cam, max_cues)
     }
 
     fn stop(&mut self) -> Result<()> {

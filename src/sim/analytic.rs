@@ -97,7 +97,7 @@ pub fn analytic_cues<R: Rng>(
     cam: usize,
     model: &Cahvor,
     bf_from_pf: &Isometry3<f64>,
-    cues_bf: &[Vector3<f64>; 3],
+    cues_bf: &[Vector3<f64>],
     covered: Option<usize>,
     draw: &BurstDraw,
     rng: &mut R,

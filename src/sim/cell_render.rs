@@ -61,7 +61,7 @@ pub struct CellTruth {
     /// True fixture pose (PF → BF).
     pub bf_from_pf: Isometry3<f64>,
     /// True cue centres as printed.
-    pub cues_bf: [Vector3<f64>; 3],
+    pub cues_bf: Vec<Vector3<f64>>,
     /// Glue or dust over part of a cue in this placement ([`super::CueCoverSpec`]).
     pub cue_cover: Option<CueCover>,
 }
@@ -122,7 +122,7 @@ pub struct CellRenderer {
     pub robot: TrueRobot,
     /// The cameras.
     pub cameras: Vec<TwinCamera>,
-    cues_pf_printed: [Vector3<f64>; 3],
+    cues_pf_printed: Vec<Vector3<f64>>,
 }
 
 fn v3(a: &[f64; 3]) -> Vector3<f64> {
@@ -172,15 +172,20 @@ impl CellRenderer {
             });
         }
         let sigma = scene.fixture.cue_print_sigma_m;
-        let cues_pf_printed = scene.fixture.cues_pf_m.map(|c| {
-            let mut p = v3(&c);
-            if sigma > 0.0 {
-                let n = rand_distr::Normal::new(0.0, sigma).expect("validated sigma");
-                p.x += rand_distr::Distribution::sample(&n, rng);
-                p.z += rand_distr::Distribution::sample(&n, rng);
-            }
-            p
-        });
+        let cues_pf_printed = scene
+            .fixture
+            .cues_pf_m
+            .iter()
+            .map(|c| {
+                let mut p = v3(c);
+                if sigma > 0.0 {
+                    let n = rand_distr::Normal::new(0.0, sigma).expect("validated sigma");
+                    p.x += rand_distr::Distribution::sample(&n, rng);
+                    p.z += rand_distr::Distribution::sample(&n, rng);
+                }
+                p
+            })
+            .collect();
         Ok(CellRenderer {
             scene,
             robot,
@@ -243,7 +248,9 @@ impl CellRenderer {
             bf_from_pf: *bf_from_pf,
             cues_bf: self
                 .cues_pf_printed
-                .map(|c| (bf_from_pf * Point3::from(c)).coords),
+                .iter()
+                .map(|c| (bf_from_pf * Point3::from(*c)).coords)
+                .collect(),
             cue_cover: self.scene.cue_cover.draw(
                 self.scene.seed,
                 bf_from_pf,

@@ -94,7 +94,7 @@ impl CueCoverSpec {
         &self,
         seed: u64,
         bf_from_pf: &Isometry3<f64>,
-        cues_pf: &[Vector3<f64>; 3],
+        cues_pf: &[Vector3<f64>],
         cue_radius_m: f64,
     ) -> Option<CueCover> {
         if self.probability <= 0.0 {

@@ -176,8 +176,9 @@ pub struct FixtureSpec {
     /// (src/sim/led_reflection.rs). Default 1 (matte).
     #[serde(default = "matte")]
     pub plate_roughness: f64,
-    /// Cue centres in PF (m), as designed (the cue plane is y = 0 of PF; scalene triangle).
-    pub cues_pf_m: [[f64; 3]; 3],
+    /// Cue centres in PF (m), as designed: 3 to 6 on the cue plane y = 0 of PF, told apart by
+    /// their distances (see `DesignFixture::cues_pf_m`).
+    pub cues_pf_m: Vec<[f64; 3]>,
     /// Cue radius (m).
     pub cue_radius_m: f64,
     /// Printing error of each cue's position (m, σ per axis in the plate's plane).
@@ -501,7 +502,7 @@ impl Scene {
                 plate_rgb: [0.16; 3],
                 plate_metallic: 0.0,
                 plate_roughness: matte(),
-                cues_pf_m: f.cues_pf_m,
+                cues_pf_m: f.cues_pf_m.clone(),
                 cue_radius_m: f.cue_radius_m,
                 cue_print_sigma_m: 0.0,
             },
@@ -597,7 +598,7 @@ impl Scene {
                 nominal_yaw_deg: f.nominal_yaw_deg,
                 plate_size_m: f.plate_size_m,
                 plate_centre_pf_m: f.plate_centre_pf_m,
-                cues_pf_m: f.cues_pf_m,
+                cues_pf_m: f.cues_pf_m.clone(),
                 cue_radius_m: f.cue_radius_m,
             },
             part: DesignPart {

@@ -26,7 +26,7 @@ impl CameraSource for TwinCameras {
     fn observe_leds_in(&mut self, cam: usize, window: &PixelWindow) -> Result<Vec<Vector2<f64>>> {
         lock_twin(&self.0).observe_leds_in(cam, window)
     }
-    fn observe_cues(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
-        lock_twin(&self.0).observe_cues(cam)
+    fn observe_cues(&mut self, cam: usize, max_cues: usize) -> Result<Vec<Vector2<f64>>> {
+        lock_twin(&self.0).observe_cues(cam, max_cues)
     }
 }

@@ -58,8 +58,8 @@ impl Cell for TwinWorld {
         TwinWorld::observe_leds_in(self, cam, window)
     }
 
-    fn observe_cues(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
-        TwinWorld::observe_cues(self, cam)
+    fn observe_cues(&mut self, cam: usize, max_cues: usize) -> Result<Vec<Vector2<f64>>> {
+        TwinWorld::observe_cues(self, cam, max_cues)
     }
 
     fn stop(&mut self) -> Result<()> {
@@ -127,8 +127,8 @@ impl Cell for SharedTwinCell {
     fn observe_leds_in(&mut self, cam: usize, window: &PixelWindow) -> Result<Vec<Vector2<f64>>> {
         Cell::observe_leds_in(&mut *lock_twin(&self.twin), cam, window)
     }
-    fn observe_cues(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
-        Cell::observe_cues(&mut *lock_twin(&self.twin), cam)
+    fn observe_cues(&mut self, cam: usize, max_cues: usize) -> Result<Vec<Vector2<f64>>> {
+        Cell::observe_cues(&mut *lock_twin(&self.twin), cam, max_cues)
     }
     fn stop(&mut self) -> Result<()> {
         Cell::stop(&mut *lock_twin(&self.twin))

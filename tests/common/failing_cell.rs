@@ -92,8 +92,12 @@ impl Cell for FailingCell<'_> {
     ) -> teachless::Result<Vec<Vector2<f64>>> {
         self.inner.observe_leds_in(cam, window)
     }
-    fn observe_cues(&mut self, cam: usize) -> teachless::Result<Vec<Vector2<f64>>> {
-        self.inner.observe_cues(cam)
+    fn observe_cues(
+        &mut self,
+        cam: usize,
+        max_cues: usize,
+    ) -> teachless::Result<Vec<Vector2<f64>>> {
+        self.inner.observe_cues(cam, max_cues)
     }
     fn stop(&mut self) -> teachless::Result<()> {
         self.stops += 1;

@@ -264,13 +264,13 @@ impl TwinWorld {
     }
 
     /// The cues' positions in camera `cam` (px), most often detected first (rendered; the
-    /// mean over every third frame of a burst) or in the fixture's order (analytic); the ones
-    /// not seen are left out.
-    pub fn observe_cues(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
+    /// mean over every third frame of a burst, the `max_cues` most confident blobs of each)
+    /// or in the fixture's order (analytic); the ones not seen are left out.
+    pub fn observe_cues(&mut self, cam: usize, max_cues: usize) -> Result<Vec<Vector2<f64>>> {
         match self.mode {
             SensorMode::Rendered => {
                 let frames = self.capture_burst(cam)?;
-                Ok(cues_in_burst(&frames))
+                Ok(cues_in_burst(&frames, max_cues))
             }
             SensorMode::Analytic => {
                 let model = self.camera(cam)?.true_model;
