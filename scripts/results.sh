@@ -75,7 +75,7 @@ lm="$out/local_model_scenes"
 mkdir -p "$lm"
 lm_scenes=""
 for cell in paper_cell three_camera_cell; do
-  for model in rigid_shift weighted_refit none; do
+  for model in rigid_shift local_affine weighted_refit none; do
     printf 'extends = "../../../scenes/%s.toml"\n[teach]\nlocal_model = "%s"\n' "$cell" "$model" \
       >"$lm/${cell%_cell}_$model.toml"
     lm_scenes="$lm_scenes $lm/${cell%_cell}_$model.toml"

@@ -222,7 +222,8 @@ def main():
             scenes = " ".join(os.path.relpath(str(r["path"])) for r in c["rows"])
             if d == "compare_local_models":
                 print("The local model near each target (`[teach] local_model`: the rigid shift, "
-                      "the paper's weighted refit, none), each scene the shipped one with that "
+                      "the local affine correction, the paper's weighted refit, none), each "
+                      "scene the shipped one with that "
                       "key alone (written by the script into `out/results/local_model_scenes/`):")
                 print()
             print(f"`teachless study compare --scenes {scenes} {cmd}`")

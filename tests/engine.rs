@@ -36,6 +36,36 @@ fn out_dir(name: &str) -> PathBuf {
     d
 }
 
+/// The local affine correction (`[teach] local_model = "local_affine"`) runs the whole
+/// rehearsal: every target taught. Measured on the default seed: p95 0.71 mm, against the rigid
+/// shift's 0.47 mm (docs/findings.md, "A local affine correction", has the 40-placement
+/// comparison, where the two are even); bound at 1.5×.
+#[test]
+fn the_local_affine_model_teaches_every_target() {
+    let dir = out_dir("local-affine");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("scene.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "extends = {:?}\n[teach]\nlocal_model = \"local_affine\"\n",
+            scene_path().display().to_string()
+        ),
+    )
+    .unwrap();
+    let mut o = RehearsalOptions::new(path);
+    o.sensor = SensorMode::Analytic;
+    let r = rehearse(&o, Box::new(|_| {})).unwrap();
+    assert_eq!(r.summary.targets_taught, 15, "skipped: {:?}", r.skipped);
+    eprintln!("local affine: p95 {:.3} mm", r.summary.p95_error_mm);
+    assert!(
+        r.summary.p95_error_mm <= 1.05,
+        "p95 {} mm",
+        r.summary.p95_error_mm
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// The rehearsal on the analytic sensor: every target taught, repeat re-teaches when (and only
 /// when) the fixture moved, the method beats the calibrated-once baseline, and the outputs
 /// carry the keys other tools read. The bounds are 1.5–1.7× what the default seed measures

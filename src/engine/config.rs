@@ -5,6 +5,13 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 
+/// The ridge of [`LocalModel::LocalAffine`] (m): the gradient costs as much as a misfit at
+/// samples of the neighbourhood's whole weight this far from the target. Of 0.005, 0.02 and
+/// 0.06 m the widest was best (40 analytic trials; docs/findings.md, "A local affine
+/// correction"): the gradient is extrapolated from the LED to the tip, 11 cm away on the
+/// default tool, where a weakly held one multiplies the stereo noise.
+pub const AFFINE_RIDGE_M: f64 = 0.06;
+
 /// How the teach stage makes the camera models precise near the target (paper section III-D).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -20,6 +27,16 @@ pub enum LocalModel {
     /// arm takes in other orientations, bent them by up to 1.5 mm between LED and cues in the
     /// twin; see README.)
     RigidShift,
+    /// The rigid shift made local-linear: from the same weighted samples, the shift and its
+    /// gradient across the neighbourhood (reported minus triangulated LED ≈ `s + G (x − f)`,
+    /// `f` the LED's place at the target), the gradient held toward zero by a ridge worth
+    /// the samples' weight at [`AFFINE_RIDGE_M`] from `f`; the goal is corrected by the fit at
+    /// the goal's tip. The approach samples all lie on one side of the target (from the
+    /// standoff in), where the plain weighted mean is biased by the gradient times their mean
+    /// offset; the intercept is not. The models stay as the preplan fitted them. Measured no
+    /// better than the rigid shift (40 analytic trials: p95 2.15 against 2.25 mm on the
+    /// paper's cell, 0.61 against 0.59 mm on three cameras), so not the default.
+    LocalAffine,
     /// The paper's literal form: refit every CAHVOR model with weights
     /// `W_k = 1 + near_weight·exp(−(d/r)²)`. Not for a real cell: in the twin (analytic, 100
     /// placements) 76 of 100 trials stopped on the paper's cell and 35 on three cameras, most

@@ -16,6 +16,7 @@ mod config;
 mod detection;
 mod fixture_estimate;
 mod led_choice;
+mod local_model;
 mod path_moves;
 mod pixel_window;
 mod preplan;
@@ -39,7 +40,7 @@ pub use clearance::{
     CellClearance, Clearance, MOVE_CLEARANCE_M, PROCESS_CLEARANCE_M, ROUGH_FIXTURE_GROWTH_M,
     SWEEP_TOLERANCE_M,
 };
-pub use config::{LocalModel, TeachConfig};
+pub use config::{LocalModel, TeachConfig, AFFINE_RIDGE_M};
 pub use fixture_estimate::{
     check_cue_design, estimate_fixture, level_fit, match_cues, rigid_fit, CueImages,
     FixtureEstimate, MatchedCues, MAX_CUES, MIN_CUES,
@@ -92,6 +93,11 @@ pub struct Engine {
     fixture: Option<FixtureEstimate>,
     tip_from_led: Isometry3<f64>,
     local_shift_bf: Vector3<f64>,
+    /// The local model's gradient (`LocalModel::LocalAffine`; zero otherwise): the shift at
+    /// `x` is `local_shift_bf + local_gradient (x − local_focus_bf)` (BF, m per m).
+    local_gradient: nalgebra::Matrix3<f64>,
+    /// Where the local model was fitted (BF, m): the LED's place at the target.
+    local_focus_bf: Vector3<f64>,
     /// The LED gate (px): [`NOMINAL_GATE_PX`] until the models are fitted.
     led_gate_px: f64,
     vision: VisionCounts,
@@ -142,6 +148,8 @@ impl Engine {
             fixture: None,
             tip_from_led: tip.inverse() * led,
             local_shift_bf: Vector3::zeros(),
+            local_gradient: nalgebra::Matrix3::zeros(),
+            local_focus_bf: Vector3::zeros(),
             led_gate_px: NOMINAL_GATE_PX,
             vision: VisionCounts::default(),
             clearance,

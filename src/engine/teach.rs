@@ -3,12 +3,13 @@
 //! model refined near the target and the fixture re-estimated, until the reported tip is
 //! within ε of the target's current estimate.
 
-use nalgebra::{Isometry3, Point3, Translation3, Vector3};
+use nalgebra::{Isometry3, Matrix3, Point3, Translation3, Vector3};
 
 use super::aim::in_configuration;
 use super::cell::Cell;
-use super::config::LocalModel;
+use super::config::{LocalModel, AFFINE_RIDGE_M};
 use super::fixture_estimate::estimate_fixture;
+use super::local_model::{fit_local_affine, mean_shift, NearSample};
 use super::program::{ProgramCamera, SkippedTarget, TaughtProgram, TaughtTarget, PROGRAM_VERSION};
 use super::samples::{refit_camera, Sample, SampleStage};
 use super::target::Target;
@@ -43,7 +44,9 @@ impl Engine {
     /// target's.
     pub fn goal_bf(&self, pf_from_tool: &Isometry3<f64>) -> Result<Isometry3<f64>> {
         let mut g = self.fixture_or_err()?.bf_from_pf * pf_from_tool;
-        g.translation.vector += self.local_shift_bf;
+        let at = g.translation.vector;
+        g.translation.vector +=
+            self.local_shift_bf + self.local_gradient * (at - self.local_focus_bf);
         Ok(g)
     }
 
@@ -52,8 +55,31 @@ impl Engine {
     /// not flag it an outlier), of the reported LED minus the LED triangulated with the
     /// current models, weights `exp(−(d/r)²)` around `focus_bf`. Zero with no sample near.
     pub(super) fn update_local_shift(&mut self, focus_bf: &Vector3<f64>) {
+        self.local_shift_bf = mean_shift(&self.near_samples(focus_bf));
+        self.local_gradient = Matrix3::zeros();
+        self.local_focus_bf = *focus_bf;
+    }
+
+    /// [`LocalModel::LocalAffine`]: the shift and its gradient near `focus_bf`
+    /// ([`fit_local_affine`]); the rigid shift where the fit is singular.
+    pub(super) fn update_local_affine(&mut self, focus_bf: &Vector3<f64>) {
+        match fit_local_affine(&self.near_samples(focus_bf), focus_bf, AFFINE_RIDGE_M) {
+            Some((shift, gradient)) => {
+                self.local_shift_bf = shift;
+                self.local_gradient = gradient;
+                self.local_focus_bf = *focus_bf;
+            }
+            None => self.update_local_shift(focus_bf),
+        }
+    }
+
+    /// The samples near `focus_bf` that two or more cameras saw: each with its weight
+    /// `exp(−(d/r)²)` (`r = near_radius_m`, none below 1e-3), the LED as the robot reported it
+    /// and as the current models triangulate it from the cameras that did not flag it an
+    /// outlier (BF, m).
+    fn near_samples(&self, focus_bf: &Vector3<f64>) -> Vec<NearSample> {
         let r = self.config.near_radius_m;
-        let (mut sum, mut wsum) = (Vector3::zeros(), 0.0);
+        let mut out = Vec::new();
         for s in &self.samples {
             let w = (-((s.led_bf_m - focus_bf).norm() / r).powi(2)).exp();
             if w < 1e-3 {
@@ -70,15 +96,14 @@ impl Engine {
                 continue;
             }
             if let Ok(t) = triangulate(&models, &uvs) {
-                sum += w * (s.led_bf_m - t.point);
-                wsum += w;
+                out.push(NearSample {
+                    weight: w,
+                    reported_bf_m: s.led_bf_m,
+                    seen_bf_m: t.point,
+                });
             }
         }
-        self.local_shift_bf = if wsum > 0.0 {
-            sum / wsum
-        } else {
-            Vector3::zeros()
-        };
+        out
     }
 
     /// The current local shift of the model (BF, m): see [`LocalModel::RigidShift`].
@@ -165,6 +190,7 @@ impl Engine {
         match self.config.local_model {
             LocalModel::None => {}
             LocalModel::RigidShift => self.update_local_shift(focus_bf),
+            LocalModel::LocalAffine => self.update_local_affine(focus_bf),
             LocalModel::WeightedRefit => {
                 let mut worst_rms: f64 = 0.0;
                 for cam in 0..self.models.len() {
@@ -236,9 +262,12 @@ impl Engine {
         }
         let (pf_from_tool, q_start) = self.plan_target(cell, target)?;
         // The local part of the model at this target, from the samples already near it.
-        if self.config.local_model == LocalModel::RigidShift {
+        if matches!(
+            self.config.local_model,
+            LocalModel::RigidShift | LocalModel::LocalAffine
+        ) {
             let focus = self.led_from_tip(&(self.fixture_or_err()?.bf_from_pf * pf_from_tool));
-            self.update_local_shift(&focus);
+            self.refine_locally(&focus);
         }
         self.move_joints_checked(
             cell,
