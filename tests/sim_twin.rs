@@ -8,7 +8,10 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use teachless::engine::cues_in_burst;
 use teachless::sim::{analytic_cues, analytic_led, on_fraction, CellRenderer, Scene};
-use teachless::vision::{detect_fiducials, detect_leds, FiducialOptions, LedDetection, LedOptions};
+use teachless::vision::{
+    detect_coded_leds, detect_fiducials, detect_leds, BlinkCode, FiducialOptions, LedDetection,
+    LedOptions,
+};
 
 /// A burst of camera `cam` at `truth` (its start time and draws from `rng`), and the LED
 /// detector's findings in it as the twin's cameras deliver it (Bayer or not).
@@ -171,6 +174,52 @@ fn six_cues_are_all_found_in_rendered_frames() {
     // Measured: 0.233 px at worst over 36 views (noise, vibration, glare, and the ellipse
     // centre's offset from the disc centre's projection, which the engine removes).
     assert!(worst < 0.35, "worst {worst} px");
+}
+
+/// The twin's LED, rendered through the harsh scene (flicker, Bayer, bloom, its mirror
+/// images), read for its blink code: it blinks with the scene's code (3 frames, half duty),
+/// not with another tool LED's (5 frames).
+#[test]
+fn the_rendered_led_blinks_with_its_code() {
+    let Some((twin, mut rng)) = twin(11) else {
+        return;
+    };
+    let led = &twin.scene.led;
+    let codes = [
+        BlinkCode {
+            period_frames: led.period_frames,
+            duty: led.duty,
+        },
+        BlinkCode {
+            period_frames: 5.0,
+            duty: 0.5,
+        },
+    ];
+    let fixture = twin.nominal_bf_from_pf();
+    let (mut right, mut views) = (0, 0);
+    for q_deg in LED_FACING_POSES_DEG {
+        let q = q_deg.map(f64::to_radians);
+        let truth = twin.truth(&q, &fixture, None::<&mut ChaCha8Rng>).unwrap();
+        for (i, cam) in twin.cameras.iter().enumerate() {
+            let (frames, _, _) = burst_and_leds(&twin, i, &truth, &mut rng);
+            let refs: Vec<&image::RgbImage> = frames.iter().collect();
+            let options = LedOptions {
+                bayer: twin.scene.sensor.bayer,
+                ..LedOptions::default()
+            };
+            let want = cam.true_model.project(&truth.led_bf).unwrap();
+            let found = detect_coded_leds(&refs, &options, &codes).unwrap();
+            let (_, code) = found
+                .iter()
+                .find(|(d, _)| (d.uv - want).norm() < 0.5)
+                .unwrap_or_else(|| panic!("{} at {q_deg:?}: no LED in {found:?}", cam.name));
+            assert_ne!(*code, Some(1), "{} at {q_deg:?}", cam.name);
+            right += usize::from(*code == Some(0));
+            views += 1;
+        }
+    }
+    eprintln!("rendered LED given its code in {right} of {views} bursts");
+    assert_eq!(right, views);
 }
 
 #[test]

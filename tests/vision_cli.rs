@@ -68,6 +68,27 @@ fn detect_led_prints_u_v_confidence_and_draws_an_overlay() {
         "no magenta marks in the overlay"
     );
 
+    // With the tool's blink codes: the LED (3 frames, half duty) is code 0 of two; a code
+    // that is not one is refused naming it.
+    let o = bin()
+        .args(["detect", "led", "--frames"])
+        .args(&paths)
+        .args(["--codes", "5:0.5", "3:0.5"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8(o.stdout).unwrap();
+    let row: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    assert_eq!(row.len(), 4, "{text}");
+    assert_eq!(row[3], "1", "{text}");
+    let o = bin()
+        .args(["detect", "led", "--frames"])
+        .args(&paths)
+        .args(["--codes", "3:1.5"])
+        .output()
+        .unwrap();
+    common::assert_fails_with(&o, "the duty must be between 0 and 1");
+
     // A greyscale frame where colour is needed; frames of different sizes; one frame.
     let grey = tmp("grey.png");
     image::GrayImage::new(640, 480).save(&grey).unwrap();

@@ -8,7 +8,7 @@ use common::synthetic::{Ellipse, Flicker, Led, Mirror, Scene2d};
 use image::RgbImage;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use teachless::vision::{detect_leds, BurstStats, LedOptions};
+use teachless::vision::{detect_coded_leds, detect_leds, BlinkCode, BurstStats, LedOptions};
 
 fn scene(rng: &mut ChaCha8Rng, seed: u64) -> (Scene2d, (f64, f64)) {
     let mut s = Scene2d::new(640, 480, seed);
@@ -261,4 +261,72 @@ fn a_highlight_that_clips_in_the_brightest_frames_is_not_an_led() {
     }
     eprintln!("a highlight clipping in the brightest frames: the LED alone, within {worst:.3} px");
     assert!(worst < 0.15, "{worst} px");
+}
+
+/// A tool with two LEDs blinking with their own codes (3 and 5 frames, half duty, each at a
+/// random phase of its own), with a steady distractor, 2 grey levels of noise and, in every
+/// other burst, room light flickering 25 % deep: each is found and told apart by its code.
+/// An LED blinking with neither code (every 4 frames, between the two) is found and mostly
+/// gets no code: a 10-frame burst does not always tell 4 frames from 3 or 5.
+#[test]
+fn a_tools_leds_are_told_apart_by_their_blink_codes() {
+    let codes = [
+        BlinkCode {
+            period_frames: 3.0,
+            duty: 0.5,
+        },
+        BlinkCode {
+            period_frames: 5.0,
+            duty: 0.5,
+        },
+    ];
+    let mut rng = ChaCha8Rng::seed_from_u64(18);
+    let (mut right, mut wrong, mut unknown, mut stranger_coded) = (0, 0, 0, 0);
+    let bursts = 30;
+    for t in 0..bursts {
+        let mut s = Scene2d::new(640, 480, 500 + t);
+        let places = [(180.4, 140.7), (430.2, 320.9), (520.6, 90.3)];
+        for ((u, v), period) in places.iter().zip([3.0, 5.0, 4.0]) {
+            s.leds.push(Led {
+                cu: *u,
+                cv: *v,
+                radius: rng.random_range(1.8..3.2),
+                period_frames: period,
+                phase_frames: rng.random_range(0.0..period),
+            });
+        }
+        s.discs
+            .push(Ellipse::circle(300.0, 240.0, 4.0, [250.0, 250.0, 250.0]));
+        if t % 2 == 1 {
+            s.add_glare_and_flicker(&mut rng, 100.0, 400.0, 0.25);
+        }
+        let frames = s.burst(10, 2.0, 900 + t);
+        let found = detect_coded_leds(&refs(&frames), &LedOptions::default(), &codes).unwrap();
+        for (k, (u, v)) in places.iter().enumerate() {
+            let Some((_, code)) = found
+                .iter()
+                .find(|(d, _)| (d.uv.x - u).abs() < 0.5 && (d.uv.y - v).abs() < 0.5)
+            else {
+                panic!("burst {t}: LED {k} at ({u}, {v}) not found in {found:?}");
+            };
+            match (k, code) {
+                (2, c) => stranger_coded += usize::from(c.is_some()),
+                (_, Some(c)) if *c == k => right += 1,
+                (_, Some(_)) => wrong += 1,
+                (_, None) => unknown += 1,
+            }
+        }
+    }
+    eprintln!(
+        "blink codes over {bursts} bursts: {right} right, {wrong} wrong, {unknown} unknown; \
+         the uncoded LED given a code {stranger_coded} times"
+    );
+    // Measured: 60 of 60 right, none wrong or unknown; the uncoded LED coded in 2 of 30
+    // bursts (3 of 60 over twice as many).
+    assert_eq!(wrong, 0);
+    assert!(right >= 2 * bursts - 1, "{right} of {}", 2 * bursts);
+    assert!(
+        stranger_coded <= 4,
+        "the uncoded LED coded in {stranger_coded} bursts"
+    );
 }

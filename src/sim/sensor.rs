@@ -60,17 +60,7 @@ fn normal_table() -> &'static [f32] {
     })
 }
 
-/// Fraction of frame `k`'s exposure `[k, k + 1]` (in frames) during which a square wave of
-/// `period` frames, on for `duty` of it from phase `phase` (frames), is on. Exact.
-pub fn on_fraction(k: f64, period: f64, duty: f64, phase: f64) -> f64 {
-    // Integral of the on-indicator over [k − phase, k + 1 − phase].
-    let on_len = duty * period;
-    let cum = |t: f64| {
-        let n = (t / period).floor();
-        n * on_len + (t - n * period).min(on_len)
-    };
-    cum(k + 1.0 - phase) - cum(k - phase)
-}
+pub use crate::vision::on_fraction;
 
 /// Per-burst random draws (from the caller's seed): blink phase, vibration phases, noise seed.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -39,6 +39,7 @@ use super::components::label_components;
 use image::{GrayImage, Luma, RgbImage};
 use nalgebra::Vector2;
 
+use super::blink_code::{identify_blink, led_signal, BlinkCode};
 use super::burst_stats::BurstStats;
 use crate::error::Result;
 
@@ -101,22 +102,40 @@ pub struct LedDetection {
 /// at a third of the frame rate). Returns zero, one or several detections, most confident first.
 pub fn detect_leds(frames: &[&RgbImage], options: &LedOptions) -> Result<Vec<LedDetection>> {
     let stats = BurstStats::from_frames(frames)?;
+    Ok(detect_in(frames, &stats, options))
+}
+
+/// [`detect_leds`], each detection with the index of the one of `codes` it blinks with, or
+/// None where none fits or two fit alike ([`super::identify_blink`]): a tool's LEDs told
+/// apart, each with its identity. A mirror image blinks with its LED and gets its code.
+pub fn detect_coded_leds(
+    frames: &[&RgbImage],
+    options: &LedOptions,
+    codes: &[BlinkCode],
+) -> Result<Vec<(LedDetection, Option<usize>)>> {
+    let stats = BurstStats::from_frames(frames)?;
+    Ok(detect_in(frames, &stats, options)
+        .into_iter()
+        .map(|d| {
+            let signal = led_signal(frames, &stats.gains, &d.uv);
+            (d, identify_blink(&signal, codes))
+        })
+        .collect())
+}
+
+/// [`detect_leds`] on the burst's statistics `stats`.
+fn detect_in(frames: &[&RgbImage], stats: &BurstStats, options: &LedOptions) -> Vec<LedDetection> {
     if !options.bayer {
-        return Ok(detect_with_noise(
-            &stats,
-            Some(frames),
-            options,
-            stats.noise_std(),
-        ));
+        return detect_with_noise(stats, Some(frames), options, stats.noise_std());
     }
-    let noise = mosaic_noise_std(frames, &stats);
-    let mut found = detect_with_noise(&stats, Some(frames), options, noise);
+    let noise = mosaic_noise_std(frames, stats);
+    let mut found = detect_with_noise(stats, Some(frames), options, noise);
     for d in &mut found {
-        if let Some(uv) = centre_on_mosaic(frames, &stats, d, noise) {
+        if let Some(uv) = centre_on_mosaic(frames, stats, d, noise) {
             d.uv = uv;
         }
     }
-    Ok(found)
+    found
 }
 
 /// A clipped grey level: a channel at or above it has reached the sensor's full scale.

@@ -222,9 +222,17 @@ impl Scene2d {
 
     /// The LED light alone (per unit on-time), RGB floats.
     pub fn led_light(&self) -> Vec<[f64; 3]> {
+        self.led_light_of(None)
+    }
+
+    /// The light of LED `which` alone (the mirror images go with LED 0), or of all of them.
+    fn led_light_of(&self, which: Option<usize>) -> Vec<[f64; 3]> {
         let (w, h) = (self.width, self.height);
         let mut img = vec![[0.0; 3]; w * h];
-        for l in &self.leds {
+        for (i, l) in self.leds.iter().enumerate() {
+            if which.is_some_and(|k| k != i) {
+                continue;
+            }
             let core = Ellipse::circle(l.cu, l.cv, l.radius, [40.0, 200.0, 200.0]);
             let (u0, v0, u1, v1) = core.bbox(w, h);
             let (m0, n0, m1, n1) = (
@@ -245,7 +253,7 @@ impl Scene2d {
                 }
             }
         }
-        for m in &self.mirrors {
+        for m in self.mirrors.iter().filter(|_| which.is_none_or(|k| k == 0)) {
             let r = (4.0 * m.blur).ceil() as i64 + 1;
             let (cu, cv) = (m.cu.round() as i64, m.cv.round() as i64);
             for v in (cv - r).max(0)..=(cv + r).min(h as i64 - 1) {
@@ -277,24 +285,47 @@ impl Scene2d {
     /// A burst of `n` frames with Gaussian noise `sigma` (grey levels) per channel.
     pub fn burst(&self, n: usize, sigma: f64, seed: u64) -> Vec<RgbImage> {
         let base = defocus(&self.base(), self.width, self.height, self.defocus_px);
-        let light = defocus(&self.led_light(), self.width, self.height, self.defocus_px);
+        // LEDs that blink alike share one light image (the first's blink); LEDs that blink
+        // each their own way (a tool's coded LEDs) have one each.
+        let alike = self.leds.iter().all(|l| {
+            l.period_frames == self.leds[0].period_frames
+                && l.phase_frames == self.leds[0].phase_frames
+        });
+        let lights: Vec<(usize, Vec<[f64; 3]>)> = if alike {
+            vec![(0, self.led_light())]
+        } else {
+            (0..self.leds.len())
+                .map(|i| (i, self.led_light_of(Some(i))))
+                .collect()
+        };
+        let lights: Vec<(usize, Vec<[f64; 3]>)> = lights
+            .into_iter()
+            .map(|(i, l)| (i, defocus(&l, self.width, self.height, self.defocus_px)))
+            .collect();
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let noise = Normal::new(0.0, sigma.max(1e-12)).unwrap();
         (0..n)
             .map(|k| {
-                // One LED phase for all LEDs of the scene (they are driven together).
-                let on = self
-                    .leds
-                    .first()
-                    .map(|l| on_fraction(k as f64, l.period_frames, l.phase_frames))
-                    .unwrap_or(0.0);
+                let ons: Vec<f64> = lights
+                    .iter()
+                    .map(|(i, _)| {
+                        self.leds.get(*i).map_or(0.0, |l| {
+                            on_fraction(k as f64, l.period_frames, l.phase_frames)
+                        })
+                    })
+                    .collect();
                 let room = self.flicker.map_or(1.0, |f| f.gain(k));
                 let mut img = RgbImage::new(self.width as u32, self.height as u32);
                 for (i, px) in img.pixels_mut().enumerate() {
                     let mut out = [0u8; 3];
                     for c in 0..3 {
+                        let led: f64 = lights
+                            .iter()
+                            .zip(&ons)
+                            .map(|((_, light), on)| on * light[i][c])
+                            .sum();
                         let x = room * base[i][c]
-                            + on * light[i][c]
+                            + led
                             + if sigma > 0.0 {
                                 noise.sample(&mut rng)
                             } else {
