@@ -119,14 +119,28 @@ def duration(ns):
     return f"{ns:.3g} ns"
 
 
-def main():
-    out = sys.argv[1]
+def current_commit():
+    """The checked-out commit, marked when the tree differs from it (the page itself, the last
+    run's about to be replaced, does not count)."""
     commit = sh("git", "rev-parse", "--short=12", "HEAD")
-    # The page itself (the last run's, about to be replaced) does not make the tree dirty.
     dirty = sh("git", "status", "--porcelain", "--untracked-files=no", "--", ".",
                ":(exclude)docs/results.md")
     if dirty and dirty != "unknown":
         commit += " (with uncommitted changes)"
+    return commit
+
+
+def main():
+    out = sys.argv[1]
+    # The commit the figures were measured at: results.sh records it when the run starts (an
+    # edit made while it runs changes nothing it measured); run alone, this script takes the
+    # tree as it is now.
+    stamp = os.path.join(out, "commit.txt")
+    if os.path.exists(stamp):
+        with open(stamp) as f:
+            commit = f.read().strip()
+    else:
+        commit = current_commit()
     print("# Results")
     print()
     print(

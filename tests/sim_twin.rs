@@ -52,8 +52,18 @@ fn twin(seed: u64) -> Option<(CellRenderer, ChaCha8Rng)> {
 
 /// The default scene's twin with some of its numbers replaced (`Scene::load_with`).
 fn twin_with(seed: u64, overrides: &[(String, f64)]) -> Option<(CellRenderer, ChaCha8Rng)> {
+    twin_of("scenes/glue_cell.toml", seed, overrides)
+}
+
+/// The twin of the scene file `scene` (relative to the crate) with some of its numbers
+/// replaced; None, with a note, only where there is no graphics adapter (never on CI).
+fn twin_of(
+    scene: &str,
+    seed: u64,
+    overrides: &[(String, f64)],
+) -> Option<(CellRenderer, ChaCha8Rng)> {
     let scene = Scene::load_with(
-        &Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/glue_cell.toml"),
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join(scene),
         overrides,
     )
     .unwrap();
@@ -127,18 +137,8 @@ fn detections_in_rendered_frames_match_the_true_models() {
 #[test]
 fn six_cues_are_all_found_in_rendered_frames() {
     // scenes/six_cue_cell.toml: the default cell with six cues on its plate.
-    let scene =
-        Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/six_cue_cell.toml"))
-            .unwrap();
-    let mut rng = ChaCha8Rng::seed_from_u64(6);
-    let twin = match CellRenderer::new(scene, &mut rng) {
-        Ok(t) => t,
-        Err(e @ teachless::Error::NoGraphicsAdapter(_)) => {
-            assert!(std::env::var_os("CI").is_none(), "{e}");
-            eprintln!("note: {e}; skipping");
-            return;
-        }
-        Err(e) => panic!("{e}"),
+    let Some((twin, mut rng)) = twin_of("scenes/six_cue_cell.toml", 6, &[]) else {
+        return;
     };
     let q = twin.scene.robot.home_joints_deg.map(f64::to_radians);
     let mut worst = 0.0f64;
