@@ -9,6 +9,8 @@
 
 #![cfg(unix)]
 
+mod common;
+
 use std::path::Path;
 
 fn module() -> String {
@@ -402,11 +404,12 @@ fn every_error_path_answers_er_and_moves_nothing() {
 
 /// rapidchecker on both RAPID files the project writes: the server module and a taught
 /// program's module. It is PyPI's `rapidchecker` (0.1.5; `.ci/run` installs it), run as
-/// `python3 -m rapidchecker`, with its default style rules (two-space indentation).
+/// `python3 -m rapidchecker` with Debian's Python (`common::PYTHON`, as the other tools' tests),
+/// with its default style rules (two-space indentation).
 #[test]
 fn rapidchecker_accepts_the_server_and_an_exported_program() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let probe = std::process::Command::new("python3")
+    let probe = std::process::Command::new(common::PYTHON)
         .args(["-c", "import rapidchecker"])
         .output();
     if !probe.is_ok_and(|o| o.status.success()) {
@@ -433,7 +436,7 @@ fn rapidchecker_accepts_the_server_and_an_exported_program() {
         out.join("program/program.mod"),
     ];
     // Run where no rapidchecker.toml changes its rules.
-    let out = std::process::Command::new("python3")
+    let out = std::process::Command::new(common::PYTHON)
         .arg("-m")
         .arg("rapidchecker")
         .args(&files)
@@ -450,7 +453,7 @@ fn rapidchecker_accepts_the_server_and_an_exported_program() {
         "MODULE Bad\n  PROC main()\n    TPWrite \"x\"\n  ENDPROC\nENDMODULE\n",
     )
     .unwrap();
-    let out = std::process::Command::new("python3")
+    let out = std::process::Command::new(common::PYTHON)
         .args(["-m", "rapidchecker"])
         .arg(&bad)
         .current_dir(&dir)
