@@ -26,8 +26,7 @@ mkdir -p "$out"
 cargo build --release --quiet
 bin=target/release/teachless
 # The commit measured, as it is now (results_md.py writes it into the page).
-python3 -c 'import sys; sys.path.insert(0, "scripts"); import results_md; print(results_md.current_commit())' \
-  >"$out/commit.txt"
+python3 scripts/results_md.py --commit >"$out/commit.txt"
 
 log() { printf '[results] %s\n' "$*" >&2; }
 

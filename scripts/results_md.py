@@ -131,6 +131,10 @@ def current_commit():
 
 
 def main():
+    if sys.argv[1:] == ["--commit"]:
+        # For results.sh, at the start of a run: the commit it is about to measure.
+        print(current_commit())
+        return
     out = sys.argv[1]
     # The commit the figures were measured at: results.sh records it when the run starts (an
     # edit made while it runs changes nothing it measured); run alone, this script takes the

@@ -117,10 +117,9 @@ pub struct DesignFixture {
     /// The plate's centre in PF (m).
     pub plate_centre_pf_m: [f64; 3],
     /// Cue centres in PF (m), as designed: three to six ([`crate::engine::MIN_CUES`] to
-    /// [`crate::engine::MAX_CUES`]), all on
-    /// the cue plane y = 0 of PF, placed so that their distances tell them apart (no
-    /// relabelling of the cues keeps every distance within `teach.min_side_difference_m`;
-    /// three cues: a scalene triangle).
+    /// [`crate::engine::MAX_CUES`]), all on the cue plane y = 0 of PF, placed so that their
+    /// distances tell them apart (no relabelling of the cues keeps every distance within
+    /// `teach.min_side_difference_m`; three cues: a scalene triangle).
     pub cues_pf_m: Vec<[f64; 3]>,
     /// Cue radius (m).
     pub cue_radius_m: f64,
@@ -382,22 +381,15 @@ impl CellDesign {
             }
         }
         self.teach.validate()?;
-        // The cues are told apart by their distances (detection labels them so, and the paper's
-        // PF construction needs a scalene triangle): a near-symmetric design would flip with
-        // noise.
+        // The cues are told apart by their distances (detection labels them so; for three cues
+        // that is the scalene triangle the paper's PF construction needs): a near-symmetric
+        // design would flip with noise.
         let cues: Vec<Vector3<f64>> = f.cues_pf_m.iter().map(|c| Vector3::from(*c)).collect();
-        let told_apart = if n_cues == 3 {
-            crate::fixture_frame::fixture_frame_from_cues(
-                &[cues[0], cues[1], cues[2]],
-                self.teach.min_side_difference_m,
-            )
-            .and_then(|_| crate::engine::check_cue_design(&cues, self.teach.min_side_difference_m))
-        } else {
-            crate::engine::check_cue_design(&cues, self.teach.min_side_difference_m)
-        };
-        told_apart.map_err(|e| Error::InvalidArgument {
-            name: "key `fixture.cues_pf_m`".into(),
-            message: format!("the cues cannot be told apart: {e}"),
+        crate::engine::check_cue_design(&cues, self.teach.min_side_difference_m).map_err(|e| {
+            Error::InvalidArgument {
+                name: "key `fixture.cues_pf_m`".into(),
+                message: format!("the cues cannot be told apart: {e}"),
+            }
         })?;
         for (k, t) in self.targets.iter().enumerate() {
             t.validate()?;

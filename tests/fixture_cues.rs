@@ -104,8 +104,10 @@ fn three_to_six_cues_shuffled_among_strays_are_labelled_and_give_the_exact_pose(
             let f = estimate_fixture(&models, &setup, &matched.per_camera, level).unwrap();
             let dt = (f.bf_from_pf.translation.vector - truth.translation.vector).norm();
             let da = f.bf_from_pf.rotation.angle_to(&truth.rotation);
+            // Measured: at most 2.6e-13 m and 1.2e-13 rad (the free fit; the level one 10×
+            // less): rounding.
             assert!(
-                dt < 1e-7 && da < 1e-7,
+                dt < 1e-12 && da < 1e-12,
                 "{n} cues, level {level}: {dt:e} m, {da:e} rad"
             );
             assert_eq!(f.cues_bf_m.len(), n);

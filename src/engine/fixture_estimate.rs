@@ -349,8 +349,9 @@ fn match_pair(
 ///
 /// The correspondence comes from a pair of cameras: the first two, in camera order, that each
 /// have a detection for every cue and whose detections form the design's cues, matched as
-/// the paper's pair is. Every other camera's cue is its detection whose ray meets the pair's rays through
-/// that cue best (within `max_residual_px` in all three views); a camera with no such detection
+/// the paper's pair is. Every other camera's cue is its detection whose ray meets the pair's
+/// rays through that cue best (within `max_residual_px` in all three views); a camera with no
+/// such detection
 /// for a cue is left out (named in [`MatchedCues::left_out`]), so a further camera adds to the
 /// estimate where it sees every cue and never stops it. At least two cameras must see every
 /// cue.
@@ -503,7 +504,6 @@ pub fn estimate_fixture(
     let used_models: Vec<Cahvor> = used.iter().map(|&i| models[i]).collect();
     let models = used_models.as_slice();
     let measured: Vec<CueImages> = used.iter().filter_map(|&i| cues_uv_px[i].clone()).collect();
-    let mut corrected: Vec<CueImages> = measured.clone();
     let n = setup.cues_pf_m.len();
     if let Some(bad) = measured.iter().find(|cam| cam.len() != n) {
         return Err(Error::InvalidArgument {
@@ -514,6 +514,7 @@ pub fn estimate_fixture(
             ),
         });
     }
+    let mut corrected: Vec<CueImages> = measured.clone();
     let mut result = None;
     for round in 0..3 {
         let mut pts = vec![Vector3::zeros(); n];

@@ -102,8 +102,9 @@ mod tests {
             }
         }
         let (s_fit, g_fit) = fit_local_affine(&field(s, g, f, &xs), &f, 1e-6).unwrap();
-        assert!((s_fit - s).norm() < 1e-12, "{s_fit} {s}");
-        assert!((g_fit - g).norm() < 1e-6, "{g_fit} {g}");
+        // Measured: 2e-17 m and 3e-11 (the 1 µm ridge's pull).
+        assert!((s_fit - s).norm() < 1e-15, "{s_fit} {s}");
+        assert!((g_fit - g).norm() < 1e-10, "{g_fit} {g}");
     }
 
     #[test]
@@ -123,14 +124,15 @@ mod tests {
         // The intercept is not, with a ridge small against the samples' spread (it only holds
         // the unspanned x and y at zero) ...
         let (s_fit, g_fit) = fit_local_affine(&near, &f, 0.001).unwrap();
-        assert!((s_fit - s).norm() < 0.01e-3, "{s_fit}");
-        assert!((g_fit[(2, 2)] - 0.01).abs() < 0.001, "{g_fit}");
+        // Measured: 1.2 µm off, the gradient 6e-5 off (the 1 mm ridge's pull).
+        assert!((s_fit - s).norm() < 2e-6, "{s_fit}");
+        assert!((g_fit[(2, 2)] - 0.01).abs() < 1e-4, "{g_fit}");
         assert!(g_fit[(0, 0)].abs() < 1e-12 && g_fit[(1, 1)].abs() < 1e-12);
         // ... and a ridge as wide as the spread (20 mm against 0-40 mm) shrinks the gradient
-        // and leaves part of the mean's bias: between the two.
+        // and leaves part of the mean's bias: 0.141 of its 0.2 mm (measured).
         let (s_fit, _) = fit_local_affine(&near, &f, 0.02).unwrap();
         let bias = (s_fit - s).z;
-        assert!(bias > 0.0 && bias < 0.2e-3, "{s_fit}");
+        assert!((bias - 0.141e-3).abs() < 0.005e-3, "{s_fit}");
     }
 
     #[test]

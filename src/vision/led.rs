@@ -117,8 +117,10 @@ pub fn detect_coded_leds(
     Ok(detect_in(frames, &stats, options)
         .into_iter()
         .map(|d| {
-            let signal = led_signal(frames, &stats.gains, &d.uv);
-            (d, identify_blink(&signal, codes))
+            let code = (!codes.is_empty())
+                .then(|| identify_blink(&led_signal(frames, &stats.gains, &d.uv), codes))
+                .flatten();
+            (d, code)
         })
         .collect())
 }
