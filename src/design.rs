@@ -15,7 +15,7 @@ use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vect
 use serde::Deserialize;
 
 use crate::camera::{Intrinsics, Pinhole};
-use crate::engine::{CameraSetup, CellSetup, SetupBox, Target, TeachConfig};
+use crate::engine::{CameraSetup, CellSetup, SetupBox, Target, TeachConfig, ToolLed};
 use crate::error::{parse_toml, read_text, Error, Result};
 
 /// The least distance between two cameras' centres (m): a stereo pair this close has
@@ -56,10 +56,95 @@ pub struct CellDesign {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DesignRobot {
-    /// URDF file with the nominal `led` and `tool_tip` frames (relative to the file).
+    /// URDF file with the nominal LED frames (`led` by default) and `tool_tip` (relative to
+    /// the file).
     pub urdf: PathBuf,
     /// The clear pose, where the arm hides no cue (deg).
     pub home_joints_deg: [f64; 6],
+    /// The tool's LEDs (`[[robot.leds]]`), each a frame of the URDF and, when the tool has
+    /// more than one, the blink code that tells it apart. None given: one LED at the URDF's
+    /// `led` frame, blinking with any code. See [`DesignRobot::tool_leds`].
+    #[serde(default)]
+    pub leds: Vec<ToolLed>,
+}
+
+/// The most LEDs a tool may carry: each is looked for in every burst, and the blink codes
+/// that tell them apart in a 10-frame burst are few.
+pub const MAX_TOOL_LEDS: usize = 4;
+
+/// Two LEDs' blink periods must differ by at least this (frames): periods of 3 and 5 frames
+/// at half duty are told apart in a 10-frame burst (tests/vision_led.rs); one period at two
+/// phases is not, since the blink is not synchronised with the cameras.
+pub const MIN_BLINK_PERIOD_DIFFERENCE_FRAMES: f64 = 2.0;
+
+impl DesignRobot {
+    /// The tool's LEDs, the first the one the preplan aims and the repeat checks: the
+    /// `[[robot.leds]]` given, or one LED at the URDF's `led` frame with no code.
+    pub fn tool_leds(&self) -> Vec<ToolLed> {
+        if self.leds.is_empty() {
+            vec![ToolLed {
+                frame: "led".into(),
+                blink: None,
+            }]
+        } else {
+            self.leds.clone()
+        }
+    }
+
+    /// Refuses LEDs that cannot be told apart: more than [`MAX_TOOL_LEDS`], a frame named
+    /// twice, a second LED without a blink code, a code out of range, or two periods closer
+    /// than [`MIN_BLINK_PERIOD_DIFFERENCE_FRAMES`].
+    pub fn validate_leds(&self) -> Result<()> {
+        let leds = &self.leds;
+        if leds.len() > MAX_TOOL_LEDS {
+            return bad(
+                "robot.leds",
+                format!("{} LEDs: a tool may carry 1 to {MAX_TOOL_LEDS}", leds.len()),
+            );
+        }
+        for (i, l) in leds.iter().enumerate() {
+            let key = |k: &str| format!("robot.leds[{i}].{k}");
+            if l.frame.is_empty() {
+                return bad(&key("frame"), "an LED needs its URDF frame's name".into());
+            }
+            if leds[..i].iter().any(|o| o.frame == l.frame) {
+                return bad(&key("frame"), format!("{:?} names two LEDs", l.frame));
+            }
+            match &l.blink {
+                None if leds.len() > 1 => {
+                    return bad(
+                        &key("blink"),
+                        format!(
+                            "the tool has {} LEDs: each needs a blink code \
+                             (`blink = {{ period_frames = 3.0, duty = 0.5 }}`) to be told apart",
+                            leds.len()
+                        ),
+                    )
+                }
+                None => {}
+                Some(b) => {
+                    in_range(&key("blink.period_frames"), b.period_frames, 1.5, 1000.0)?;
+                    in_range(&key("blink.duty"), b.duty, 0.05, 0.95)?;
+                    for (j, o) in leds[..i].iter().enumerate() {
+                        let Some(ob) = &o.blink else { continue };
+                        if (ob.period_frames - b.period_frames).abs()
+                            < MIN_BLINK_PERIOD_DIFFERENCE_FRAMES
+                        {
+                            return bad(
+                                &key("blink.period_frames"),
+                                format!(
+                                    "{} frames is within {MIN_BLINK_PERIOD_DIFFERENCE_FRAMES} \
+                                     frames of robot.leds[{j}]'s {}: the two would be confused",
+                                    b.period_frames, ob.period_frames
+                                ),
+                            );
+                        }
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
 }
 
 /// A pinhole pose and intrinsics as a user would give them.
@@ -321,6 +406,7 @@ impl CellDesign {
     /// Checks every value's range; the error names the key.
     pub fn validate(&self) -> Result<()> {
         finite("robot.home_joints_deg", &self.robot.home_joints_deg)?;
+        self.robot.validate_leds()?;
         if self.cameras.is_empty() {
             return bad(
                 "cameras",
@@ -426,8 +512,8 @@ impl CellDesign {
 
     /// What the engine is told of the cell ([`CellSetup`]): the nominal cameras, the cue
     /// design, the floor, the nominal fixture placement, the part's box (the preplan keeps the
-    /// tool out of it) and the clear pose. The LED and tip frames are the URDF's `led` and
-    /// `tool_tip`.
+    /// tool out of it) and the clear pose. The LED frames are `[[robot.leds]]`'s (the URDF's
+    /// `led` by default), the tip frame is the URDF's `tool_tip`.
     pub fn cell_setup(&self) -> Result<CellSetup> {
         let cameras = self
             .cameras
@@ -448,7 +534,7 @@ impl CellDesign {
             cues_pf_m: f.cues_pf_m.iter().map(|c| Vector3::from(*c)).collect(),
             cue_radius_m: f.cue_radius_m,
             cue_normal_pf: Vector3::y(),
-            led_frame: "led".into(),
+            leds: self.robot.tool_leds(),
             tip_frame: "tool_tip".into(),
             floor_z_bf_m: self.table.top_centre_m[2],
             nominal_bf_from_pf: f.nominal_bf_from_pf(),

@@ -103,6 +103,23 @@ fn a_design_refuses_every_true_value() {
             "cues_pf_m = [[0.0, 0.0, 0.0], [0.30, 0.0, 0.0], [0.08, 0.0, 0.17], [0.33, 0.02, 0.21]]",
             "every cue is on the cue plane",
         ),
+        // A tool's LEDs that could not be told apart: a second without a blink code, two
+        // periods within two frames, one frame named twice.
+        (
+            "[robot]\n",
+            "[robot]\nleds = [{ frame = \"led\" }, { frame = \"led_upper\", blink = { period_frames = 5.0, duty = 0.5 } }]\n",
+            "robot.leds[0].blink",
+        ),
+        (
+            "[robot]\n",
+            "[robot]\nleds = [{ frame = \"led\", blink = { period_frames = 3.0, duty = 0.5 } }, { frame = \"led_upper\", blink = { period_frames = 4.0, duty = 0.5 } }]\n",
+            "robot.leds[1].blink.period_frames",
+        ),
+        (
+            "[robot]\n",
+            "[robot]\nleds = [{ frame = \"led\", blink = { period_frames = 3.0, duty = 0.5 } }, { frame = \"led\", blink = { period_frames = 5.0, duty = 0.5 } }]\n",
+            "names two LEDs",
+        ),
         // Too few and too many cues.
         (
             DEFAULT_CUES_LINE,
@@ -226,4 +243,45 @@ fn cameras_without_a_baseline_are_refused_naming_them() {
         "{e}"
     );
     let _ = std::fs::remove_dir_all(dir);
+}
+
+/// The two-LED scene refuses a true place missing for its second LED, and a twin LED that
+/// blinks with another code than the design's first LED, each naming the key.
+#[test]
+fn a_two_led_scene_names_what_does_not_fit_its_design() {
+    let text = std::fs::read_to_string(scenes().join("axis_leds_cell.toml")).unwrap();
+    let root = scenes();
+    let absolute = text
+        .replace(
+            "extends = \"glue_cell.toml\"",
+            &format!(
+                "extends = {:?}",
+                root.join("glue_cell.toml").display().to_string()
+            ),
+        )
+        .replace("\"../robots/", &format!("\"{}/../robots/", root.display()));
+    let dir = std::env::temp_dir().join(format!("teachless-two-led-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("s.toml");
+    std::fs::write(&p, &absolute).unwrap();
+    let scene = teachless::sim::Scene::load(&p).unwrap();
+    assert_eq!(scene.led_blinks().len(), 2);
+    for (from, to, want) in [
+        (
+            "more_leds_true_m = [[-0.0304, -0.0003, 0.0497]]\n",
+            "",
+            "robot.more_leds_true_m",
+        ),
+        (
+            "frame = \"led\"\nblink = { period_frames = 3.0, duty = 0.5 }",
+            "frame = \"led\"\nblink = { period_frames = 7.0, duty = 0.5 }",
+            "led.period_frames",
+        ),
+    ] {
+        assert!(absolute.contains(from), "{from}");
+        std::fs::write(&p, absolute.replacen(from, to, 1)).unwrap();
+        let e = teachless::sim::Scene::load(&p).unwrap_err().to_string();
+        assert!(e.contains(want), "expected `{want}` in: {e}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -36,6 +36,68 @@ fn out_dir(name: &str) -> PathBuf {
     d
 }
 
+/// The two-LED tool (scenes/axis_leds_cell.toml: the near-tip LED and one 78 mm up the
+/// nozzle, told apart by their blink codes): the preplan samples both LEDs at every pose, and
+/// the rehearsal teaches every target with the tip's shift taken from both LEDs. Measured on
+/// the default seed (analytic): p95 0.64 mm against the baseline's 1.27 mm, where the one-LED
+/// near-tip tool gives 1.43 mm on the same seed (over 40 placements, seeds 1 and 7: 0.87 and
+/// 0.94 mm against 1.03 and 1.05 mm; docs/findings.md, "Two LEDs along the nozzle"). Bounds:
+/// 1.55× the measured p95, and better than the one-LED tool.
+#[test]
+fn the_two_led_tool_samples_both_leds_and_teaches_every_target() {
+    let axis = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/axis_leds_cell.toml");
+    let scene = Scene::load(&axis).unwrap();
+    let mut twin = TwinWorld::new(scene.clone(), 3, SensorMode::Analytic).unwrap();
+    let mut engine = Engine::new(&mut twin, scene.teach.clone()).unwrap();
+    let preplan = engine.preplan(&mut twin).unwrap();
+    assert!(
+        preplan.rms_px.iter().all(|&r| r < 0.5),
+        "{:?}",
+        preplan.rms_px
+    );
+    let count = |led: usize| engine.samples().iter().filter(|s| s.led == led).count();
+    assert!(count(0) > 40, "{} samples of LED 0", count(0));
+    assert_eq!(count(0), count(1), "one sample of each LED per pose");
+    // Each pair of samples is one pose: the reported LEDs are the URDF's 78 mm apart.
+    let (a, b) = (&engine.samples()[0], &engine.samples()[1]);
+    assert_eq!((a.led, b.led), (0, 1));
+    let d = (a.led_bf_m - b.led_bf_m).norm();
+    assert!((d - 0.0788).abs() < 1e-3, "{d} m between the LEDs");
+    // Both were seen by both cameras at most poses.
+    let seen = |led: usize| {
+        engine
+            .samples()
+            .iter()
+            .filter(|s| s.led == led && s.uv_px.iter().all(Option::is_some))
+            .count()
+    };
+    assert!(
+        seen(1) * 10 >= count(1) * 8,
+        "LED 1 seen at {} of {}",
+        seen(1),
+        count(1)
+    );
+
+    let run = |path: PathBuf| {
+        let mut o = RehearsalOptions::new(path);
+        o.sensor = SensorMode::Analytic;
+        rehearse(&o, Box::new(|_| {})).unwrap()
+    };
+    let two = run(axis);
+    let one = run(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/tip_led_cell.toml"));
+    assert_eq!(two.summary.targets_taught, 15, "skipped: {:?}", two.skipped);
+    eprintln!(
+        "two LEDs: p95 {:.3} mm (baseline {:.3} mm); one near-tip LED: {:.3} mm",
+        two.summary.p95_error_mm, two.summary.baseline_p95_error_mm, one.summary.p95_error_mm
+    );
+    assert!(
+        two.summary.p95_error_mm <= 1.0,
+        "p95 {} mm",
+        two.summary.p95_error_mm
+    );
+    assert!(two.summary.p95_error_mm < one.summary.p95_error_mm);
+}
+
 /// The local affine correction (`[teach] local_model = "local_affine"`) runs the whole
 /// rehearsal: every target taught. Measured on the default seed: p95 0.71 mm, against the rigid
 /// shift's 0.47 mm (docs/findings.md, "A local affine correction", has the 40-placement

@@ -222,6 +222,54 @@ fn the_rendered_led_blinks_with_its_code() {
     assert_eq!(right, views);
 }
 
+/// The two-LED tool (scenes/axis_leds_cell.toml): in rendered noisy bursts through the harsh
+/// scene, each LED is found within 0.5 px of its true projection and given its own code (3 and
+/// 5 frames), never the other's, and only it and its mirror images carry that code. Measured:
+/// 32 of 32 views (4 poses × 2 cameras × 2 LEDs, each burst drawn at its own time).
+#[test]
+fn the_two_led_tools_leds_are_told_apart_in_rendered_frames() {
+    let Some((twin, mut rng)) = twin_of("scenes/axis_leds_cell.toml", 12, &[]) else {
+        return;
+    };
+    let codes: Vec<BlinkCode> = twin.scene.led_blinks();
+    assert_eq!(codes.len(), 2);
+    let fixture = twin.nominal_bf_from_pf();
+    let (mut right, mut views) = (0, 0);
+    for q_deg in LED_FACING_POSES_DEG {
+        let q = q_deg.map(f64::to_radians);
+        let truth = twin.truth(&q, &fixture, None::<&mut ChaCha8Rng>).unwrap();
+        assert_eq!(truth.more_leds_bf.len(), 1);
+        for (i, cam) in twin.cameras.iter().enumerate() {
+            let (frames, _, _) = burst_and_leds(&twin, i, &truth, &mut rng);
+            let found =
+                teachless::engine::coded_leds_in_burst(&frames, twin.scene.sensor.bayer, &codes)
+                    .unwrap();
+            for (k, led_bf) in truth.leds_bf().enumerate() {
+                let want = cam.true_model.project(led_bf).unwrap();
+                let mirrors = twin.mirror_images_of(i, &truth, k).unwrap();
+                assert!(
+                    found[1 - k].iter().all(|uv| (uv - want).norm() > 2.0),
+                    "{} at {q_deg:?}: LED {k} given the other's code: {found:?}",
+                    cam.name
+                );
+                for uv in &found[k] {
+                    assert!(
+                        (uv - want).norm() < 0.5
+                            || mirrors.iter().any(|m| (uv - m.uv_px).norm() < 1.0),
+                        "{} at {q_deg:?}: LED {k}'s code on {uv} (the LED at {want}, its \
+                         mirror images {mirrors:?})",
+                        cam.name
+                    );
+                }
+                right += usize::from(found[k].iter().any(|uv| (uv - want).norm() < 0.5));
+                views += 1;
+            }
+        }
+    }
+    eprintln!("two-LED tool: each LED found with its own code in {right} of {views} views");
+    assert_eq!(right, views);
+}
+
 #[test]
 fn same_seed_same_frames_and_noise_has_the_configured_statistics() {
     // In steady light: the room's flicker (tested below) would swamp the sensor's noise.

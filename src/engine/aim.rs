@@ -64,7 +64,7 @@ impl Engine {
         let z = z_bf.normalize();
         let to_cams = self.camera_centres() - at_bf;
         // The LED sits at −x of the tool (its lateral offset); point that toward the cameras.
-        let led_dir = self.tip_from_led.translation.vector;
+        let led_dir = self.tip_from_led().translation.vector;
         let lateral = led_dir - led_dir.dot(&Vector3::z()) * Vector3::z();
         let led_angle = lateral.y.atan2(lateral.x);
         let mut t = to_cams - to_cams.dot(&z) * z;
@@ -89,7 +89,7 @@ impl Engine {
     /// without the tip touching the plate).
     pub(super) fn preplan_rotation(&self, led_bf: &Vector3<f64>) -> UnitQuaternion<f64> {
         let base = self.facing_rotation(led_bf, &-Vector3::z(), 0.0);
-        let l = self.tip_from_led.translation.vector;
+        let l = self.tip_from_led().translation.vector;
         let lat_w = base * Vector3::new(l.x, l.y, 0.0).normalize();
         let axis = nalgebra::Unit::new_normalize(Vector3::z().cross(&lat_w));
         let t = self.config.preplan_tilt_deg.to_radians();

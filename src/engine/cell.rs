@@ -10,7 +10,9 @@ use super::samples::SampleStage;
 use crate::camera::Pinhole;
 use crate::error::Result;
 use crate::robot::{Joints, OpwArm};
-use crate::vision::{detect_fiducials, detect_leds, FiducialOptions, LedOptions};
+use crate::vision::{
+    detect_coded_leds, detect_fiducials, detect_leds, BlinkCode, FiducialOptions, LedOptions,
+};
 
 /// One move of a buffered path (BF poses of the path's frame).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -127,6 +129,29 @@ pub fn leds_in_burst(frames: &[RgbImage], bayer: bool) -> Result<Vec<Vector2<f64
     Ok(detect_leds(&refs, &options)?.iter().map(|d| d.uv).collect())
 }
 
+/// Every blinking light in a burst (px), most confident first, sorted by the one of the tool's
+/// LEDs' `codes` it blinks with: one list per code, in the codes' order. A light whose code is
+/// unknown (none fits, or two fit alike) is nobody's candidate. A mirror image blinks with its
+/// LED and is among that LED's candidates. `bayer` as in [`leds_in_burst`].
+pub fn coded_leds_in_burst(
+    frames: &[RgbImage],
+    bayer: bool,
+    codes: &[BlinkCode],
+) -> Result<Vec<Vec<Vector2<f64>>>> {
+    let refs: Vec<&RgbImage> = frames.iter().collect();
+    let options = LedOptions {
+        bayer,
+        ..LedOptions::default()
+    };
+    let mut out = vec![Vec::new(); codes.len()];
+    for (d, code) in detect_coded_leds(&refs, &options, codes)? {
+        if let Some(k) = code {
+            out[k].push(d.uv);
+        }
+    }
+    Ok(out)
+}
+
 /// A frame's detection of a cue less confident than this share of the same cue's most confident
 /// detection in the burst is left out of its mean: the cue looked worse in that frame than in
 /// another — an edge passing over part of it (a passer-by) bites its outline, costing dip
@@ -215,8 +240,10 @@ pub struct CellSetup {
     pub cue_radius_m: f64,
     /// The cue plane's normal in PF (unit; the side the cameras see).
     pub cue_normal_pf: Vector3<f64>,
-    /// The frame of the controller's model at the LED's centre (nominal offset from the flange).
-    pub led_frame: String,
+    /// The tool's LEDs (one or more): the frames of the controller's model at their centres
+    /// (nominal offsets from the flange) and their blink codes. The first is the one the
+    /// preplan aims and the repeat checks.
+    pub leds: Vec<ToolLed>,
     /// The frame of the controller's model at the tool tip (the TCP that reaches targets).
     pub tip_frame: String,
     /// The height in BF of the surface the fixture stands on (m): no tool point goes below it.
@@ -235,6 +262,34 @@ pub struct CellSetup {
     /// The cell's fixed boxes the arm keeps clear of: the table, the fixture plate, the
     /// design's obstacles.
     pub boxes: Vec<SetupBox>,
+}
+
+impl CellSetup {
+    /// The first LED's frame (the one the preplan aims and the repeat checks).
+    pub fn led_frame(&self) -> &str {
+        &self.leds[0].frame
+    }
+
+    /// The tool's LEDs' blink codes, in the LEDs' order; empty when the tool has one LED
+    /// without a code (then any blinking light may be it).
+    pub fn led_codes(&self) -> Vec<BlinkCode> {
+        if self.leds.len() < 2 {
+            return Vec::new();
+        }
+        self.leds.iter().filter_map(|l| l.blink).collect()
+    }
+}
+
+/// One of the tool's LEDs as designed (`[[robot.leds]]`).
+#[derive(Debug, Clone, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ToolLed {
+    /// Its frame in the URDF (the LED's emitting centre, nominal, fixed to the flange).
+    pub frame: String,
+    /// How it blinks (period in camera frames, duty); needed when the tool has more than
+    /// one LED, to tell them apart. None: any blink.
+    #[serde(default)]
+    pub blink: Option<BlinkCode>,
 }
 
 /// A box of the cell's nominal collision model.
@@ -297,6 +352,19 @@ pub trait Cell {
     /// frame's candidates ([`Cell::observe_leds`]).
     fn observe_leds_in(&mut self, cam: usize, _window: &PixelWindow) -> Result<Vec<Vector2<f64>>> {
         self.observe_leds(cam)
+    }
+
+    /// Every candidate of each of the tool's LEDs camera `cam` sees (px, CS_i), told apart by
+    /// their blink `codes` (one list per code, in their order; see [`coded_leds_in_burst`]),
+    /// read in `window` as in [`Cell::observe_leds_in`] (None: the whole frame). Default:
+    /// [`coded_leds_in_burst`] on a whole captured burst (full-colour frames).
+    fn observe_coded_leds_in(
+        &mut self,
+        cam: usize,
+        _window: Option<&PixelWindow>,
+        codes: &[BlinkCode],
+    ) -> Result<Vec<Vec<Vector2<f64>>>> {
+        coded_leds_in_burst(&self.capture_burst(cam)?, false, codes)
     }
 
     /// The cues' image positions in camera `cam` (px), any order, the ones not seen left out:

@@ -1,9 +1,10 @@
 //! The local part of the model near a target (paper section III-D, as teachless does it): the
 //! difference between where the robot reports the LED and where the current camera models
 //! triangulate it, from the samples near the target, as a rigid shift of the rig or a shift
-//! with a gradient across the neighbourhood ([`super::LocalModel`]).
+//! with a gradient across the neighbourhood ([`super::LocalModel`]); for a tool with several
+//! LEDs, their shifts as a small rigid motion of the tool, evaluated at the tip.
 
-use nalgebra::{Matrix3, Matrix4, Matrix4x3, Vector3, Vector4};
+use nalgebra::{Matrix3, Matrix4, Matrix4x3, Matrix6, Vector3, Vector4, Vector6};
 
 /// One sample near the target, for the local model.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -27,6 +28,72 @@ pub fn mean_shift(near: &[NearSample]) -> Vector3<f64> {
         sum / wsum
     } else {
         Vector3::zeros()
+    }
+}
+
+/// The ridge on the tool's small rotation in [`rigid_shift_at`] as the engine uses it (m²):
+/// `σ_s² / σ_ω²`, the prior that the arm's orientation error is about σ_ω = 0.15° (2.6 mrad,
+/// the error model's) and each LED's local shift is good to σ_s ≈ 0.18 mm (the pair's depth
+/// noise). Two LEDs 79 mm apart measure the rotation to about 2σ_s / 79 mm = 4.6 mrad, worse
+/// than the prior, so the rotation is held toward zero and the two LEDs' shifts are mostly
+/// averaged. Swept over 40 placements (seed 1, `scenes/axis_leds_cell.toml`): p95 1.12 mm at
+/// 1e-10 (no prior), 1.00 at 5e-4, 0.94 at 1.5e-3, 0.87 at 5e-3, 0.90 at 5e-2, 0.89 with no
+/// rotation at all (docs/findings.md, "Two LEDs along the nozzle").
+pub const TOOL_ROTATION_RIDGE_M2: f64 = 5e-3;
+
+/// The shift at `at_bf` (BF, m) of a small rigid motion of the tool fitted to the shifts
+/// `(p_k, s_k)` measured at its LEDs (BF, m): a small rigid motion moves every point `p` of
+/// the tool by `a + ω × (p − p̄)` (a translation and a rotation ω about the LEDs' centroid
+/// p̄), so `a` and `ω` minimise
+///
+/// `Σ_k |a + ω × (p_k − p̄) − s_k|² + ε |ω|²`   (ε = `rotation_ridge_m2`, m²; the engine's
+/// is [`TOOL_ROTATION_RIDGE_M2`]),
+///
+/// a 6 × 6 linear least-squares problem, and the shift at `at_bf` is `a + ω × (at − p̄)`.
+/// Two LEDs observe ω across the line through them, not along it (that roll moves the tip
+/// only by its distance from the line; a small ridge picks the least rotation); the part of
+/// `s_1 − s_0` along the line, which no rotation makes, is left as a residual — it is noise in
+/// the LEDs' depth, not the arm's error. A larger ridge is a prior on ω (see
+/// [`TOOL_ROTATION_RIDGE_M2`]). One LED: its shift, as for a one-LED tool; none: zero.
+pub fn rigid_shift_at(
+    shifts: &[(Vector3<f64>, Vector3<f64>)],
+    at_bf: &Vector3<f64>,
+    rotation_ridge_m2: f64,
+) -> Vector3<f64> {
+    match shifts {
+        [] => Vector3::zeros(),
+        [(_, s)] => *s,
+        _ => {
+            let centroid =
+                shifts.iter().map(|(p, _)| p).sum::<Vector3<f64>>() / shifts.len() as f64;
+            // Each LED's three rows: [I, −[r]×] (a, ω) = s, with r = p − p̄ (ω × r = −[r]× ω).
+            let (mut normal, mut rhs) = (Matrix6::<f64>::zeros(), Vector6::<f64>::zeros());
+            for (p, s) in shifts {
+                let r = p - centroid;
+                let mut rows = nalgebra::Matrix3x6::<f64>::zeros();
+                rows.fixed_view_mut::<3, 3>(0, 0)
+                    .copy_from(&Matrix3::identity());
+                rows.fixed_view_mut::<3, 3>(0, 3)
+                    .copy_from(&-r.cross_matrix());
+                normal += rows.transpose() * rows;
+                rhs += rows.transpose() * s;
+            }
+            for i in 3..6 {
+                normal[(i, i)] += rotation_ridge_m2;
+            }
+            match normal.cholesky() {
+                Some(ch) => {
+                    let x = ch.solve(&rhs);
+                    let (a, w) = (
+                        x.fixed_rows::<3>(0).into_owned(),
+                        x.fixed_rows::<3>(3).into_owned(),
+                    );
+                    a + w.cross(&(at_bf - centroid))
+                }
+                // The LEDs at one point: their mean shift.
+                None => shifts.iter().map(|(_, s)| s).sum::<Vector3<f64>>() / shifts.len() as f64,
+            }
+        }
     }
 }
 
@@ -71,6 +138,42 @@ pub fn fit_local_affine(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Two LEDs on a line, the tool moved by a known small rigid motion (a translation and a
+    /// rotation across the line): the tip's shift is the motion's at the tip, but for the
+    /// roll about the line, which two LEDs cannot see (its share at the tip is its rotation
+    /// times the tip's distance from the line, left out here by putting the tip on it).
+    #[test]
+    fn two_leds_give_the_tip_shift_of_a_small_rigid_motion() {
+        let (a, w) = (
+            Vector3::new(2e-4, -1e-4, 3e-4),
+            Vector3::new(3e-3, -2e-3, 0.0),
+        );
+        let moved = |p: Vector3<f64>| a + w.cross(&p);
+        let leds = [Vector3::new(0.0, 0.0, 0.08), Vector3::new(0.0, 0.0, 0.02)];
+        let shifts: Vec<_> = leds.iter().map(|p| (*p, moved(*p))).collect();
+        let tip = Vector3::zeros();
+        let exact = 1e-14;
+        let got = rigid_shift_at(&shifts, &tip, exact);
+        assert!((got - moved(tip)).norm() < 1e-12, "{got} vs {}", moved(tip));
+        // An along-line difference (depth noise) is not taken for a rotation.
+        let mut noisy = shifts.clone();
+        noisy[0].1.z += 1e-4;
+        let got = rigid_shift_at(&noisy, &tip, exact);
+        assert!((got - moved(tip) - Vector3::new(0.0, 0.0, 0.5e-4)).norm() < 1e-12);
+        // The engine's prior holds the rotation toward zero: the tip's shift lies between the
+        // exact one and the LEDs' mean shift, nearer the mean (the rotation is shrunk by
+        // λ / (λ + Σ|r|²) kept: 0.0018 / 0.0068 here).
+        let mean = (shifts[0].1 + shifts[1].1) / 2.0;
+        let held = rigid_shift_at(&shifts, &tip, TOOL_ROTATION_RIDGE_M2);
+        let keep = 0.0018 / (0.0018 + TOOL_ROTATION_RIDGE_M2);
+        assert!(
+            (held - (mean + keep * (moved(tip) - mean))).norm() < 1e-12,
+            "{held}"
+        );
+        // One LED: its own shift, as a one-LED tool's.
+        assert_eq!(rigid_shift_at(&shifts[..1], &tip, exact), shifts[0].1);
+    }
 
     /// Samples of an exact affine field `s + G (x − f)` at points `xs`.
     fn field(

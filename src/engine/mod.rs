@@ -31,9 +31,9 @@ mod vision_counts;
 use nalgebra::{Isometry3, Vector2, Vector3};
 
 pub use cell::{
-    confident_detections, cues_in_burst, leds_in_burst, mean_of_tracks, CameraSetup, Cell,
-    CellSetup, PathMove, SetupBox, CUE_CONFIDENCE_SHARE, TRACK_OUTLIER_FLOOR_PX,
-    TRACK_OUTLIER_SPREADS,
+    coded_leds_in_burst, confident_detections, cues_in_burst, leds_in_burst, mean_of_tracks,
+    CameraSetup, Cell, CellSetup, PathMove, SetupBox, ToolLed, CUE_CONFIDENCE_SHARE,
+    TRACK_OUTLIER_FLOOR_PX, TRACK_OUTLIER_SPREADS,
 };
 pub use checked_moves::{MotionChecks, VIA_LIFTS_M};
 pub use clearance::{
@@ -91,7 +91,8 @@ pub struct Engine {
     models: Vec<Cahvor>,
     samples: Vec<Sample>,
     fixture: Option<FixtureEstimate>,
-    tip_from_led: Isometry3<f64>,
+    /// Each of the tool's LEDs in the tip's frame (m), in the setup's order.
+    tip_from_leds: Vec<Isometry3<f64>>,
     local_shift_bf: Vector3<f64>,
     /// The local model's gradient (`LocalModel::LocalAffine`; zero otherwise): the shift at
     /// `x` is `local_shift_bf + local_gradient (x − local_focus_bf)` (BF, m per m).
@@ -133,7 +134,17 @@ impl Engine {
         // preplan's keep-out test flipped on a 6e-17 m difference).
         let q = setup.clear_joints;
         let tip = cell.arm().forward(&q, &setup.tip_frame)?;
-        let led = cell.arm().forward(&q, &setup.led_frame)?;
+        if setup.leds.is_empty() {
+            return Err(Error::InvalidArgument {
+                name: "setup.leds".into(),
+                message: "the tool has no LED: the engine sees the arm only by its LEDs".into(),
+            });
+        }
+        let tip_from_leds = setup
+            .leds
+            .iter()
+            .map(|l| Ok(tip.inverse() * cell.arm().forward(&q, &l.frame)?))
+            .collect::<Result<Vec<_>>>()?;
         let models = setup
             .cameras
             .iter()
@@ -146,7 +157,7 @@ impl Engine {
             models,
             samples: Vec::new(),
             fixture: None,
-            tip_from_led: tip.inverse() * led,
+            tip_from_leds,
             local_shift_bf: Vector3::zeros(),
             local_gradient: nalgebra::Matrix3::zeros(),
             local_focus_bf: Vector3::zeros(),
@@ -190,9 +201,22 @@ impl Engine {
         &self.notes
     }
 
-    /// The LED's pose given the tool tip's (BF).
+    /// The (first) LED's position given the tool tip's pose (BF, m).
     pub fn led_from_tip(&self, bf_from_tip: &Isometry3<f64>) -> Vector3<f64> {
-        (bf_from_tip * self.tip_from_led).translation.vector
+        (bf_from_tip * self.tip_from_leds[0]).translation.vector
+    }
+
+    /// Every LED's position given the tool tip's pose (BF, m), in the setup's order.
+    pub fn leds_from_tip(&self, bf_from_tip: &Isometry3<f64>) -> Vec<Vector3<f64>> {
+        self.tip_from_leds
+            .iter()
+            .map(|t| (bf_from_tip * t).translation.vector)
+            .collect()
+    }
+
+    /// The first LED in the tip's frame (m): the offset the preplan aims with.
+    fn tip_from_led(&self) -> &Isometry3<f64> {
+        &self.tip_from_leds[0]
     }
 
     /// Passes a progress line to the engine's progress callback (for a study driving it).
@@ -262,18 +286,9 @@ impl Engine {
         Ok(d)
     }
 
-    /// Observes the LED in every camera, the robot reporting it at `led_bf` (m): each camera's
-    /// candidates (a camera that sees none is asked once more), then the choice of the LED
-    /// among them ([`choose_led`], with the current gate). Rejections are counted and said.
-    pub(super) fn observe_led_all(
-        &mut self,
-        cell: &mut dyn Cell,
-        led_bf: &Vector3<f64>,
-    ) -> Result<Vec<Option<Vector2<f64>>>> {
-        self.observe_led_gated(cell, led_bf, self.led_gate_px)
-    }
-
-    /// As [`Engine::observe_led_all`] with the gate `gate_px`.
+    /// Observes the (one) LED in every camera, the robot reporting it at `led_bf` (m), with the
+    /// gate `gate_px`: each camera's candidates (a camera that sees none is asked once more),
+    /// then the choice of the LED among them ([`choose_led`]). Rejections are counted and said.
     pub(super) fn observe_led_gated(
         &mut self,
         cell: &mut dyn Cell,
@@ -311,6 +326,102 @@ impl Engine {
             self.say(&note);
         }
         Ok(choice.uv_px)
+    }
+
+    /// Where the controller reports each of the tool's LEDs now (BF, m), in the setup's
+    /// order.
+    pub(super) fn reported_leds(&self, cell: &mut dyn Cell) -> Result<Vec<Vector3<f64>>> {
+        self.setup
+            .leds
+            .iter()
+            .map(|l| Ok(cell.reported_pose(&l.frame)?.translation.vector))
+            .collect()
+    }
+
+    /// Observes every LED of the tool, the robot reporting them at `leds_bf` (m,
+    /// [`Engine::reported_leds`]): one sample per LED (the reported position, each camera's
+    /// image of it), in the setup's order, taken by `stage`. See
+    /// [`Engine::observe_leds_gated`].
+    pub(super) fn observe_tool(
+        &mut self,
+        cell: &mut dyn Cell,
+        leds_bf: &[Vector3<f64>],
+        stage: &SampleStage,
+    ) -> Result<Vec<Sample>> {
+        let seen = self.observe_leds_gated(cell, leds_bf, self.led_gate_px)?;
+        Ok(leds_bf
+            .iter()
+            .zip(seen)
+            .enumerate()
+            .map(|(k, (p, uvs))| Sample::of_led(k, *p, uvs, stage.clone()))
+            .collect())
+    }
+
+    /// Observes the first `leds_bf.len()` of the tool's LEDs, the robot reporting them at
+    /// `leds_bf` (m), with the gate `gate_px`: each camera's image of each (None where not
+    /// seen). One LED without a code: [`Engine::observe_led_gated`]. Several: one burst per
+    /// camera, read in the window that holds every LED's gate, its lights told apart by their
+    /// blink codes ([`Cell::observe_coded_leds_in`]; a camera that sees none is asked once
+    /// more), then the choice of each LED among its own candidates ([`choose_led`]).
+    pub(super) fn observe_leds_gated(
+        &mut self,
+        cell: &mut dyn Cell,
+        leds_bf: &[Vector3<f64>],
+        gate_px: f64,
+    ) -> Result<Vec<Vec<Option<Vector2<f64>>>>> {
+        let codes = self.setup.led_codes();
+        if codes.is_empty() {
+            return Ok(vec![self.observe_led_gated(cell, &leds_bf[0], gate_px)?]);
+        }
+        let n = leds_bf.len().min(codes.len());
+        let mut per_led: Vec<Vec<Vec<Vector2<f64>>>> = vec![Vec::new(); n];
+        for cam in 0..self.models.len() {
+            let window = leds_bf[..n]
+                .iter()
+                .map(|p| self.led_window(cam, p, gate_px))
+                .try_fold(None::<PixelWindow>, |acc, w| {
+                    w.map(|w| Some(acc.map_or(w, |a| a.union(&w))))
+                })
+                .flatten();
+            let mut c = self.still_coded_leds(cell, cam, window.as_ref(), &codes)?;
+            self.vision.led_bursts += 1;
+            if c.iter().all(Vec::is_empty) {
+                c = self.still_coded_leds(cell, cam, window.as_ref(), &codes)?;
+                self.vision.led_bursts += 1;
+            }
+            for (k, ck) in c.into_iter().take(n).enumerate() {
+                per_led[k].push(ck);
+            }
+        }
+        let surface = self.cue_surface();
+        let mut out = Vec::with_capacity(n);
+        for (candidates, led_bf) in per_led.iter().zip(leds_bf) {
+            let choice = choose_led(&self.models, candidates, led_bf, gate_px, Some(&surface));
+            self.vision.led_missed += choice.uv_px.iter().filter(|u| u.is_none()).count();
+            self.vision.led_candidates_rejected += choice.rejected;
+            out.push(choice.uv_px);
+        }
+        Ok(out)
+    }
+
+    /// As [`Engine::still_leds`], each LED's candidates told apart by `codes`.
+    fn still_coded_leds(
+        &mut self,
+        cell: &mut dyn Cell,
+        cam: usize,
+        window: Option<&PixelWindow>,
+        codes: &[crate::vision::BlinkCode],
+    ) -> Result<Vec<Vec<Vector2<f64>>>> {
+        let mut tries = 0;
+        loop {
+            match cell.observe_coded_leds_in(cam, window, codes) {
+                Err(Error::ViewChanged { .. }) if tries < VIEW_CHANGE_RETRIES => {
+                    tries += 1;
+                    self.vision.led_bursts_view_changed += 1;
+                }
+                other => return other,
+            }
+        }
     }
 
     /// The window of camera `cam`'s image (px) that holds every candidate `choose_led` can

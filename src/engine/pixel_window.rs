@@ -107,6 +107,20 @@ impl PixelWindow {
             && inner.v0 + inner.height <= self.v0 + self.height
     }
 
+    /// The smallest window holding both this one and `other` (a corner of two even ones is
+    /// even): one read-out for a tool's LEDs at once.
+    pub fn union(&self, other: &PixelWindow) -> PixelWindow {
+        let (u0, v0) = (self.u0.min(other.u0), self.v0.min(other.v0));
+        let u1 = (self.u0 + self.width).max(other.u0 + other.width);
+        let v1 = (self.v0 + self.height).max(other.v0 + other.height);
+        PixelWindow {
+            u0,
+            v0,
+            width: u1 - u0,
+            height: v1 - v0,
+        }
+    }
+
     /// The window grown to the even column and row at or before its corner, its far edges
     /// kept: on a Bayer sensor, the smallest window holding this one whose RGGB sites are the
     /// full image's.
@@ -130,6 +144,18 @@ impl PixelWindow {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_union_holds_both_windows_and_nothing_wider() {
+        let a = PixelWindow::around(&Vector2::new(100.0, 80.0), 20.0, 640, 480).unwrap();
+        let b = PixelWindow::around(&Vector2::new(180.0, 40.0), 20.0, 640, 480).unwrap();
+        let u = a.union(&b);
+        assert!(u.holds(&a) && u.holds(&b));
+        assert_eq!((u.u0, u.v0), (a.u0, b.v0));
+        assert_eq!(u.u0 + u.width, b.u0 + b.width);
+        assert_eq!(u.v0 + u.height, a.v0 + a.height);
+        assert_eq!(a.union(&a), a);
+    }
 
     #[test]
     fn a_window_holds_its_disc_keeps_its_size_at_the_edges_and_keeps_the_bayer_phase() {

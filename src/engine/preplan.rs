@@ -7,7 +7,7 @@ use serde::Serialize;
 
 use super::aim::in_configuration;
 use super::cell::Cell;
-use super::samples::{refit_camera, Sample, SampleStage, MIN_FIT_SAMPLES};
+use super::samples::{refit_camera, SampleStage, MIN_FIT_SAMPLES};
 use super::Engine;
 use crate::camera::{fit_cahvor, initial_cahvor_from_nominal, Cahvor, FitOptions, Observation};
 use crate::error::{Error, Result};
@@ -105,16 +105,12 @@ impl Engine {
                 }
                 other => other?,
             }
-            let led = cell
-                .reported_pose(&self.setup.led_frame)?
-                .translation
-                .vector;
-            let uvs = self.observe_led_all(cell, &led)?;
-            if uvs.iter().all(Option::is_some) {
+            let leds = self.reported_leds(cell)?;
+            let samples = self.observe_tool(cell, &leds, &SampleStage::Preplan)?;
+            if samples[0].uv_px.iter().all(Option::is_some) {
                 seen += 1;
             }
-            self.samples
-                .push(Sample::new(led, uvs, SampleStage::Preplan));
+            self.samples.extend(samples);
             if (k + 1) % 10 == 0 || k + 1 == plan.len() {
                 self.say(&format!("preplan: {}/{} poses observed", k + 1, plan.len()));
             }
@@ -199,7 +195,7 @@ impl Engine {
         let [nx, ny, nz] = self.config.preplan_grid;
         let [sx, sy, sz] = self.config.preplan_size_m;
         let r0 = self.preplan_rotation(centre_bf);
-        let led_above_tip = (r0 * self.tip_from_led.translation.vector).z;
+        let led_above_tip = (r0 * self.tip_from_led().translation.vector).z;
         let z0 = centre_bf.z + self.config.preplan_clearance_m + led_above_tip.max(0.0);
         let cues = &self.setup.cues_pf_m;
         let rough_bf_from_pf = self.rough_bf_from_pf(centre_bf);
@@ -242,7 +238,7 @@ impl Engine {
                         continue;
                     }
                     let rot = self.preplan_rotation(&led);
-                    let tip = led - rot * self.tip_from_led.translation.vector;
+                    let tip = led - rot * self.tip_from_led().translation.vector;
                     let pose = Isometry3::from_parts(Translation3::from(tip), rot);
                     if hits_part(&pose) || tip.z < centre_bf.z + self.config.preplan_clearance_m {
                         continue;
@@ -280,7 +276,7 @@ impl Engine {
                         continue;
                     }
                     let rot = self.preplan_rotation(&led);
-                    let tip = led - rot * self.tip_from_led.translation.vector;
+                    let tip = led - rot * self.tip_from_led().translation.vector;
                     let pose = Isometry3::from_parts(Translation3::from(tip), rot);
                     let tool_clear = (0..=8).all(|k| {
                         (pose * Point3::new(0.0, 0.0, -0.025 * k as f64)).z

@@ -134,11 +134,13 @@ impl Engine {
     /// reprojects more than `camera_moved_px` from where the camera sees it.
     pub(super) fn cameras_moved(&mut self, cell: &mut dyn Cell) -> Result<bool> {
         let led = cell
-            .reported_pose(&self.setup.led_frame)?
+            .reported_pose(self.setup.led_frame())?
             .translation
             .vector;
         // The wide gate: a camera that moved sees the LED far from where its model says.
-        let uvs = self.observe_led_gated(cell, &led, super::NOMINAL_GATE_PX)?;
+        let uvs = self
+            .observe_leds_gated(cell, &[led], super::NOMINAL_GATE_PX)?
+            .swap_remove(0);
         let mut moved = false;
         for (cam, uv) in uvs.iter().enumerate() {
             if let (Some(uv), Some(p)) = (uv, self.models[cam].project(&led)) {

@@ -35,11 +35,25 @@ pub struct Sample {
     /// Set when a fit found this sample an outlier in that camera (then it is left out).
     #[serde(default)]
     pub outlier: Vec<bool>,
+    /// Which of the tool's LEDs it is (the index into the setup's LEDs; 0 for a one-LED
+    /// tool).
+    #[serde(default)]
+    pub led: usize,
 }
 
 impl Sample {
     /// A sample at the reported LED position `led_bf_m` seen at `uv_px`, no outliers yet.
     pub fn new(
+        led_bf_m: Vector3<f64>,
+        uv_px: Vec<Option<Vector2<f64>>>,
+        stage: SampleStage,
+    ) -> Self {
+        Sample::of_led(0, led_bf_m, uv_px, stage)
+    }
+
+    /// As [`Sample::new`], of the tool's LED number `led` (the setup's order).
+    pub fn of_led(
+        led: usize,
         led_bf_m: Vector3<f64>,
         uv_px: Vec<Option<Vector2<f64>>>,
         stage: SampleStage,
@@ -50,6 +64,7 @@ impl Sample {
             uv_px,
             stage,
             outlier: vec![false; n],
+            led,
         }
     }
 }

@@ -9,9 +9,11 @@ use super::aim::in_configuration;
 use super::cell::Cell;
 use super::config::{LocalModel, AFFINE_RIDGE_M};
 use super::fixture_estimate::estimate_fixture;
-use super::local_model::{fit_local_affine, mean_shift, NearSample};
+use super::local_model::{
+    fit_local_affine, mean_shift, rigid_shift_at, NearSample, TOOL_ROTATION_RIDGE_M2,
+};
 use super::program::{ProgramCamera, SkippedTarget, TaughtProgram, TaughtTarget, PROGRAM_VERSION};
-use super::samples::{refit_camera, Sample, SampleStage};
+use super::samples::{refit_camera, SampleStage};
 use super::target::Target;
 use super::Engine;
 use crate::camera::triangulate;
@@ -55,7 +57,7 @@ impl Engine {
     /// not flag it an outlier), of the reported LED minus the LED triangulated with the
     /// current models, weights `exp(−(d/r)²)` around `focus_bf`. Zero with no sample near.
     pub(super) fn update_local_shift(&mut self, focus_bf: &Vector3<f64>) {
-        self.local_shift_bf = mean_shift(&self.near_samples(focus_bf));
+        self.local_shift_bf = mean_shift(&self.near_samples(0, focus_bf));
         self.local_gradient = Matrix3::zeros();
         self.local_focus_bf = *focus_bf;
     }
@@ -63,7 +65,7 @@ impl Engine {
     /// [`LocalModel::LocalAffine`]: the shift and its gradient near `focus_bf`
     /// ([`fit_local_affine`]); the rigid shift where the fit is singular.
     pub(super) fn update_local_affine(&mut self, focus_bf: &Vector3<f64>) {
-        match fit_local_affine(&self.near_samples(focus_bf), focus_bf, AFFINE_RIDGE_M) {
+        match fit_local_affine(&self.near_samples(0, focus_bf), focus_bf, AFFINE_RIDGE_M) {
             Some((shift, gradient)) => {
                 self.local_shift_bf = shift;
                 self.local_gradient = gradient;
@@ -73,14 +75,35 @@ impl Engine {
         }
     }
 
-    /// The samples near `focus_bf` that two or more cameras saw: each with its weight
-    /// `exp(−(d/r)²)` (`r = near_radius_m`, none below 1e-3), the LED as the robot reported it
-    /// and as the current models triangulate it from the cameras that did not flag it an
-    /// outlier (BF, m).
-    fn near_samples(&self, focus_bf: &Vector3<f64>) -> Vec<NearSample> {
+    /// A tool with several LEDs: the local shift at the tip of `goal_bf` (BF, m), from each
+    /// LED's own shift near its place at the goal ([`mean_shift`]) as a small rigid motion
+    /// of the tool ([`rigid_shift_at`]): the arm's orientation error is seen in how the LEDs'
+    /// shifts differ, instead of assumed away. An LED with no sample near is left out; with
+    /// none near at all the shift is zero.
+    pub(super) fn update_tool_shift(&mut self, goal_bf: &Isometry3<f64>) {
+        let shifts: Vec<(Vector3<f64>, Vector3<f64>)> = self
+            .leds_from_tip(goal_bf)
+            .iter()
+            .enumerate()
+            .filter_map(|(k, p)| {
+                let near = self.near_samples(k, p);
+                (!near.is_empty()).then(|| (*p, mean_shift(&near)))
+            })
+            .collect();
+        let tip = goal_bf.translation.vector;
+        self.local_shift_bf = rigid_shift_at(&shifts, &tip, TOOL_ROTATION_RIDGE_M2);
+        self.local_gradient = Matrix3::zeros();
+        self.local_focus_bf = tip;
+    }
+
+    /// The samples of the tool's LED `led` near `focus_bf` that two or more cameras saw:
+    /// each with its weight `exp(−(d/r)²)` (`r = near_radius_m`, none below 1e-3), the LED as
+    /// the robot reported it and as the current models triangulate it from the cameras that
+    /// did not flag it an outlier (BF, m).
+    fn near_samples(&self, led: usize, focus_bf: &Vector3<f64>) -> Vec<NearSample> {
         let r = self.config.near_radius_m;
         let mut out = Vec::new();
-        for s in &self.samples {
+        for s in self.samples.iter().filter(|s| s.led == led) {
             let w = (-((s.led_bf_m - focus_bf).norm() / r).powi(2)).exp();
             if w < 1e-3 {
                 continue;
@@ -128,8 +151,9 @@ impl Engine {
             let pf_from_tool = self.pf_from_tool(target, k.to_radians())?;
             let goal = self.goal_bf(&pf_from_tool)?;
             let start = goal * Translation3::new(0.0, 0.0, -self.config.approach_standoff_m);
-            if !self.in_view(&self.led_from_tip(&goal)) || !self.in_view(&self.led_from_tip(&start))
-            {
+            let leds_in_view =
+                |tip: &Isometry3<f64>| self.leds_from_tip(tip).iter().all(|p| self.in_view(p));
+            if !leds_in_view(&goal) || !leds_in_view(&start) {
                 last = format!("spin {k:+.0}°: the LED would leave a camera's view");
                 continue;
             }
@@ -181,14 +205,21 @@ impl Engine {
         })
     }
 
-    /// Refines the model around `focus_bf` (the LED's place at the target), as
+    /// Refines the model around the target, the tip's goal `goal_bf` (BF, m), as
     /// `local_model` says: with `RigidShift` only the local part (the preplan's CAHVOR models
     /// stay as fitted); with `WeightedRefit` every camera's CAHVOR model, weighted toward the
-    /// focus — a camera whose fit fails keeps its previous model and the failure is noted;
-    /// with `None` nothing.
-    pub(super) fn refine_locally(&mut self, focus_bf: &Vector3<f64>) {
+    /// (first) LED's place at the goal — a camera whose fit fails keeps its previous model and
+    /// the failure is noted; with `None` nothing. A tool with several LEDs has its local part
+    /// from every LED's shift at once ([`Engine::update_tool_shift`]), with either local
+    /// model.
+    pub(super) fn refine_locally(&mut self, goal_bf: &Isometry3<f64>) {
+        let focus = self.led_from_tip(goal_bf);
+        let focus_bf = &focus;
         match self.config.local_model {
             LocalModel::None => {}
+            LocalModel::RigidShift | LocalModel::LocalAffine if self.setup.leds.len() > 1 => {
+                self.update_tool_shift(goal_bf)
+            }
             LocalModel::RigidShift => self.update_local_shift(focus_bf),
             LocalModel::LocalAffine => self.update_local_affine(focus_bf),
             LocalModel::WeightedRefit => {
@@ -260,14 +291,16 @@ impl Engine {
         if self.config.redetect_each_target {
             self.detect_quietly(cell)?;
         }
+        // The last target's gradient does not hold here: the plan takes its shift alone.
+        self.local_gradient = Matrix3::zeros();
         let (pf_from_tool, q_start) = self.plan_target(cell, target)?;
         // The local part of the model at this target, from the samples already near it.
         if matches!(
             self.config.local_model,
             LocalModel::RigidShift | LocalModel::LocalAffine
         ) {
-            let focus = self.led_from_tip(&(self.fixture_or_err()?.bf_from_pf * pf_from_tool));
-            self.refine_locally(&focus);
+            let at = self.fixture_or_err()?.bf_from_pf * pf_from_tool;
+            self.refine_locally(&at);
         }
         self.move_joints_checked(
             cell,
@@ -275,7 +308,6 @@ impl Engine {
             &format!("the move to target {}'s approach start", target.id),
         )?;
         let tip = self.setup.tip_frame.clone();
-        let led = self.setup.led_frame.clone();
         let mut x_r = cell.reported_pose(&tip)?.translation.vector;
         let mut steps = 0;
         let mut misses = 0;
@@ -293,12 +325,12 @@ impl Engine {
                 }
                 // Dwell: more samples at the reached pose, then the target is looked at again.
                 dwelled = true;
-                let led_bf = cell.reported_pose(&led)?.translation.vector;
+                let leds_bf = self.reported_leds(cell)?;
                 for _ in 0..self.config.dwell_observations {
-                    let uvs = self.observe_led_all(cell, &led_bf)?;
-                    self.samples.push(Sample::new(led_bf, uvs, stage.clone()));
+                    let samples = self.observe_tool(cell, &leds_bf, &stage)?;
+                    self.samples.extend(samples);
                 }
-                self.refine_locally(&self.led_from_tip(&goal));
+                self.refine_locally(&goal);
                 self.reestimate_fixture(&target.id);
                 continue;
             }
@@ -332,11 +364,12 @@ impl Engine {
             }
             steps += 1;
             x_r = cell.reported_pose(&tip)?.translation.vector;
-            let led_bf = cell.reported_pose(&led)?.translation.vector;
-            let uvs = self.observe_led_all(cell, &led_bf)?;
+            let leds_bf = self.reported_leds(cell)?;
+            let samples = self.observe_tool(cell, &leds_bf, &stage)?;
             // A step is a miss when fewer than two cameras saw the LED (it cannot be
-            // triangulated); with more cameras, one that missed it leaves the others' sample.
-            if uvs.iter().flatten().count() < 2 {
+            // triangulated; with several LEDs, when none was); with more cameras, one that
+            // missed it leaves the others' sample.
+            if samples.iter().all(|s| s.uv_px.iter().flatten().count() < 2) {
                 misses += 1;
                 let note = format!(
                     "target {}: step {steps}: the LED was not seen by two cameras",
@@ -351,8 +384,8 @@ impl Engine {
                     });
                 }
             }
-            self.samples.push(Sample::new(led_bf, uvs, stage.clone()));
-            self.refine_locally(&self.led_from_tip(&goal));
+            self.samples.extend(samples);
+            self.refine_locally(&goal);
             self.reestimate_fixture(&target.id);
         };
         let q = cell.joints()?;

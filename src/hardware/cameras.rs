@@ -7,9 +7,10 @@ use std::path::{Path, PathBuf};
 use image::RgbImage;
 use nalgebra::Vector2;
 
-use crate::engine::{cues_in_burst, leds_in_burst, PixelWindow};
+use crate::engine::{coded_leds_in_burst, cues_in_burst, leds_in_burst, PixelWindow};
 use crate::error::{Error, Result};
 use crate::vision::write_png;
+use crate::vision::BlinkCode;
 
 /// A source of stereo bursts (one burst per call, camera `cam` in the setup's order).
 pub trait CameraSource: Send {
@@ -33,6 +34,19 @@ pub trait CameraSource: Send {
     /// default: the whole frame's ([`CameraSource::observe_leds`]).
     fn observe_leds_in(&mut self, cam: usize, _window: &PixelWindow) -> Result<Vec<Vector2<f64>>> {
         self.observe_leds(cam)
+    }
+
+    /// Camera `cam`'s candidates of each of the tool's LEDs, told apart by their blink
+    /// `codes` ([`Cell::observe_coded_leds_in`](crate::engine::Cell::observe_coded_leds_in));
+    /// default: the coded detector on a whole burst.
+    fn observe_coded_leds_in(
+        &mut self,
+        cam: usize,
+        _window: Option<&PixelWindow>,
+        codes: &[BlinkCode],
+    ) -> Result<Vec<Vec<Vector2<f64>>>> {
+        let bayer = self.bayer(cam);
+        coded_leds_in_burst(&self.capture_burst(cam)?, bayer, codes)
     }
 
     /// The cues' image positions (px), at most `max_cues`; default: the detector on a burst.

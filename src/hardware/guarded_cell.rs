@@ -13,6 +13,7 @@ use super::safety::Safety;
 use crate::engine::{Cell, CellSetup, PathMove, PixelWindow};
 use crate::error::{Error, Result};
 use crate::robot::{Joints, OpwArm};
+use crate::vision::BlinkCode;
 
 /// Receives a line per move (what, where).
 pub type MoveLog = Box<dyn FnMut(&str)>;
@@ -193,6 +194,14 @@ impl<C: Cell> Cell for GuardedCell<C> {
     }
     fn observe_leds_in(&mut self, cam: usize, window: &PixelWindow) -> Result<Vec<Vector2<f64>>> {
         self.inner.observe_leds_in(cam, window)
+    }
+    fn observe_coded_leds_in(
+        &mut self,
+        cam: usize,
+        window: Option<&PixelWindow>,
+        codes: &[BlinkCode],
+    ) -> Result<Vec<Vec<Vector2<f64>>>> {
+        self.inner.observe_coded_leds_in(cam, window, codes)
     }
     fn observe_cues(&mut self, cam: usize, max_cues: usize) -> Result<Vec<Vector2<f64>>> {
         self.inner.observe_cues(cam, max_cues)

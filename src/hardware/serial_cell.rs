@@ -14,6 +14,7 @@ use super::message::{joints_from_wire, joints_to_wire, Request, WireJoints, Wire
 use crate::engine::{Cell, CellSetup, PathMove, PixelWindow};
 use crate::error::{Error, Result};
 use crate::robot::{Joints, OpwArm};
+use crate::vision::BlinkCode;
 
 /// The TCP speed the controller is first told (m/s), until the engine asks for another.
 const INITIAL_TCP_SPEED_M_S: f64 = 0.05;
@@ -270,6 +271,20 @@ impl Cell for SerialCell {
             return self.observe_leds(cam);
         }
         self.cameras.observe_leds_in(cam, window)
+    }
+
+    fn observe_coded_leds_in(
+        &mut self,
+        cam: usize,
+        window: Option<&PixelWindow>,
+        codes: &[BlinkCode],
+    ) -> Result<Vec<Vec<Vector2<f64>>>> {
+        // A recording keeps whole bursts, for replay with any window.
+        if self.recording.is_some() {
+            let bayer = self.cameras.bayer(cam);
+            return crate::engine::coded_leds_in_burst(&self.capture_burst(cam)?, bayer, codes);
+        }
+        self.cameras.observe_coded_leds_in(cam, window, codes)
     }
 
     fn observe_cues(&mut self, cam: usize, max_cues: usize) -> Result<Vec<Vector2<f64>>> {

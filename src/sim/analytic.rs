@@ -27,6 +27,7 @@ use rand_distr::{Distribution, Normal};
 use super::scene::Scene;
 use super::sensor::{on_fraction, BurstDraw};
 use crate::camera::{disc_image_centre, Cahvor};
+use crate::vision::BlinkCode;
 
 /// A 2-D Gaussian draw of σ per coordinate (zero for σ = 0).
 fn gaussian2<R: Rng>(sigma: f64, rng: &mut R) -> Vector2<f64> {
@@ -61,14 +62,32 @@ pub fn analytic_led<R: Rng>(
     draw: &BurstDraw,
     rng: &mut R,
 ) -> Option<Vector2<f64>> {
+    let blink = BlinkCode {
+        period_frames: scene.led.period_frames,
+        duty: scene.led.duty,
+    };
+    analytic_blinking_led(scene, cam, model, led_bf, &blink, draw, rng)
+}
+
+/// As [`analytic_led`], for an LED at `led_bf` (BF, m) that blinks with `blink` (one of a
+/// tool's several LEDs: the burst's vibration is weighted by its own on-fractions).
+pub fn analytic_blinking_led<R: Rng>(
+    scene: &Scene,
+    cam: usize,
+    model: &Cahvor,
+    led_bf: &Vector3<f64>,
+    blink: &BlinkCode,
+    draw: &BurstDraw,
+    rng: &mut R,
+) -> Option<Vector2<f64>> {
     let c = &scene.cameras[cam];
     let uv = model.project(led_bf)?;
     let (mut sum, mut wsum) = (Vector2::zeros(), 0.0);
     for k in 0..scene.led.burst_frames {
         let f = on_fraction(
             k as f64,
-            scene.led.period_frames,
-            scene.led.duty,
+            blink.period_frames,
+            blink.duty,
             draw.blink_phase_frames,
         );
         sum += f * vibration_at(scene, c.fps, draw, k);

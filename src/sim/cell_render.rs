@@ -54,8 +54,10 @@ pub struct CellTruth {
     pub joints_true: Vec<f64>,
     /// True pose of tool0.
     pub bf_from_tool0: Isometry3<f64>,
-    /// True LED centre.
+    /// True LED centre (the tool's first LED).
     pub led_bf: Vector3<f64>,
+    /// True centres of the tool's second and further LEDs (design order; empty for one).
+    pub more_leds_bf: Vec<Vector3<f64>>,
     /// True tool tip.
     pub tip_bf: Vector3<f64>,
     /// True fixture pose (PF → BF).
@@ -64,6 +66,28 @@ pub struct CellTruth {
     pub cues_bf: Vec<Vector3<f64>>,
     /// Glue or dust over part of a cue in this placement ([`super::CueCoverSpec`]).
     pub cue_cover: Option<CueCover>,
+}
+
+impl CellTruth {
+    /// Every LED's true centre (BF, m), the tool's first LED first (design order).
+    pub fn leds_bf(&self) -> impl Iterator<Item = &Vector3<f64>> {
+        std::iter::once(&self.led_bf).chain(&self.more_leds_bf)
+    }
+}
+
+/// The view with every LED lit at once, from the LED-off view and each LED's own LED-on view
+/// ([`CellRenderer::lens_images`]): the off view plus every LED's light.
+fn all_lit(off: LinearImage, on: &[LinearImage]) -> LinearImage {
+    if let [one] = on {
+        return one.clone();
+    }
+    let mut out = off.clone();
+    for o in on {
+        for ((x, a), b) in out.data.iter_mut().zip(&off.data).zip(&o.data) {
+            *x += b - a;
+        }
+    }
+    out
 }
 
 /// One camera of the twin: its TRUE model, and (unless the twin is analytic) its distortion map
@@ -239,11 +263,19 @@ impl CellRenderer {
         let bf_from_tool0 = self.robot.chain.forward(&joints_true, "tool0")?;
         let led_bf = (bf_from_tool0 * Point3::from(v3(&self.scene.robot.led_true_m))).coords;
         let tip_bf = (bf_from_tool0 * Point3::from(v3(&self.scene.robot.tip_true_m))).coords;
+        let more_leds_bf = self
+            .scene
+            .robot
+            .more_leds_true_m
+            .iter()
+            .map(|p| (bf_from_tool0 * Point3::from(v3(p))).coords)
+            .collect();
         Ok(CellTruth {
             joints_commanded: *q,
             joints_true,
             bf_from_tool0,
             led_bf,
+            more_leds_bf,
             tip_bf,
             bf_from_pf: *bf_from_pf,
             cues_bf: self
@@ -260,8 +292,17 @@ impl CellRenderer {
         })
     }
 
-    /// Everything to draw at `truth`, with the LED on or off.
+    /// Everything to draw at `truth`, with every LED on or every LED off.
     pub fn drawables(&self, truth: &CellTruth, led_on: bool) -> Result<Vec<Drawable>> {
+        self.drawables_lit(truth, |_| led_on)
+    }
+
+    /// Everything to draw at `truth`, the tool's LED `k` (design order) on where `lit(k)`.
+    pub fn drawables_lit(
+        &self,
+        truth: &CellTruth,
+        lit: impl Fn(usize) -> bool,
+    ) -> Result<Vec<Drawable>> {
         let s = &self.scene;
         let mut out = Vec::new();
         let t = &s.table;
@@ -355,9 +396,22 @@ impl CellRenderer {
                 gloss: None,
             });
         }
-        // The robot at its true joints; the URDF's nominal `led` marker is replaced by the LED.
+        // The robot at its true joints; the URDF's nominal LED markers are replaced by the LEDs.
         let frames = self.robot.chain.joint_frames(&truth.joints_true);
-        for link in self.robot.chain.links.iter().filter(|l| l.name != "led") {
+        let led_frames: Vec<String> = s
+            .design()
+            .robot
+            .tool_leds()
+            .into_iter()
+            .map(|l| l.frame)
+            .collect();
+        for link in self
+            .robot
+            .chain
+            .links
+            .iter()
+            .filter(|l| !led_frames.contains(&l.name))
+        {
             let bf_from_link = frames[link.after_joints] * link.fixed_from;
             for v in &link.visuals {
                 let rgb = v
@@ -373,15 +427,18 @@ impl CellRenderer {
                 });
             }
         }
-        out.push(Drawable {
-            shape: Shape::Sphere {
-                radius: s.led.radius_m,
-            },
-            bf_from_shape: Isometry3::translation(truth.led_bf.x, truth.led_bf.y, truth.led_bf.z),
-            rgb: if led_on { s.led.on_rgb } else { s.led.off_rgb },
-            emissive: led_on,
-            gloss: None,
-        });
+        for (k, p) in truth.leds_bf().enumerate() {
+            let on = lit(k);
+            out.push(Drawable {
+                shape: Shape::Sphere {
+                    radius: s.led.radius_m,
+                },
+                bf_from_shape: Isometry3::translation(p.x, p.y, p.z),
+                rgb: if on { s.led.on_rgb } else { s.led.off_rgb },
+                emissive: on,
+                gloss: None,
+            });
+        }
         Ok(out)
     }
 
@@ -391,18 +448,31 @@ impl CellRenderer {
     /// included. Ground truth. Empty when the scene's LED has no `radiance_dn` or nothing is
     /// glossy.
     pub fn led_mirror_images(&self, cam: usize, truth: &CellTruth) -> Result<Vec<MirrorImage>> {
+        self.mirror_images_of(cam, truth, 0)
+    }
+
+    /// As [`CellRenderer::led_mirror_images`], of the tool's LED `led` (design order).
+    pub fn mirror_images_of(
+        &self,
+        cam: usize,
+        truth: &CellTruth,
+        led: usize,
+    ) -> Result<Vec<MirrorImage>> {
         let s = &self.scene;
+        let Some(led_bf) = truth.leds_bf().nth(led) else {
+            return Ok(Vec::new());
+        };
         if s.led.radiance_dn <= 0.0 {
             return Ok(Vec::new());
         }
         let model = &self.cameras[cam].true_model;
         let facets = glossy_facets(s, truth)?;
-        let drawables = self.drawables(truth, true)?;
+        let drawables = self.drawables_lit(truth, |k| k == led)?;
         let mut images = mirror_images(
             model,
             &facets,
             &drawables,
-            &truth.led_bf,
+            led_bf,
             s.led.radius_m,
             s.led.radiance_dn,
         );
@@ -434,7 +504,7 @@ impl CellRenderer {
     /// levels.
     pub fn render_clean(&self, cam: usize, truth: &CellTruth, led_on: bool) -> Result<RgbImage> {
         let (off, on) = self.lens_images(cam, truth, None)?;
-        Ok(if led_on { on } else { off }.to_rgb8())
+        Ok(if led_on { all_lit(off, &on) } else { off }.to_rgb8())
     }
 
     /// [`CellRenderer::render_clean`] made only in `window` (px), which it returns (the
@@ -447,7 +517,7 @@ impl CellRenderer {
         window: &PixelWindow,
     ) -> Result<RgbImage> {
         let (off, on) = self.lens_images(cam, truth, Some(window))?;
-        let whole = if led_on { on } else { off }.to_rgb8();
+        let whole = if led_on { all_lit(off, &on) } else { off }.to_rgb8();
         Ok(
             image::imageops::crop_imm(&whole, window.u0, window.v0, window.width, window.height)
                 .to_image(),
@@ -492,9 +562,9 @@ impl CellRenderer {
         ))
     }
 
-    /// The images the lens of camera `cam` forms at `truth`, LED off and LED on, in grey
-    /// levels before the sensor: the LED-off view drawn whole, the LED-on view only around the
-    /// LED (nothing else differs) with the halo of the LED's true brightness
+    /// The images the lens of camera `cam` forms at `truth`, every LED off and each LED on
+    /// alone (design order), in grey levels before the sensor: the LED-off view drawn whole,
+    /// each LED-on view only around its LED (nothing else differs) with the halo of the LED's true brightness
     /// ([`OpticsSpec::add_bloom`](super::OpticsSpec::add_bloom)) and its mirror images added,
     /// both dimmed by the lens's vignetting. With `window`, the images are right only where a
     /// burst read out in it samples them ([`compose_burst_in`]: the window and the reach of
@@ -505,7 +575,7 @@ impl CellRenderer {
         cam: usize,
         truth: &CellTruth,
         window: Option<&PixelWindow>,
-    ) -> Result<(LinearImage, LinearImage)> {
+    ) -> Result<(LinearImage, Vec<LinearImage>)> {
         let c = &self.cameras[cam];
         let (map, gpu) = c.renderer()?;
         let lamp = Lamp::of(&self.scene.lighting);
@@ -536,47 +606,55 @@ impl CellRenderer {
             });
             cache.view(gpu, map, off_verts, bg, read.map(|r| map.render_rect(r)))?
         };
-        let mut on = off.clone();
-        if let Some(uv) = c.true_model.project(&truth.led_bf) {
-            // The LED's image: its radius in px plus the 2 × 2 sub-pixel footprint and a margin.
-            let dist = (truth.led_bf - c.true_model.c).norm();
-            let r = (c.true_model.cahv().internal().hs * self.scene.led.radius_m / dist).ceil()
-                as i64
-                + 4;
-            let (sw, sh) = (
-                self.scene.cameras[cam].width as i64,
-                self.scene.cameras[cam].height as i64,
-            );
-            let (u0, v0) = (
-                (uv.x.round() as i64 - r).clamp(0, sw - 1),
-                (uv.y.round() as i64 - r).clamp(0, sh - 1),
-            );
-            let (u1, v1) = (
-                (uv.x.round() as i64 + r).clamp(0, sw - 1),
-                (uv.y.round() as i64 + r).clamp(0, sh - 1),
-            );
-            if u1 > u0 && v1 > v0 {
-                let rect = (
-                    u0 as u32,
-                    v0 as u32,
-                    (u1 - u0 + 1) as u32,
-                    (v1 - v0 + 1) as u32,
+        let leds: Vec<Vector3<f64>> = truth.leds_bf().copied().collect();
+        let mut ons = Vec::with_capacity(leds.len());
+        for (k, led_bf) in leds.iter().enumerate() {
+            let mut on = off.clone();
+            if let Some(uv) = c.true_model.project(led_bf) {
+                // The LED's image: its radius in px plus the 2 × 2 sub-pixel footprint and a
+                // margin.
+                let dist = (led_bf - c.true_model.c).norm();
+                let r = (c.true_model.cahv().internal().hs * self.scene.led.radius_m / dist).ceil()
+                    as i64
+                    + 4;
+                let (sw, sh) = (
+                    self.scene.cameras[cam].width as i64,
+                    self.scene.cameras[cam].height as i64,
                 );
-                let rrect = map.render_rect(rect);
-                let on_verts = map.view.vertices(&self.drawables(truth, true)?, &lamp);
-                let region = gpu.render_region(&on_verts, bg, rrect)?;
-                map.apply_linear_region(&region, (rrect.0, rrect.1), rect, &mut on);
-                let led = &self.scene.led;
-                self.scene
-                    .optics
-                    .add_bloom(&off, &mut on, rect, &led.on_rgb, led.radiance_dn);
+                let (u0, v0) = (
+                    (uv.x.round() as i64 - r).clamp(0, sw - 1),
+                    (uv.y.round() as i64 - r).clamp(0, sh - 1),
+                );
+                let (u1, v1) = (
+                    (uv.x.round() as i64 + r).clamp(0, sw - 1),
+                    (uv.y.round() as i64 + r).clamp(0, sh - 1),
+                );
+                if u1 > u0 && v1 > v0 {
+                    let rect = (
+                        u0 as u32,
+                        v0 as u32,
+                        (u1 - u0 + 1) as u32,
+                        (v1 - v0 + 1) as u32,
+                    );
+                    let rrect = map.render_rect(rect);
+                    let on_verts = map
+                        .view
+                        .vertices(&self.drawables_lit(truth, |j| j == k)?, &lamp);
+                    let region = gpu.render_region(&on_verts, bg, rrect)?;
+                    map.apply_linear_region(&region, (rrect.0, rrect.1), rect, &mut on);
+                    let led = &self.scene.led;
+                    self.scene
+                        .optics
+                        .add_bloom(&off, &mut on, rect, &led.on_rgb, led.radiance_dn);
+                }
             }
+            ons.push(on);
         }
         if let Some(v) = &c.vignetting {
             let (u0, v0, rw, rh) = read.unwrap_or((0, 0, sw, sh));
             let (u0, v0, rw, rh) = (u0 as usize, v0 as usize, rw as usize, rh as usize);
             let n = sw as usize;
-            for img in [&mut off, &mut on] {
+            for img in std::iter::once(&mut off).chain(ons.iter_mut()) {
                 for row in v0..v0 + rh {
                     let (a, b) = (row * n + u0, row * n + u0 + rw);
                     for (px, g) in img.data[3 * a..3 * b].chunks_exact_mut(3).zip(&v[a..b]) {
@@ -586,10 +664,12 @@ impl CellRenderer {
             }
         }
         // Their peaks are as recorded, vignetting included.
-        for m in self.led_mirror_images(cam, truth)? {
-            add_mirror_image(&mut on, &m, &self.scene.led.on_rgb);
+        for (k, on) in ons.iter_mut().enumerate() {
+            for m in self.mirror_images_of(cam, truth, k)? {
+                add_mirror_image(on, &m, &self.scene.led.on_rgb);
+            }
         }
-        Ok((off, on))
+        Ok((off, ons))
     }
 
     /// Random per-burst draws (blink phase, vibration phases, noise seed) from `rng`; whether

@@ -34,9 +34,10 @@ use crate::design::{
     bad, finite, in_range, CellDesign, DesignCamera, DesignFixture, DesignPart, DesignRobot,
     DesignTable,
 };
-use crate::engine::{Target, TeachConfig};
+use crate::engine::{Target, TeachConfig, ToolLed};
 use crate::error::{parse_toml, read_text, Error, Result};
 use crate::robot::RobotErrorModel;
+use crate::vision::BlinkCode;
 
 /// A whole cell.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -110,6 +111,14 @@ pub struct RobotSpec {
     pub led_true_m: [f64; 3],
     /// TRUE position of the tool tip in tool0 (m); the URDF's `tool_tip` frame is NOMINAL.
     pub tip_true_m: [f64; 3],
+    /// The tool's LEDs as designed (`[[robot.leds]]` of the design: frames and blink codes;
+    /// none, one LED at the URDF's `led` frame).
+    #[serde(default)]
+    pub leds: Vec<ToolLed>,
+    /// TRUE positions in tool0 (m) of the design's second and further LEDs, in its order
+    /// (`led_true_m` is the first's); empty for a one-LED tool.
+    #[serde(default)]
+    pub more_leds_true_m: Vec<[f64; 3]>,
     /// The joint servos of the twin's arm (`[robot.servo]`, every key optional).
     #[serde(default)]
     pub servo: ServoSpec,
@@ -469,8 +478,16 @@ impl Scene {
                 urdf: d.robot.urdf.clone(),
                 errors: None,
                 home_joints_deg: d.robot.home_joints_deg,
-                led_true_m: in_tool0("led")?,
+                led_true_m: in_tool0(&d.robot.tool_leds()[0].frame)?,
                 tip_true_m: in_tool0("tool_tip")?,
+                leds: d.robot.leds.clone(),
+                more_leds_true_m: d
+                    .robot
+                    .tool_leds()
+                    .iter()
+                    .skip(1)
+                    .map(|l| in_tool0(&l.frame))
+                    .collect::<Result<Vec<_>>>()?,
                 servo: ServoSpec::default(),
             },
             cameras: d
@@ -577,6 +594,7 @@ impl Scene {
             robot: DesignRobot {
                 urdf: self.robot.urdf.clone(),
                 home_joints_deg: self.robot.home_joints_deg,
+                leds: self.robot.leds.clone(),
             },
             cameras: self
                 .cameras
@@ -612,6 +630,25 @@ impl Scene {
         }
     }
 
+    /// How each of the tool's LEDs blinks in the twin, in the design's order: the first as
+    /// `[led]` says, the others with their design's codes.
+    pub fn led_blinks(&self) -> Vec<BlinkCode> {
+        let first = BlinkCode {
+            period_frames: self.led.period_frames,
+            duty: self.led.duty,
+        };
+        std::iter::once(first)
+            .chain(
+                self.design()
+                    .robot
+                    .tool_leds()
+                    .iter()
+                    .skip(1)
+                    .map(|l| l.blink.unwrap_or(first)),
+            )
+            .collect()
+    }
+
     /// The robot's error model (read from the file the scene names).
     pub fn robot_errors(&self) -> Result<RobotErrorModel> {
         match &self.robot.errors {
@@ -623,15 +660,44 @@ impl Scene {
     /// Checks every value's range; the error names the key. The design's values are checked
     /// by [`CellDesign::validate`], the twin's here.
     pub fn validate(&self) -> Result<()> {
-        self.design().validate()?;
+        let design = self.design();
+        design.validate()?;
         self.robot.servo.validate()?;
-        for (k, v) in [
-            ("robot.led_true_m", &self.robot.led_true_m),
-            ("robot.tip_true_m", &self.robot.tip_true_m),
-        ] {
+        let mut true_places = vec![
+            ("robot.led_true_m".to_string(), self.robot.led_true_m),
+            ("robot.tip_true_m".to_string(), self.robot.tip_true_m),
+        ];
+        for (i, p) in self.robot.more_leds_true_m.iter().enumerate() {
+            true_places.push((format!("robot.more_leds_true_m[{i}]"), *p));
+        }
+        for (k, v) in &true_places {
             finite(k, v)?;
             if vec3(v).norm() > 0.5 {
                 return bad(k, "is more than 0.5 m from tool0".into());
+            }
+        }
+        let leds = design.robot.tool_leds();
+        if self.robot.more_leds_true_m.len() + 1 != leds.len() {
+            return bad(
+                "robot.more_leds_true_m",
+                format!(
+                    "gives {} true LED places beside led_true_m, for a tool of {} LEDs \
+                     (robot.leds): one for each LED after the first",
+                    self.robot.more_leds_true_m.len(),
+                    leds.len()
+                ),
+            );
+        }
+        if let Some(b) = leds[0].blink {
+            if b.period_frames != self.led.period_frames || b.duty != self.led.duty {
+                return bad(
+                    "led.period_frames",
+                    format!(
+                        "the twin's LED blinks {}:{} (led.period_frames, led.duty), the design's \
+                         first LED {}:{} (robot.leds[0].blink): they must agree",
+                        self.led.period_frames, self.led.duty, b.period_frames, b.duty
+                    ),
+                );
             }
         }
         for (i, c) in self.cameras.iter().enumerate() {

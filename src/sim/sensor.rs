@@ -79,12 +79,14 @@ pub struct BurstDraw {
     pub passer_by: Option<super::Crossing>,
 }
 
-/// Composes a burst of frames from the LED-off and LED-on images of one camera. Frames are
-/// made in parallel, each with its own noise stream (`noise_seed + k`), so the result does not
-/// depend on the number of threads.
+/// Composes a burst of frames from the LED-off image of one camera and its LED-on images, one
+/// per LED of the tool (each with only that LED lit, in the design's order; each blinks with
+/// its own code, [`Scene::led_blinks`], at the burst's one phase). Frames are made in
+/// parallel, each with its own noise stream (`noise_seed + k`), so the result does not depend
+/// on the number of threads.
 pub fn compose_burst(
     off: &LinearImage,
-    on: &LinearImage,
+    on: &[LinearImage],
     scene: &Scene,
     fps: f64,
     draw: &BurstDraw,
@@ -103,7 +105,7 @@ pub fn compose_burst(
 /// ([`PixelWindow::with_even_corner`]).
 pub fn compose_burst_in(
     off: &LinearImage,
-    on: &LinearImage,
+    on: &[LinearImage],
     scene: &Scene,
     fps: f64,
     draw: &BurstDraw,
@@ -124,28 +126,39 @@ pub fn compose_burst_in(
     let wu1 = (window.u0 as usize + window.width as usize).clamp(wu0 + 1, w);
     let wv1 = (window.v0 as usize + window.height as usize).clamp(wv0 + 1, h);
     let ww = wu1 - wu0;
-    // The LED's light: non-zero only in a small box; kept as a sparse difference. Only the
+    // Each LED's light: non-zero only in a small box; kept as a sparse difference. Only the
     // part the window's pixels can sample (the vibration moves the taps by ≤ 2 px) counts.
     let (su0, sv0) = (wu0.saturating_sub(3), wv0.saturating_sub(3));
     let (su1, sv1) = ((wu1 + 3).min(w), (wv1 + 3).min(h));
-    let (mut u0, mut v0, mut u1, mut v1) = (w, h, 0usize, 0usize);
-    for v in sv0..sv1 {
-        let row = 3 * v * w;
-        let (a_row, b_row) = (
-            &off.data[row + 3 * su0..row + 3 * su1],
-            &on.data[row + 3 * su0..row + 3 * su1],
-        );
-        for (j, (a, b)) in a_row.chunks_exact(3).zip(b_row.chunks_exact(3)).enumerate() {
-            if a.iter().zip(b).any(|(x, y)| (x - y).abs() > 0.25) {
-                let u = su0 + j;
-                u0 = u0.min(u);
-                v0 = v0.min(v);
-                u1 = u1.max(u);
-                v1 = v1.max(v);
+    let lit_box = |on: &LinearImage| {
+        let (mut u0, mut v0, mut u1, mut v1) = (w, h, 0usize, 0usize);
+        for v in sv0..sv1 {
+            let row = 3 * v * w;
+            let (a_row, b_row) = (
+                &off.data[row + 3 * su0..row + 3 * su1],
+                &on.data[row + 3 * su0..row + 3 * su1],
+            );
+            for (j, (a, b)) in a_row.chunks_exact(3).zip(b_row.chunks_exact(3)).enumerate() {
+                if a.iter().zip(b).any(|(x, y)| (x - y).abs() > 0.25) {
+                    let u = su0 + j;
+                    u0 = u0.min(u);
+                    v0 = v0.min(v);
+                    u1 = u1.max(u);
+                    v1 = v1.max(v);
+                }
             }
         }
-    }
-    let lit = u0 <= u1;
+        (u0 <= u1).then_some((u0, v0, u1, v1))
+    };
+    let boxes: Vec<Option<(usize, usize, usize, usize)>> = on.iter().map(lit_box).collect();
+    let blinks = if on.len() > 1 {
+        scene.led_blinks()
+    } else {
+        vec![crate::vision::BlinkCode {
+            period_frames: led.period_frames,
+            duty: led.duty,
+        }]
+    };
     let read2 = (sensor.read_noise_dn * sensor.read_noise_dn) as f32;
     let shot = sensor.shot_noise_dn2_per_dn as f32;
     let sat = sensor.saturation_dn as f32;
@@ -164,12 +177,12 @@ pub fn compose_burst_in(
                 state ^= state >> 27;
                 table[(state.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 48) as usize]
             };
-            let f = on_fraction(
-                k as f64,
-                led.period_frames,
-                led.duty,
-                draw.blink_phase_frames,
-            ) as f32;
+            let fs: Vec<f32> = blinks
+                .iter()
+                .map(|b| {
+                    on_fraction(k as f64, b.period_frames, b.duty, draw.blink_phase_frames) as f32
+                })
+                .collect();
             let t = draw.start_s + k as f64 / fps;
             // The room light (everything but the LED's own light) at this frame.
             let g = lighting.room_gain(t) as f32;
@@ -259,7 +272,15 @@ pub fn compose_burst_in(
                         }
                     }
                 }
-                if lit && v + 2 >= v0 && v <= v1 + 2 {
+                // Each LED's light where it is lit, added to the room's (the sum is the
+                // room's light with every LED at its own on-fraction).
+                for ((on, lit), &f) in on.iter().zip(&boxes).zip(&fs) {
+                    let Some((u0, v0, u1, v1)) = *lit else {
+                        continue;
+                    };
+                    if v + 2 < v0 || v > v1 + 2 {
+                        continue;
+                    }
                     let (on0, on1) = (&on.data[r0..r0 + 3 * w], &on.data[r1..r1 + 3 * w]);
                     let us = u0.saturating_sub(2).max(wu0)..(u1 + 3).min(wu1);
                     for u in us {
@@ -268,8 +289,7 @@ pub fn compose_burst_in(
                         for k in 0..channels {
                             let c = site + k;
                             let a = tap(off0, off1, x0, x1, c);
-                            signal[channels * (u - wu0) + k] =
-                                g * a + f * (tap(on0, on1, x0, x1, c) - a);
+                            signal[channels * (u - wu0) + k] += f * (tap(on0, on1, x0, x1, c) - a);
                         }
                     }
                 }

@@ -8,6 +8,7 @@ use super::twin_cell::{lock_twin, SharedTwin};
 use crate::engine::PixelWindow;
 use crate::error::Result;
 use crate::hardware::CameraSource;
+use crate::vision::BlinkCode;
 
 /// The twin's cameras (rendered, or the analytic sensor), for a rehearsal over the link.
 #[derive(Debug)]
@@ -25,6 +26,14 @@ impl CameraSource for TwinCameras {
     }
     fn observe_leds_in(&mut self, cam: usize, window: &PixelWindow) -> Result<Vec<Vector2<f64>>> {
         lock_twin(&self.0).observe_leds_in(cam, window)
+    }
+    fn observe_coded_leds_in(
+        &mut self,
+        cam: usize,
+        window: Option<&PixelWindow>,
+        codes: &[BlinkCode],
+    ) -> Result<Vec<Vec<Vector2<f64>>>> {
+        lock_twin(&self.0).observe_coded_leds_in(cam, window, codes)
     }
     fn observe_cues(&mut self, cam: usize, max_cues: usize) -> Result<Vec<Vector2<f64>>> {
         lock_twin(&self.0).observe_cues(cam, max_cues)

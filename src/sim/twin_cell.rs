@@ -11,6 +11,7 @@ use super::twin::TwinWorld;
 use crate::engine::{Cell, CellSetup, PathMove, PixelWindow};
 use crate::error::Result;
 use crate::robot::{Joints, OpwArm};
+use crate::vision::BlinkCode;
 
 /// The tip counts as touching the part (leaving ink) within this distance of it (m).
 pub const INK_CONTACT_M: f64 = 0.0005;
@@ -56,6 +57,15 @@ impl Cell for TwinWorld {
 
     fn observe_leds_in(&mut self, cam: usize, window: &PixelWindow) -> Result<Vec<Vector2<f64>>> {
         TwinWorld::observe_leds_in(self, cam, window)
+    }
+
+    fn observe_coded_leds_in(
+        &mut self,
+        cam: usize,
+        window: Option<&PixelWindow>,
+        codes: &[BlinkCode],
+    ) -> Result<Vec<Vec<Vector2<f64>>>> {
+        TwinWorld::observe_coded_leds_in(self, cam, window, codes)
     }
 
     fn observe_cues(&mut self, cam: usize, max_cues: usize) -> Result<Vec<Vector2<f64>>> {
@@ -126,6 +136,14 @@ impl Cell for SharedTwinCell {
     }
     fn observe_leds_in(&mut self, cam: usize, window: &PixelWindow) -> Result<Vec<Vector2<f64>>> {
         Cell::observe_leds_in(&mut *lock_twin(&self.twin), cam, window)
+    }
+    fn observe_coded_leds_in(
+        &mut self,
+        cam: usize,
+        window: Option<&PixelWindow>,
+        codes: &[BlinkCode],
+    ) -> Result<Vec<Vec<Vector2<f64>>>> {
+        Cell::observe_coded_leds_in(&mut *lock_twin(&self.twin), cam, window, codes)
     }
     fn observe_cues(&mut self, cam: usize, max_cues: usize) -> Result<Vec<Vector2<f64>>> {
         Cell::observe_cues(&mut *lock_twin(&self.twin), cam, max_cues)

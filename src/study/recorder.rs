@@ -17,6 +17,7 @@ use crate::error::{Error, Result};
 use crate::robot::{Joints, OpwArm};
 use crate::sim::{lock_twin, Bystander, SharedTwin, TwinWorld};
 use crate::vision::draw_label;
+use crate::vision::BlinkCode;
 
 /// Most frames kept in an animation (evenly chosen), so that the GIF stays a few MB.
 pub const MAX_FRAMES: usize = 160;
@@ -172,6 +173,14 @@ impl Cell for Recorder {
     }
     fn observe_leds_in(&mut self, cam: usize, window: &PixelWindow) -> Result<Vec<Vector2<f64>>> {
         self.inner.observe_leds_in(cam, window)
+    }
+    fn observe_coded_leds_in(
+        &mut self,
+        cam: usize,
+        window: Option<&PixelWindow>,
+        codes: &[BlinkCode],
+    ) -> Result<Vec<Vec<Vector2<f64>>>> {
+        self.inner.observe_coded_leds_in(cam, window, codes)
     }
     fn observe_cues(&mut self, cam: usize, max_cues: usize) -> Result<Vec<Vector2<f64>>> {
         self.inner.observe_cues(cam, max_cues)

@@ -89,7 +89,8 @@ pub(super) struct Epoch {
 /// A camera's lens images (LED off, LED on), made alongside another camera's capture.
 pub(super) struct Lens {
     off: LinearImage,
-    on: LinearImage,
+    /// Each LED lit alone (design order).
+    on: Vec<LinearImage>,
     /// The window they are right in (None: everywhere).
     covers: Option<crate::engine::PixelWindow>,
 }

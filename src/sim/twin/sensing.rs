@@ -2,15 +2,16 @@
 //! sensor's detections (the LED hidden by the arm or tool is not seen); vibration and drift.
 
 use image::RgbImage;
-use nalgebra::Vector2;
+use nalgebra::{Vector2, Vector3};
 use rand::seq::SliceRandom;
 
-use super::super::analytic::{analytic_cues, analytic_led, analytic_noise};
+use super::super::analytic::{analytic_blinking_led, analytic_cues, analytic_led, analytic_noise};
 use super::super::occlusion::line_of_sight_blocked;
 use super::super::sensor::{compose_burst_in, BurstDraw};
 use super::{Epoch, Lens, SensorMode, TwinWorld};
-use crate::engine::{cues_in_burst, leds_in_burst, PixelWindow};
+use crate::engine::{coded_leds_in_burst, cues_in_burst, leds_in_burst, PixelWindow};
 use crate::error::{Error, Result};
+use crate::vision::BlinkCode;
 
 /// The analytic sensor's line of sight to the LED ends this far (m) short of the LED's surface,
 /// so that the LED's own mount does not count as hiding it.
@@ -260,6 +261,76 @@ impl TwinWorld {
                     .collect())
             }
             SensorMode::Analytic => self.observe_leds(cam),
+        }
+    }
+
+    /// Every candidate of each of the tool's LEDs camera `cam` sees (px), told apart by the
+    /// design's blink `codes` (see [`crate::engine::Cell::observe_coded_leds_in`]): rendered,
+    /// the coded detector's findings in the burst read out in `window` (None: whole frames);
+    /// analytic, each LED as [`TwinWorld::observe_leds`] makes the one LED (its own blink,
+    /// line of sight and mirror images), each told apart without error — the rendered twin
+    /// measures the detector's identification, the analytic one assumes it.
+    pub fn observe_coded_leds_in(
+        &mut self,
+        cam: usize,
+        window: Option<&PixelWindow>,
+        codes: &[BlinkCode],
+    ) -> Result<Vec<Vec<Vector2<f64>>>> {
+        let bayer = self.cell.scene.sensor.bayer;
+        match (self.mode, window) {
+            (SensorMode::Rendered, None) => {
+                coded_leds_in_burst(&self.capture_burst(cam)?, bayer, codes)
+            }
+            (SensorMode::Rendered, Some(window)) => {
+                let frames = self.capture_burst_in(cam, window)?;
+                // A Bayer sensor's frames start at the window's even corner.
+                let read = if bayer {
+                    window.with_even_corner()
+                } else {
+                    *window
+                };
+                let offset = read.offset_px();
+                Ok(coded_leds_in_burst(&frames, bayer, codes)?
+                    .into_iter()
+                    .map(|c| c.into_iter().map(|uv| uv + offset).collect())
+                    .collect())
+            }
+            (SensorMode::Analytic, _) => {
+                let model = self.camera(cam)?.true_model;
+                let draw = self.burst_draw(cam)?;
+                let blinks = self.cell.scene.led_blinks();
+                let leds: Vec<Vector3<f64>> = self.truth.leds_bf().copied().collect();
+                let drawables = self.cell.drawables(&self.truth, true)?;
+                let floor = self.cell.scene.analytic.mirror_min_peak_dn;
+                let mut out = vec![Vec::new(); codes.len()];
+                for (k, (led_bf, blink)) in leds.iter().zip(&blinks).enumerate().take(codes.len()) {
+                    let uv = analytic_blinking_led(
+                        &self.cell.scene,
+                        cam,
+                        &model,
+                        led_bf,
+                        blink,
+                        &draw,
+                        &mut self.rng,
+                    );
+                    let blocked = line_of_sight_blocked(
+                        &drawables,
+                        &model.c,
+                        led_bf,
+                        self.cell.scene.led.radius_m + LED_SIGHT_MARGIN_M,
+                    );
+                    out[k].extend(uv.filter(|_| !blocked));
+                    for m in self.cell.mirror_images_of(cam, &self.truth, k)? {
+                        if m.peak_dn >= floor {
+                            out[k].push(
+                                m.uv_px + analytic_noise(&self.cell.scene, &mut self.cue_order_rng),
+                            );
+                        }
+                    }
+                    out[k].shuffle(&mut self.cue_order_rng);
+                }
+                Ok(out)
+            }
         }
     }
 
