@@ -110,7 +110,7 @@ fn bench(c: &mut Criterion) {
             data: img.as_raw().iter().map(|&x| x as f32).collect(),
         }
     };
-    let (off, on) = (linear(false), linear(true));
+    let (off, on) = (linear(false), vec![linear(true)]);
     let fps = twin.cameras[0].fps;
     c.bench_function("compose_burst_10_frames_one_camera", |b| {
         b.iter(|| black_box(compose_burst(&off, &on, &twin.scene, fps, black_box(&draw))))

@@ -67,7 +67,7 @@ fi
 # cameras, three cameras with the near-tip LED, and six cues on the same 200 placements
 # (analytic), and
 # (full run) on ten rendered ones.
-compare_scenes="scenes/paper_cell.toml scenes/tip_led_cell.toml scenes/axis_leds_cell.toml scenes/three_camera_cell.toml scenes/three_camera_tip_led_cell.toml scenes/six_cue_cell.toml"
+compare_scenes="scenes/paper_cell.toml scenes/tip_led_cell.toml scenes/axis_leds_cell.toml scenes/three_camera_cell.toml scenes/three_camera_tip_led_cell.toml scenes/three_camera_axis_leds_cell.toml scenes/six_cue_cell.toml"
 log "study compare --scenes $compare_scenes --trials 200 --seed 1"
 # shellcheck disable=SC2086
 "$bin" study compare --scenes $compare_scenes --trials 200 --seed 1 --out "$out/compare_200" >/dev/null 2>&1

@@ -42,7 +42,7 @@ fn out_dir(name: &str) -> PathBuf {
 /// the default seed (analytic): p95 0.64 mm against the baseline's 1.27 mm, where the one-LED
 /// near-tip tool gives 1.43 mm on the same seed (over 40 placements, seeds 1 and 7: 0.87 and
 /// 0.94 mm against 1.03 and 1.05 mm; docs/findings.md, "Two LEDs along the nozzle"). Bounds:
-/// 1.55× the measured p95, and better than the one-LED tool.
+/// 1.5–1.55× the measured p95, and better than the one-LED tool.
 #[test]
 fn the_two_led_tool_samples_both_leds_and_teaches_every_target() {
     let axis = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/axis_leds_cell.toml");
@@ -96,6 +96,20 @@ fn the_two_led_tool_samples_both_leds_and_teaches_every_target() {
         two.summary.p95_error_mm
     );
     assert!(two.summary.p95_error_mm < one.summary.p95_error_mm);
+    // The same tool with three cameras, its LEDs on one clip and no prior on the rotation
+    // (scenes/three_camera_axis_leds_cell.toml): measured p95 0.34 mm on this seed.
+    let three =
+        run(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/three_camera_axis_leds_cell.toml"));
+    assert_eq!(
+        three.summary.targets_taught, 15,
+        "skipped: {:?}",
+        three.skipped
+    );
+    assert!(
+        three.summary.p95_error_mm <= 0.51,
+        "p95 {} mm",
+        three.summary.p95_error_mm
+    );
 }
 
 /// The local affine correction (`[teach] local_model = "local_affine"`) runs the whole

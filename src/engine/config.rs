@@ -3,6 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::local_model::TOOL_ROTATION_RIDGE_M2;
 use crate::error::{Error, Result};
 
 /// The ridge of [`LocalModel::LocalAffine`] (m): the gradient costs as much as a misfit at
@@ -115,6 +116,14 @@ pub struct TeachConfig {
     pub max_led_misses: usize,
     /// How the models are made precise near the target. Default `rigid_shift`.
     pub local_model: LocalModel,
+    /// A tool with several LEDs: the ridge on the tool's small rotation when the tip's shift
+    /// is taken from every LED's (m², `rigid_shift_at`): the local shifts' noise squared over
+    /// the arm's orientation error squared. Default [`TOOL_ROTATION_RIDGE_M2`] (the paper's
+    /// pair, LEDs placed to 0.5 mm). Smaller lets the LEDs' difference measure the rotation;
+    /// that pays only where the cameras see depth well and the LEDs' placement relative to
+    /// each other is known far better than the rotation times their spacing (0.2 mm for 79
+    /// mm): docs/findings.md, "Two LEDs along the nozzle".
+    pub tool_rotation_ridge_m2: f64,
     /// Cue observations (bursts per camera) averaged at each detection. Default 12. (Over 40
     /// analytic study trials the p95 tip error was 1.28 mm with 3, 1.15 with 12, 1.13 with
     /// 24 and 1.25 with 36: beyond a dozen bursts the cameras' drift during the longer
@@ -164,6 +173,7 @@ impl Default for TeachConfig {
             max_cue_residual_px: 3.0,
             max_led_misses: 3,
             local_model: LocalModel::RigidShift,
+            tool_rotation_ridge_m2: TOOL_ROTATION_RIDGE_M2,
             cue_observations: 12,
             dwell_observations: 4,
             level_fixture: true,
@@ -194,6 +204,7 @@ impl TeachConfig {
             ("process_speed_m_s", self.process_speed_m_s),
             ("min_side_difference_m", self.min_side_difference_m),
             ("max_cue_residual_px", self.max_cue_residual_px),
+            ("tool_rotation_ridge_m2", self.tool_rotation_ridge_m2),
         ];
         for (k, v) in positive {
             if !(v.is_finite() && v > 0.0) {

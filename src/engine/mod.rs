@@ -49,6 +49,7 @@ pub use led_choice::{
     choose_led, LedChoice, Surface, AMBIGUITY_RATIO, BELOW_SURFACE_MARGIN_M, GATE_RMS_FACTOR,
     MIN_GATE_PX, NOMINAL_GATE_PX,
 };
+pub use local_model::TOOL_ROTATION_RIDGE_M2;
 pub use path_moves::path_moves;
 pub use pixel_window::{PixelWindow, LED_WINDOW_MARGIN_PX, LED_WINDOW_MIN_SIDE_PX};
 pub use preplan::{PreplanReport, KEEP_OUT_MARGIN_M};

@@ -9,9 +9,7 @@ use super::aim::in_configuration;
 use super::cell::Cell;
 use super::config::{LocalModel, AFFINE_RIDGE_M};
 use super::fixture_estimate::estimate_fixture;
-use super::local_model::{
-    fit_local_affine, mean_shift, rigid_shift_at, NearSample, TOOL_ROTATION_RIDGE_M2,
-};
+use super::local_model::{fit_local_affine, mean_shift, rigid_shift_at, NearSample};
 use super::program::{ProgramCamera, SkippedTarget, TaughtProgram, TaughtTarget, PROGRAM_VERSION};
 use super::samples::{refit_camera, SampleStage};
 use super::target::Target;
@@ -91,7 +89,7 @@ impl Engine {
             })
             .collect();
         let tip = goal_bf.translation.vector;
-        self.local_shift_bf = rigid_shift_at(&shifts, &tip, TOOL_ROTATION_RIDGE_M2);
+        self.local_shift_bf = rigid_shift_at(&shifts, &tip, self.config.tool_rotation_ridge_m2);
         self.local_gradient = Matrix3::zeros();
         self.local_focus_bf = tip;
     }
