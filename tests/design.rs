@@ -283,5 +283,22 @@ fn a_two_led_scene_names_what_does_not_fit_its_design() {
         let e = teachless::sim::Scene::load(&p).unwrap_err().to_string();
         assert!(e.contains(want), "expected `{want}` in: {e}");
     }
+    // An LED frame the URDF does not have: the engine names the key.
+    std::fs::write(
+        &p,
+        absolute.replacen("frame = \"led_upper\"", "frame = \"led_top\"", 1),
+    )
+    .unwrap();
+    let scene = teachless::sim::Scene::load(&p).unwrap();
+    let mut twin =
+        teachless::sim::TwinWorld::new(scene.clone(), 1, teachless::sim::SensorMode::Analytic)
+            .unwrap();
+    let e = teachless::engine::Engine::new(&mut twin, scene.teach.clone())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("robot.leds[1].frame") && e.contains("led_top"),
+        "{e}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

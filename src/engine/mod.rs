@@ -144,7 +144,20 @@ impl Engine {
         let tip_from_leds = setup
             .leds
             .iter()
-            .map(|l| Ok(tip.inverse() * cell.arm().forward(&q, &l.frame)?))
+            .enumerate()
+            .map(|(k, l)| {
+                let led = cell
+                    .arm()
+                    .forward(&q, &l.frame)
+                    .map_err(|e| Error::InvalidArgument {
+                        name: format!("robot.leds[{k}].frame"),
+                        message: format!(
+                            "the tool's LED {:?} is not a frame of the URDF: {e}",
+                            l.frame
+                        ),
+                    })?;
+                Ok(tip.inverse() * led)
+            })
             .collect::<Result<Vec<_>>>()?;
         let models = setup
             .cameras
