@@ -77,18 +77,24 @@ pub const MAX_TOOL_LEDS: usize = 4;
 /// phases is not, since the blink is not synchronised with the cameras.
 pub const MIN_BLINK_PERIOD_DIFFERENCE_FRAMES: f64 = 2.0;
 
+/// A tool's LEDs as `[[robot.leds]]` lists them (`given`), or, when it lists none, one LED at
+/// the URDF's `led` frame with no code.
+pub fn tool_leds(given: &[ToolLed]) -> Vec<ToolLed> {
+    if given.is_empty() {
+        vec![ToolLed {
+            frame: "led".into(),
+            blink: None,
+        }]
+    } else {
+        given.to_vec()
+    }
+}
+
 impl DesignRobot {
     /// The tool's LEDs, the first the one the preplan aims and the repeat checks: the
     /// `[[robot.leds]]` given, or one LED at the URDF's `led` frame with no code.
     pub fn tool_leds(&self) -> Vec<ToolLed> {
-        if self.leds.is_empty() {
-            vec![ToolLed {
-                frame: "led".into(),
-                blink: None,
-            }]
-        } else {
-            self.leds.clone()
-        }
+        tool_leds(&self.leds)
     }
 
     /// Refuses LEDs that cannot be told apart: more than [`MAX_TOOL_LEDS`], a frame named

@@ -56,14 +56,14 @@ fn the_two_led_tool_samples_both_leds_and_teaches_every_target() {
         preplan.rms_px
     );
     let count = |led: usize| engine.samples().iter().filter(|s| s.led == led).count();
-    assert!(count(0) > 40, "{} samples of LED 0", count(0));
+    assert!(count(0) >= 50, "{} samples of LED 0", count(0));
     assert_eq!(count(0), count(1), "one sample of each LED per pose");
     // Each pair of samples is one pose: the reported LEDs are the URDF's 78 mm apart.
     let (a, b) = (&engine.samples()[0], &engine.samples()[1]);
     assert_eq!((a.led, b.led), (0, 1));
     let d = (a.led_bf_m - b.led_bf_m).norm();
     assert!((d - 0.0788).abs() < 1e-3, "{d} m between the LEDs");
-    // Both were seen by both cameras at most poses.
+    // Both are seen by both cameras at nearly every pose.
     let seen = |led: usize| {
         engine
             .samples()
@@ -71,8 +71,15 @@ fn the_two_led_tool_samples_both_leds_and_teaches_every_target() {
             .filter(|s| s.led == led && s.uv_px.iter().all(Option::is_some))
             .count()
     };
+    eprintln!(
+        "two LEDs: {} poses, LED 0 seen by both cameras at {}, LED 1 at {}",
+        count(0),
+        seen(0),
+        seen(1)
+    );
+    // Measured: 55 poses, LED 0 seen by both cameras at 50, LED 1 at all 55.
     assert!(
-        seen(1) * 10 >= count(1) * 8,
+        seen(1) * 10 >= count(1) * 9,
         "LED 1 seen at {} of {}",
         seen(1),
         count(1)

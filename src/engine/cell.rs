@@ -270,13 +270,18 @@ impl CellSetup {
         &self.leds[0].frame
     }
 
-    /// The tool's LEDs' blink codes, in the LEDs' order; empty when the tool has one LED
-    /// without a code (then any blinking light may be it).
+    /// The tool's LEDs' blink codes, one per LED in their order; empty for a one-LED tool
+    /// (then any blinking light may be it) and when an LED has none (the design refuses a
+    /// second LED without one), so that a code's index is always its LED's.
     pub fn led_codes(&self) -> Vec<BlinkCode> {
         if self.leds.len() < 2 {
             return Vec::new();
         }
-        self.leds.iter().filter_map(|l| l.blink).collect()
+        self.leds
+            .iter()
+            .map(|l| l.blink)
+            .collect::<Option<Vec<_>>>()
+            .unwrap_or_default()
     }
 }
 

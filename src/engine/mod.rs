@@ -343,12 +343,14 @@ impl Engine {
     }
 
     /// Where the controller reports each of the tool's LEDs now (BF, m), in the setup's
-    /// order.
+    /// order: one read of the joints, each LED by the controller's kinematics (as
+    /// [`Cell::reported_pose`] does for one frame).
     pub(super) fn reported_leds(&self, cell: &mut dyn Cell) -> Result<Vec<Vector3<f64>>> {
+        let q = cell.joints()?;
         self.setup
             .leds
             .iter()
-            .map(|l| Ok(cell.reported_pose(&l.frame)?.translation.vector))
+            .map(|l| Ok(cell.arm().forward(&q, &l.frame)?.translation.vector))
             .collect()
     }
 

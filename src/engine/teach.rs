@@ -211,8 +211,7 @@ impl Engine {
     /// from every LED's shift at once ([`Engine::update_tool_shift`]), with either local
     /// model.
     pub(super) fn refine_locally(&mut self, goal_bf: &Isometry3<f64>) {
-        let focus = self.led_from_tip(goal_bf);
-        let focus_bf = &focus;
+        let focus_bf = &self.led_from_tip(goal_bf);
         match self.config.local_model {
             LocalModel::None => {}
             LocalModel::RigidShift | LocalModel::LocalAffine if self.setup.leds.len() > 1 => {

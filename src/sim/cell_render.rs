@@ -77,12 +77,12 @@ impl CellTruth {
 
 /// The view with every LED lit at once, from the LED-off view and each LED's own LED-on view
 /// ([`CellRenderer::lens_images`]): the off view plus every LED's light.
-fn all_lit(off: LinearImage, on: &[LinearImage]) -> LinearImage {
-    if let [one] = on {
-        return one.clone();
+fn all_lit(off: LinearImage, mut on: Vec<LinearImage>) -> LinearImage {
+    if on.len() == 1 {
+        return on.remove(0);
     }
     let mut out = off.clone();
-    for o in on {
+    for o in &on {
         for ((x, a), b) in out.data.iter_mut().zip(&off.data).zip(&o.data) {
             *x += b - a;
         }
@@ -398,19 +398,12 @@ impl CellRenderer {
         }
         // The robot at its true joints; the URDF's nominal LED markers are replaced by the LEDs.
         let frames = self.robot.chain.joint_frames(&truth.joints_true);
-        let led_frames: Vec<String> = s
-            .design()
-            .robot
-            .tool_leds()
-            .into_iter()
-            .map(|l| l.frame)
-            .collect();
         for link in self
             .robot
             .chain
             .links
             .iter()
-            .filter(|l| !led_frames.contains(&l.name))
+            .filter(|l| !s.is_led_frame(&l.name))
         {
             let bf_from_link = frames[link.after_joints] * link.fixed_from;
             for v in &link.visuals {
@@ -504,7 +497,7 @@ impl CellRenderer {
     /// levels.
     pub fn render_clean(&self, cam: usize, truth: &CellTruth, led_on: bool) -> Result<RgbImage> {
         let (off, on) = self.lens_images(cam, truth, None)?;
-        Ok(if led_on { all_lit(off, &on) } else { off }.to_rgb8())
+        Ok(if led_on { all_lit(off, on) } else { off }.to_rgb8())
     }
 
     /// [`CellRenderer::render_clean`] made only in `window` (px), which it returns (the
@@ -517,7 +510,7 @@ impl CellRenderer {
         window: &PixelWindow,
     ) -> Result<RgbImage> {
         let (off, on) = self.lens_images(cam, truth, Some(window))?;
-        let whole = if led_on { all_lit(off, &on) } else { off }.to_rgb8();
+        let whole = if led_on { all_lit(off, on) } else { off }.to_rgb8();
         Ok(
             image::imageops::crop_imm(&whole, window.u0, window.v0, window.width, window.height)
                 .to_image(),

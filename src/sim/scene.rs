@@ -639,14 +639,22 @@ impl Scene {
         };
         std::iter::once(first)
             .chain(
-                self.design()
-                    .robot
-                    .tool_leds()
+                self.robot
+                    .leds
                     .iter()
                     .skip(1)
                     .map(|l| l.blink.unwrap_or(first)),
             )
             .collect()
+    }
+
+    /// Whether `frame` is one of the tool's LED frames (the design's, or the URDF's `led`).
+    pub fn is_led_frame(&self, frame: &str) -> bool {
+        if self.robot.leds.is_empty() {
+            frame == "led"
+        } else {
+            self.robot.leds.iter().any(|l| l.frame == frame)
+        }
     }
 
     /// The robot's error model (read from the file the scene names).

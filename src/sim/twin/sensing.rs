@@ -2,10 +2,10 @@
 //! sensor's detections (the LED hidden by the arm or tool is not seen); vibration and drift.
 
 use image::RgbImage;
-use nalgebra::{Vector2, Vector3};
+use nalgebra::Vector2;
 use rand::seq::SliceRandom;
 
-use super::super::analytic::{analytic_blinking_led, analytic_cues, analytic_led, analytic_noise};
+use super::super::analytic::{analytic_blinking_led, analytic_cues, analytic_noise};
 use super::super::occlusion::line_of_sight_blocked;
 use super::super::sensor::{compose_burst_in, BurstDraw};
 use super::{Epoch, Lens, SensorMode, TwinWorld};
@@ -192,9 +192,10 @@ impl TwinWorld {
 
     /// Every LED candidate camera `cam` sees (px): the LED unless it is hidden or off the
     /// image, and its mirror images bright enough for the detector (rendered: the detector's
-    /// own findings, most confident first; analytic: the LED from [`analytic_led`], each mirror
-    /// image whose peak reaches `analytic.mirror_min_peak_dn` at its true place plus the LED's
-    /// noise, in no particular order).
+    /// own findings, most confident first; analytic: the LED from
+    /// [`crate::sim::analytic_led`], each mirror image whose peak reaches
+    /// `analytic.mirror_min_peak_dn` at its true place plus the LED's noise, in no particular
+    /// order).
     pub fn observe_leds(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
         match self.mode {
             SensorMode::Rendered => {
@@ -204,36 +205,55 @@ impl TwinWorld {
             SensorMode::Analytic => {
                 let model = self.camera(cam)?.true_model;
                 let draw = self.burst_draw(cam)?;
-                let uv = analytic_led(
-                    &self.cell.scene,
-                    cam,
-                    &model,
-                    &self.truth.led_bf,
-                    &draw,
-                    &mut self.rng,
-                );
-                // Hidden by the arm or the tool: as the rendered frames would show it.
-                let blocked = line_of_sight_blocked(
-                    &self.cell.drawables(&self.truth, true)?,
-                    &model.c,
-                    &self.truth.led_bf,
-                    self.cell.scene.led.radius_m + LED_SIGHT_MARGIN_M,
-                );
-                let mut out: Vec<Vector2<f64>> = uv.filter(|_| !blocked).into_iter().collect();
-                let floor = self.cell.scene.analytic.mirror_min_peak_dn;
-                for m in self.cell.led_mirror_images(cam, &self.truth)? {
-                    if m.peak_dn >= floor {
-                        // Its own stream: the LED's and cues' draws stay those of a scene
-                        // without mirror images.
-                        out.push(
-                            m.uv_px + analytic_noise(&self.cell.scene, &mut self.cue_order_rng),
-                        );
-                    }
-                }
-                out.shuffle(&mut self.cue_order_rng);
-                Ok(out)
+                let drawables = self.cell.drawables(&self.truth, true)?;
+                let blink = self.cell.scene.led_blinks()[0];
+                self.analytic_candidates(cam, 0, &blink, &model, &draw, &drawables)
             }
         }
+    }
+
+    /// The analytic sensor's candidates of the tool's LED `led` (design order) blinking with
+    /// `blink` in camera `cam` of TRUE `model`: the LED from [`analytic_blinking_led`] unless
+    /// `drawables` hide it, and each of its mirror images whose peak reaches
+    /// `analytic.mirror_min_peak_dn` at its true place plus the LED's noise, in no
+    /// particular order.
+    fn analytic_candidates(
+        &mut self,
+        cam: usize,
+        led: usize,
+        blink: &BlinkCode,
+        model: &crate::camera::Cahvor,
+        draw: &super::super::sensor::BurstDraw,
+        drawables: &[super::super::view::Drawable],
+    ) -> Result<Vec<Vector2<f64>>> {
+        let led_bf = *self.truth.leds_bf().nth(led).expect("an LED of the scene");
+        let uv = analytic_blinking_led(
+            &self.cell.scene,
+            cam,
+            model,
+            &led_bf,
+            blink,
+            draw,
+            &mut self.rng,
+        );
+        // Hidden by the arm or the tool: as the rendered frames would show it.
+        let blocked = line_of_sight_blocked(
+            drawables,
+            &model.c,
+            &led_bf,
+            self.cell.scene.led.radius_m + LED_SIGHT_MARGIN_M,
+        );
+        let mut out: Vec<Vector2<f64>> = uv.filter(|_| !blocked).into_iter().collect();
+        let floor = self.cell.scene.analytic.mirror_min_peak_dn;
+        for m in self.cell.mirror_images_of(cam, &self.truth, led)? {
+            if m.peak_dn >= floor {
+                // Its own stream: the LED's and cues' draws stay those of a scene without
+                // mirror images.
+                out.push(m.uv_px + analytic_noise(&self.cell.scene, &mut self.cue_order_rng));
+            }
+        }
+        out.shuffle(&mut self.cue_order_rng);
+        Ok(out)
     }
 
     /// As [`TwinWorld::observe_leds`], the rendered frames read out in `window` only (px, the
@@ -298,38 +318,13 @@ impl TwinWorld {
             (SensorMode::Analytic, _) => {
                 let model = self.camera(cam)?.true_model;
                 let draw = self.burst_draw(cam)?;
-                let blinks = self.cell.scene.led_blinks();
-                let leds: Vec<Vector3<f64>> = self.truth.leds_bf().copied().collect();
                 let drawables = self.cell.drawables(&self.truth, true)?;
-                let floor = self.cell.scene.analytic.mirror_min_peak_dn;
-                let mut out = vec![Vec::new(); codes.len()];
-                for (k, (led_bf, blink)) in leds.iter().zip(&blinks).enumerate().take(codes.len()) {
-                    let uv = analytic_blinking_led(
-                        &self.cell.scene,
-                        cam,
-                        &model,
-                        led_bf,
-                        blink,
-                        &draw,
-                        &mut self.rng,
-                    );
-                    let blocked = line_of_sight_blocked(
-                        &drawables,
-                        &model.c,
-                        led_bf,
-                        self.cell.scene.led.radius_m + LED_SIGHT_MARGIN_M,
-                    );
-                    out[k].extend(uv.filter(|_| !blocked));
-                    for m in self.cell.mirror_images_of(cam, &self.truth, k)? {
-                        if m.peak_dn >= floor {
-                            out[k].push(
-                                m.uv_px + analytic_noise(&self.cell.scene, &mut self.cue_order_rng),
-                            );
-                        }
-                    }
-                    out[k].shuffle(&mut self.cue_order_rng);
-                }
-                Ok(out)
+                let blinks = self.cell.scene.led_blinks();
+                (0..codes.len().min(blinks.len()))
+                    .map(|k| {
+                        self.analytic_candidates(cam, k, &blinks[k], &model, &draw, &drawables)
+                    })
+                    .collect()
             }
         }
     }
