@@ -7,7 +7,9 @@
 //! Parameterisation (15 or 16 numbers): `C` (3), `A` on the unit sphere (2, see
 //! `unit_vector.rs`), `H` (3), `V` (3), `O` on the unit sphere (2), and `R` (`r1, r2`, plus `r0`
 //! when it is not held). CAHV has exactly the 11 degrees of freedom of a projection matrix, so
-//! there is no gauge freedom left. `r0` is held at its start value by default: it rescales
+//! there is no gauge freedom left. The skew-free fit ([`FitOptions::no_skew`]) replaces `A H V`
+//! by a rotation and `hs, hc, vs, vc` (7 numbers, see `skew.rs`): 14 or 15 in all, and the
+//! image axes stay orthogonal (`θ = −π/2`) exactly. `r0` is held at its start value by default: it rescales
 //! the off-axis part of every ray, which for `O = A` is exactly a change of `Hs` and `Vs`
 //! (and nearly so otherwise), so fitting it with `H` and `V` leaves a (near-)null direction.
 //!
@@ -24,6 +26,7 @@ use nalgebra::{storage::Owned, DMatrix, DVector, Dyn, SMatrix, Vector2, Vector3}
 use super::cahvor::Cahvor;
 use super::dlt::dlt;
 use super::observation::Observation;
+use super::skew::SkewFreeChart;
 use super::unit_vector::UnitVectorChart;
 use crate::error::{Error, Result};
 
@@ -40,6 +43,10 @@ pub struct FitOptions {
     pub patience: usize,
     /// A fit whose final RMS exceeds this (px) is reported as diverged. Default 10 px.
     pub max_rms_px: f64,
+    /// Hold the image axes orthogonal (internal angle `θ = −π/2`, no skew), so that readers
+    /// without a skew term (mrcal, OpenCV, ROS) read the model exactly. Default `false`: the
+    /// paper's full 18-parameter model.
+    pub no_skew: bool,
 }
 
 impl Default for FitOptions {
@@ -50,6 +57,7 @@ impl Default for FitOptions {
             tolerance: 1e-10,
             patience: 100,
             max_rms_px: 10.0,
+            no_skew: false,
         }
     }
 }
@@ -143,7 +151,7 @@ pub fn fit_cahvor(
             z: p.z,
         });
     }
-    let problem = CahvorProblem::new(obs, start, options);
+    let problem = CahvorProblem::new(obs, start, options)?;
     let n = problem.layout.len();
     let lm = LevenbergMarquardt::new()
         .with_ftol(options.tolerance)
@@ -237,11 +245,7 @@ fn check_observations(obs: &[Observation], options: &FitOptions) -> Result<()> {
             message: format!("{} must be a positive number of pixels", options.max_rms_px),
         });
     }
-    let free = Layout {
-        distortion: options.distortion,
-        hold_r0: options.hold_r0,
-    }
-    .len();
+    let free = Layout::of(options).len();
     let needed = free / 2 + 1;
     let used = obs.iter().filter(|o| o.weight > 0.0).count();
     if used < needed {
@@ -282,21 +286,47 @@ pub fn point_spread_ratio(points: &[Vector3<f64>]) -> f64 {
     }
 }
 
-/// Which parameters are free, and where they sit in the minimiser's vector.
+/// Which parameters are free, and where they sit in the minimiser's vector: `C` at 0..3,
+/// then `A` (chart, 2) `H` (3) `V` (3) — or, skew-free, the rotation (3) and `hs hc vs vc`
+/// (4) — then `O` (chart, 2) and `R` (2 or 3).
 #[derive(Debug, Clone, Copy)]
 struct Layout {
     distortion: bool,
     hold_r0: bool,
+    no_skew: bool,
 }
 
 impl Layout {
+    fn of(options: &FitOptions) -> Self {
+        Layout {
+            distortion: options.distortion,
+            hold_r0: options.hold_r0,
+            no_skew: options.no_skew,
+        }
+    }
+
+    /// Number of parameters of the linear part `C A H V`.
+    fn linear(&self) -> usize {
+        if self.no_skew {
+            10
+        } else {
+            11
+        }
+    }
+
+    /// Where `O`'s chart starts (the `R` terms follow it, 2 later).
+    fn o_at(&self) -> usize {
+        self.linear()
+    }
+
     /// Number of free parameters.
     fn len(&self) -> usize {
-        match (self.distortion, self.hold_r0) {
-            (false, _) => 11,
-            (true, true) => 15,
-            (true, false) => 16,
-        }
+        self.linear()
+            + match (self.distortion, self.hold_r0) {
+                (false, _) => 0,
+                (true, true) => 4,
+                (true, false) => 5,
+            }
     }
 }
 
@@ -304,12 +334,23 @@ impl Layout {
 /// that the minimiser rejects the step and shrinks its trust region.
 const BEHIND_PENALTY_PX: f64 = 1e6;
 
+/// `∂(A H V)/∂x` in the weighted Jacobian: `A`'s chart (3×2; `H` and `V` are parameters
+/// themselves), or the skew-free chart of all three (9×7). One is made per Jacobian, on the
+/// stack, so the variants' sizes do not matter.
+#[allow(clippy::large_enum_variant)]
+enum AhvJacobian {
+    Free(nalgebra::Matrix3x2<f64>),
+    SkewFree(SMatrix<f64, 9, 7>),
+}
+
 struct CahvorProblem<'a> {
     obs: &'a [Observation],
     sqrt_w: Vec<f64>,
     base: Cahvor,
     chart_a: UnitVectorChart,
     chart_o: UnitVectorChart,
+    /// The skew-free fit's chart of `A H V` (`None`: `A H V` free).
+    skew_free: Option<SkewFreeChart>,
     layout: Layout,
     x: DVector<f64>,
     model: Cahvor,
@@ -317,51 +358,90 @@ struct CahvorProblem<'a> {
 }
 
 impl<'a> CahvorProblem<'a> {
-    fn new(obs: &'a [Observation], base: Cahvor, options: &FitOptions) -> Self {
-        let layout = Layout {
-            distortion: options.distortion,
-            hold_r0: options.hold_r0,
-        };
+    /// The problem started at `base`; the skew-free fit starts at the skew-free model nearest
+    /// `base` (its image axes orthogonalised).
+    fn new(obs: &'a [Observation], base: Cahvor, options: &FitOptions) -> Result<Self> {
+        let layout = Layout::of(options);
         let mut x = DVector::zeros(layout.len());
         x.fixed_rows_mut::<3>(0).copy_from(&base.c);
-        x.fixed_rows_mut::<3>(5).copy_from(&base.h);
-        x.fixed_rows_mut::<3>(8).copy_from(&base.v);
+        let skew_free = if layout.no_skew {
+            let (chart, x7) = SkewFreeChart::around(&base)?;
+            x.fixed_rows_mut::<7>(3).copy_from(&x7);
+            Some(chart)
+        } else {
+            x.fixed_rows_mut::<3>(5).copy_from(&base.h);
+            x.fixed_rows_mut::<3>(8).copy_from(&base.v);
+            None
+        };
+        let o = layout.o_at();
         if layout.distortion {
             if layout.hold_r0 {
-                x[13] = base.r[1];
-                x[14] = base.r[2];
+                x[o + 2] = base.r[1];
+                x[o + 3] = base.r[2];
             } else {
-                x.fixed_rows_mut::<3>(13).copy_from(&base.r);
+                x.fixed_rows_mut::<3>(o + 2).copy_from(&base.r);
             }
         }
-        CahvorProblem {
+        let mut problem = CahvorProblem {
             obs,
             sqrt_w: obs.iter().map(|o| o.weight.sqrt()).collect(),
             chart_a: UnitVectorChart::new(&base.a),
             chart_o: UnitVectorChart::new(&base.o),
+            skew_free,
             base,
             layout,
-            x,
             model: base,
+            x: x.clone(),
             iterations: Cell::new(0),
-        }
+        };
+        problem.model = problem.unpack(&x);
+        Ok(problem)
     }
 
     fn unpack(&self, x: &DVector<f64>) -> Cahvor {
         let mut m = self.base;
         m.c = x.fixed_rows::<3>(0).into_owned();
-        m.a = self.chart_a.point(&x.fixed_rows::<2>(3).into_owned());
-        m.h = x.fixed_rows::<3>(5).into_owned();
-        m.v = x.fixed_rows::<3>(8).into_owned();
+        match &self.skew_free {
+            Some(chart) => (m.a, m.h, m.v) = chart.ahv(&x.fixed_rows::<7>(3).into_owned()),
+            None => {
+                m.a = self.chart_a.point(&x.fixed_rows::<2>(3).into_owned());
+                m.h = x.fixed_rows::<3>(5).into_owned();
+                m.v = x.fixed_rows::<3>(8).into_owned();
+            }
+        }
         if self.layout.distortion {
-            m.o = self.chart_o.point(&x.fixed_rows::<2>(11).into_owned());
+            let o = self.layout.o_at();
+            m.o = self.chart_o.point(&x.fixed_rows::<2>(o).into_owned());
             if self.layout.hold_r0 {
-                m.r = Vector3::new(self.base.r[0], x[13], x[14]);
+                m.r = Vector3::new(self.base.r[0], x[o + 2], x[o + 3]);
             } else {
-                m.r = x.fixed_rows::<3>(13).into_owned();
+                m.r = x.fixed_rows::<3>(o + 2).into_owned();
             }
         }
         m
+    }
+
+    /// `∂(A H V)/∂x` at the current parameters: 9 × 8 (`A` chart, `H`, `V`) or, skew-free,
+    /// 9 × 7; the columns are those of x from 3 on.
+    fn ahv_jacobian(&self) -> DMatrix<f64> {
+        match &self.skew_free {
+            Some(chart) => {
+                let j = chart.jacobian(&self.x.fixed_rows::<7>(3).into_owned());
+                DMatrix::from_fn(9, 7, |r, c| j[(r, c)])
+            }
+            None => {
+                let mut g = DMatrix::zeros(9, 8);
+                g.view_mut((0, 0), (3, 2)).copy_from(
+                    &self
+                        .chart_a
+                        .jacobian(&self.x.fixed_rows::<2>(3).into_owned()),
+                );
+                for k in 0..6 {
+                    g[(3 + k, 2 + k)] = 1.0;
+                }
+                g
+            }
+        }
     }
 
     /// `∂(C A H V O R)/∂x`, 18 × n, at the current parameters.
@@ -370,26 +450,22 @@ impl<'a> CahvorProblem<'a> {
         let mut g = DMatrix::zeros(18, n);
         for k in 0..3 {
             g[(k, k)] = 1.0;
-            g[(6 + k, 5 + k)] = 1.0;
-            g[(9 + k, 8 + k)] = 1.0;
         }
-        g.view_mut((3, 3), (3, 2)).copy_from(
-            &self
-                .chart_a
-                .jacobian(&self.x.fixed_rows::<2>(3).into_owned()),
-        );
+        let ahv = self.ahv_jacobian();
+        g.view_mut((3, 3), (9, ahv.ncols())).copy_from(&ahv);
         if self.layout.distortion {
-            g.view_mut((12, 11), (3, 2)).copy_from(
+            let o = self.layout.o_at();
+            g.view_mut((12, o), (3, 2)).copy_from(
                 &self
                     .chart_o
-                    .jacobian(&self.x.fixed_rows::<2>(11).into_owned()),
+                    .jacobian(&self.x.fixed_rows::<2>(o).into_owned()),
             );
             if self.layout.hold_r0 {
-                g[(16, 13)] = 1.0;
-                g[(17, 14)] = 1.0;
+                g[(16, o + 2)] = 1.0;
+                g[(17, o + 3)] = 1.0;
             } else {
                 for k in 0..3 {
-                    g[(15 + k, 13 + k)] = 1.0;
+                    g[(15 + k, o + 2 + k)] = 1.0;
                 }
             }
         }
@@ -399,16 +475,24 @@ impl<'a> CahvorProblem<'a> {
     /// The weighted Jacobian of the residuals (2N × n) at the current parameters.
     ///
     /// Assembled block by block with stack matrices: the parameterisation's Jacobian is
-    /// identity except for the two unit-vector charts (3×2 each), so the product
-    /// `∂(u,v)/∂(C A H V O R) · ∂(C A H V O R)/∂x` needs no general matrix product.
+    /// identity except for the unit-vector charts (3×2 each) and, skew-free, the 9×7 chart of
+    /// `A H V`, so the product `∂(u,v)/∂(C A H V O R) · ∂(C A H V O R)/∂x` needs no general
+    /// 18 × n matrix product.
     fn weighted_jacobian(&self) -> DMatrix<f64> {
         let n = self.layout.len();
-        let ga = self
-            .chart_a
-            .jacobian(&self.x.fixed_rows::<2>(3).into_owned());
+        let g_ahv = match &self.skew_free {
+            Some(chart) => {
+                AhvJacobian::SkewFree(chart.jacobian(&self.x.fixed_rows::<7>(3).into_owned()))
+            }
+            None => AhvJacobian::Free(
+                self.chart_a
+                    .jacobian(&self.x.fixed_rows::<2>(3).into_owned()),
+            ),
+        };
+        let o_at = self.layout.o_at();
         let go = self.layout.distortion.then(|| {
             self.chart_o
-                .jacobian(&self.x.fixed_rows::<2>(11).into_owned())
+                .jacobian(&self.x.fixed_rows::<2>(o_at).into_owned())
         });
         let mut j = DMatrix::zeros(2 * self.obs.len(), n);
         for (k, o) in self.obs.iter().enumerate() {
@@ -419,18 +503,25 @@ impl<'a> CahvorProblem<'a> {
             let r = 2 * k;
             j.fixed_view_mut::<2, 3>(r, 0)
                 .copy_from(&d.fixed_view::<2, 3>(0, 0));
-            j.fixed_view_mut::<2, 2>(r, 3)
-                .copy_from(&(d.fixed_view::<2, 3>(0, 3) * ga));
-            j.fixed_view_mut::<2, 6>(r, 5)
-                .copy_from(&d.fixed_view::<2, 6>(0, 6));
+            match &g_ahv {
+                AhvJacobian::SkewFree(g) => j
+                    .fixed_view_mut::<2, 7>(r, 3)
+                    .copy_from(&(d.fixed_view::<2, 9>(0, 3) * g)),
+                AhvJacobian::Free(ga) => {
+                    j.fixed_view_mut::<2, 2>(r, 3)
+                        .copy_from(&(d.fixed_view::<2, 3>(0, 3) * ga));
+                    j.fixed_view_mut::<2, 6>(r, 5)
+                        .copy_from(&d.fixed_view::<2, 6>(0, 6));
+                }
+            }
             if let Some(go) = &go {
-                j.fixed_view_mut::<2, 2>(r, 11)
+                j.fixed_view_mut::<2, 2>(r, o_at)
                     .copy_from(&(d.fixed_view::<2, 3>(0, 12) * go));
                 if self.layout.hold_r0 {
-                    j.fixed_view_mut::<2, 2>(r, 13)
+                    j.fixed_view_mut::<2, 2>(r, o_at + 2)
                         .copy_from(&d.fixed_view::<2, 2>(0, 16));
                 } else {
-                    j.fixed_view_mut::<2, 3>(r, 13)
+                    j.fixed_view_mut::<2, 3>(r, o_at + 2)
                         .copy_from(&d.fixed_view::<2, 3>(0, 15));
                 }
             }

@@ -11,9 +11,13 @@ mod dlt;
 mod extrinsic;
 mod fit;
 mod internal;
+mod mrcal_file;
 mod observation;
+mod opencv_file;
+mod opencv_model;
 mod pinhole;
 mod ray;
+mod skew;
 mod triangulate;
 mod unit_vector;
 
@@ -27,7 +31,17 @@ pub use fit::{
     fit_cahvor, fit_cahvor_from_dlt, point_spread_ratio, FitOptions, FitReport, FitStatus,
 };
 pub use internal::Internal;
+pub use mrcal_file::{cameramodel_text, parse_cameramodel, read_cameramodel, CameraModelRead};
 pub use observation::Observation;
+pub use opencv_file::{
+    opencv_yaml, parse_opencv_yaml, read_opencv_yaml, ros_camera_info_yaml, OpenCvFileNotes,
+};
+pub use opencv_model::{
+    cahvor_from_opencv, opencv_from_cahvor, Conversion, DistortionModel, OpenCvCamera, EXACT_PX,
+};
 pub use pinhole::{Intrinsics, Pinhole};
 pub use ray::Ray;
+pub use skew::{
+    image_grid, measured_image, skew_dropped, skew_rad, skew_reader_error_px, SkewReport,
+};
 pub use triangulate::{triangulate, Triangulation};

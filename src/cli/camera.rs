@@ -12,8 +12,10 @@ use clap::Subcommand;
 use nalgebra::{Vector2, Vector3};
 
 use crate::camera::{
-    fit_cahvor, fit_cahvor_from_dlt, point_spread_ratio, triangulate, CameraModelFile, FitOptions,
-    FitStatus, Observation,
+    cahvor_from_opencv, cameramodel_text, fit_cahvor, fit_cahvor_from_dlt, opencv_from_cahvor,
+    opencv_yaml, point_spread_ratio, read_cameramodel, read_opencv_yaml, ros_camera_info_yaml,
+    skew_rad, skew_reader_error_px, triangulate, CameraModelFile, CameraModelRead, Conversion,
+    DistortionModel, FitOptions, FitStatus, Observation, SkewReport,
 };
 use crate::table::read_table;
 
@@ -53,6 +55,39 @@ pub enum CameraCommand {
         /// Report the fit as diverged above this RMS (px).
         #[arg(long, default_value_t = FitOptions::default().max_rms_px)]
         max_rms_px: f64,
+        /// Hold the image axes orthogonal (no skew, θ = −π/2), so that mrcal, OpenCV and ROS
+        /// read the model exactly; the default fits the paper's full 18-parameter model.
+        #[arg(long)]
+        no_skew: bool,
+    },
+    /// Convert a model: `--model M.cahvor --to cameramodel|opencv|ros`, or `--from
+    /// opencv|cameramodel --model F` into a .cahvor. Prints the conversion's residual over the
+    /// image (`residual_rms_px=… residual_max_px=…`, 0 where it is exact).
+    Convert {
+        /// The model to convert: a .cahvor with `--to`, an OpenCV YAML or mrcal .cameramodel
+        /// with `--from`.
+        #[arg(long)]
+        model: PathBuf,
+        /// Write this format from a .cahvor.
+        #[arg(
+            long,
+            value_enum,
+            conflicts_with = "from",
+            required_unless_present = "from"
+        )]
+        to: Option<ModelFormat>,
+        /// Read this format into a .cahvor.
+        #[arg(long, value_enum)]
+        from: Option<ForeignFormat>,
+        /// Output file, written atomically.
+        #[arg(long)]
+        out: PathBuf,
+        /// Image width and height (px), for a .cahvor without `Dimensions`.
+        #[arg(long, num_args = 2, value_names = ["W", "H"])]
+        dimensions: Option<Vec<u32>>,
+        /// OpenCV's distortion model for `--to opencv|ros`.
+        #[arg(long, value_enum, default_value = "plumb_bob")]
+        distortion: DistortionModel,
     },
     /// Triangulate CSV rows `u1,v1,u2,v2,...` (px, one pair per `--model`, in order); prints
     /// `x,y,z` (m).
@@ -64,6 +99,26 @@ pub enum CameraCommand {
         #[arg(long)]
         points: PathBuf,
     },
+}
+
+/// What `camera convert --to` writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ModelFormat {
+    /// mrcal's `.cameramodel` (LENSMODEL_CAHVOR and the pose).
+    Cameramodel,
+    /// OpenCV FileStorage YAML (camera matrix, distortion, `rvec`/`tvec`, image size).
+    Opencv,
+    /// ROS `camera_info` YAML (the pose in a comment).
+    Ros,
+}
+
+/// What `camera convert --from` reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ForeignFormat {
+    /// OpenCV FileStorage YAML (or ROS `camera_info` YAML, with no pose).
+    Opencv,
+    /// mrcal's `.cameramodel` (CAHVOR, pinhole or OpenCV 4/5/8 lens models).
+    Cameramodel,
 }
 
 /// Runs a `camera` subcommand.
@@ -94,6 +149,7 @@ pub fn run(cmd: CameraCommand) -> anyhow::Result<()> {
             dimensions,
             fit_r0,
             max_rms_px,
+            no_skew,
         } => {
             let rows = read_table(&points, 5, 6, &["x", "y", "z", "u", "v", "w"])?;
             let obs: Vec<Observation> = rows
@@ -107,6 +163,7 @@ pub fn run(cmd: CameraCommand) -> anyhow::Result<()> {
             let options = FitOptions {
                 hold_r0: !fit_r0,
                 max_rms_px,
+                no_skew,
                 ..FitOptions::default()
             };
             let (report, dims_in) = match &initial {
@@ -153,29 +210,64 @@ pub fn run(cmd: CameraCommand) -> anyhow::Result<()> {
                     "--dimensions {w} {h}: an image is at least one pixel wide and high"
                 );
             }
+            let skew = SkewReport::of(&report.model, dims)?;
             let mut file = CameraModelFile::new(report.model, dims);
             file.covariance = Some(report.covariance);
             file.write(
                 &out_path,
                 &format!(
-                    "teachless camera fit of {} ({} points): RMS {:.6} px, {} iterations, {:?}",
+                    "teachless camera fit{} of {} ({} points): RMS {:.6} px, {} iterations, \
+                     {:?}\n{}",
+                    if no_skew { " --no-skew" } else { "" },
                     points.display(),
                     obs.len(),
                     report.rms_px,
                     report.iterations,
-                    report.status
+                    report.status,
+                    skew.comment()
                 ),
             )?;
             writeln!(
                 out,
-                "rms_px={:.6} iterations={} evaluations={} status={:?} points={} out={}",
+                "rms_px={:.6} iterations={} evaluations={} status={:?} points={} \
+                 skew_rad={:.3e} skew_reader_max_px={:.6} out={}",
                 report.rms_px,
                 report.iterations,
                 report.evaluations,
                 report.status,
                 obs.len(),
+                skew.skew_rad,
+                skew.reader_max_px,
                 out_path.display()
             )?;
+            if skew.reader_max_px > SKEW_WARN_PX {
+                eprintln!("warning: {}", skew.comment());
+            }
+        }
+        CameraCommand::Convert {
+            model,
+            to,
+            from,
+            out: out_path,
+            dimensions,
+            distortion,
+        } => {
+            let dims = match dimensions.as_deref() {
+                Some([w, h]) => {
+                    anyhow::ensure!(
+                        *w > 0 && *h > 0,
+                        "--dimensions {w} {h}: an image is at least one pixel wide and high"
+                    );
+                    Some((*w, *h))
+                }
+                _ => None,
+            };
+            let line = match (to, from) {
+                (Some(to), _) => convert_to(&model, to, &out_path, dims, distortion)?,
+                (None, Some(from)) => convert_from(&model, from, &out_path)?,
+                (None, None) => anyhow::bail!("give --to FORMAT or --from FORMAT"),
+            };
+            writeln!(out, "{line}")?;
         }
         CameraCommand::Triangulate { models, points } => {
             if models.len() < 2 {
@@ -210,4 +302,134 @@ pub fn run(cmd: CameraCommand) -> anyhow::Result<()> {
     }
     out.flush()?;
     Ok(())
+}
+
+/// The skew a fitted model may carry that `camera fit` warns about: above this, a reader that
+/// ignores skew is off by more than a hundredth of a pixel somewhere in the image.
+pub const SKEW_WARN_PX: f64 = 0.01;
+
+/// The image size of a .cahvor for a conversion: `--dimensions`, else the file's.
+fn conversion_image(
+    path: &std::path::Path,
+    file: Option<(u32, u32)>,
+    given: Option<(u32, u32)>,
+) -> anyhow::Result<(u32, u32)> {
+    given.or(file).with_context(|| {
+        format!(
+            "{}: the model has no `Dimensions`; give the image size with --dimensions W H",
+            path.display()
+        )
+    })
+}
+
+fn residual_fields<T>(c: &Conversion<T>) -> String {
+    format!(
+        "residual_rms_px={:.3e} residual_max_px={:.3e} exact={}",
+        c.residual_rms_px,
+        c.residual_max_px,
+        c.is_exact()
+    )
+}
+
+/// `camera convert --to`: writes the converted file and returns the line to print.
+fn convert_to(
+    path: &std::path::Path,
+    to: ModelFormat,
+    out_path: &std::path::Path,
+    dims: Option<(u32, u32)>,
+    distortion: DistortionModel,
+) -> anyhow::Result<String> {
+    let file = CameraModelFile::read(path)?;
+    let (w, h) = conversion_image(path, file.dimensions, dims)?;
+    let m = file.model;
+    let source = format!("teachless camera convert of {}", path.display());
+    let (text, fields) = match to {
+        ModelFormat::Cameramodel => {
+            // mrcal's CAHVOR is ours without the skew: what dropping it costs is the residual.
+            let max = skew_reader_error_px(&m, w, h)?;
+            let fields = format!(
+                "residual_max_px={max:.3e} exact={} skew_rad={:.3e}",
+                max < crate::camera::EXACT_PX,
+                skew_rad(&m)
+            );
+            let text = cameramodel_text(&m, w, h, &format!("{source}\n{fields}"))?;
+            (text, fields)
+        }
+        ModelFormat::Opencv | ModelFormat::Ros => {
+            let conv = opencv_from_cahvor(&m, w, h, distortion)
+                .with_context(|| format!("converting {}", path.display()))?;
+            let fields = residual_fields(&conv);
+            let how = if conv.is_exact() {
+                "exact (O = A, no skew)".to_string()
+            } else {
+                format!(
+                    "the best fit of OpenCV's {} model over the {w}x{h} image (O differs from A \
+                     or the axes are skewed)",
+                    distortion.ros_name()
+                )
+            };
+            let comment = format!("{source}: {how}\n{fields}");
+            let text = if to == ModelFormat::Opencv {
+                opencv_yaml(&conv.model, &comment)
+            } else {
+                let name = path
+                    .file_stem()
+                    .map(|s| s.to_string_lossy().into_owned())
+                    .unwrap_or_else(|| "camera".into());
+                ros_camera_info_yaml(&conv.model, &name, &comment)
+            };
+            (text, fields)
+        }
+    };
+    crate::atomic_file::write_atomic(out_path, text.as_bytes())?;
+    Ok(format!("{fields} out={}", out_path.display()))
+}
+
+/// `camera convert --from`: writes the .cahvor and returns the line to print.
+fn convert_from(
+    path: &std::path::Path,
+    from: ForeignFormat,
+    out_path: &std::path::Path,
+) -> anyhow::Result<String> {
+    let (conv, dims, note) = match from {
+        ForeignFormat::Opencv => {
+            let (cam, notes) = read_opencv_yaml(path)?;
+            let dims = (cam.width, cam.height);
+            let conv = cahvor_from_opencv(&cam)
+                .with_context(|| format!("converting {}", path.display()))?;
+            let note = if notes.pose_missing {
+                " (no rvec/tvec in the file: the camera is at the BF origin looking along +z; \
+                 the preplan fits the pose)"
+            } else {
+                ""
+            };
+            (conv, dims, note)
+        }
+        ForeignFormat::Cameramodel => match read_cameramodel(path)? {
+            CameraModelRead::Cahvor(m, dims) => (
+                Conversion {
+                    model: m,
+                    residual_rms_px: 0.0,
+                    residual_max_px: 0.0,
+                },
+                dims,
+                "",
+            ),
+            CameraModelRead::OpenCv(cam) => {
+                let dims = (cam.width, cam.height);
+                let conv = cahvor_from_opencv(&cam)
+                    .with_context(|| format!("converting {}", path.display()))?;
+                (conv, dims, "")
+            }
+        },
+    };
+    let fields = residual_fields(&conv);
+    CameraModelFile::new(conv.model, Some(dims)).write(
+        out_path,
+        &format!(
+            "teachless camera convert --from of {}{note}\n{fields}",
+            path.display()
+        ),
+    )?;
+    Ok(format!("{fields} out={}{note}", out_path.display()))
 }

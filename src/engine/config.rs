@@ -124,6 +124,12 @@ pub struct TeachConfig {
     /// each other is known far better than the rotation times their spacing (0.2 mm for 79
     /// mm): docs/findings.md, "Two LEDs along the nozzle".
     pub tool_rotation_ridge_m2: f64,
+    /// Fit the camera models with their image axes held orthogonal (no skew; see `camera fit
+    /// --no-skew`), so that the models the engine writes are read exactly by mrcal, OpenCV and
+    /// ROS. Default false: the paper's full 18-parameter model, whose free skew takes in part
+    /// of the arm's kinematic error (200 analytic placements: p95 1.92 mm free, 2.24 mm
+    /// skew-free; docs/findings.md, "Skew-free camera models").
+    pub camera_no_skew: bool,
     /// Cue observations (bursts per camera) averaged at each detection. Default 12. (Over 40
     /// analytic study trials the p95 tip error was 1.28 mm with 3, 1.15 with 12, 1.13 with
     /// 24 and 1.25 with 36: beyond a dozen bursts the cameras' drift during the longer
@@ -174,6 +180,7 @@ impl Default for TeachConfig {
             max_led_misses: 3,
             local_model: LocalModel::RigidShift,
             tool_rotation_ridge_m2: TOOL_ROTATION_RIDGE_M2,
+            camera_no_skew: false,
             cue_observations: 12,
             dwell_observations: 4,
             level_fixture: true,

@@ -148,7 +148,11 @@ impl Engine {
             let start =
                 initial_cahvor_from_nominal(&c.nominal.k, &obs, Some(c.nominal.camera_from_world))
                     .map_err(name)?;
-            let fit = fit_cahvor(&obs, &start, &FitOptions::default()).map_err(name)?;
+            let options = FitOptions {
+                no_skew: self.config.camera_no_skew,
+                ..FitOptions::default()
+            };
+            let fit = fit_cahvor(&obs, &start, &options).map_err(name)?;
             self.models[cam] = fit.model;
             let report = refit_camera(
                 &mut self.samples,
@@ -157,6 +161,7 @@ impl Engine {
                 None,
                 0.0,
                 1.0,
+                self.config.camera_no_skew,
             )
             .map_err(name)?;
             rms.push(report.rms_px);

@@ -12,7 +12,7 @@ use super::fixture_estimate::{CueImages, FixtureEstimate};
 use super::samples::Sample;
 use super::target::Motion;
 use crate::atomic_file::write_atomic;
-use crate::camera::{Cahvor, CameraModelFile};
+use crate::camera::{Cahvor, CameraModelFile, SkewReport};
 use crate::error::{read_text, Error, Result};
 
 /// The program file's format version.
@@ -161,9 +161,15 @@ impl TaughtProgram {
     /// Returns the program file's path.
     pub fn save(&self, dir: &Path) -> Result<PathBuf> {
         for c in &self.cameras {
-            CameraModelFile::new(c.model, Some((c.width, c.height))).write(
+            let dims = Some((c.width, c.height));
+            let skew = SkewReport::of(&c.model, dims)?;
+            CameraModelFile::new(c.model, dims).write(
                 &dir.join(format!("{}.cahvor", c.name)),
-                &format!("teachless taught model of camera {}", c.name),
+                &format!(
+                    "teachless taught model of camera {}\n{}",
+                    c.name,
+                    skew.comment()
+                ),
             )?;
         }
         let path = dir.join("program.json");

@@ -115,8 +115,9 @@ pub fn sample_weight(
 }
 
 /// Refits camera `cam`'s model to the samples, warm-started from `model`, weighted around
-/// `focus_bf`; marks outliers and fits again without them (at most `OUTLIER_ROUNDS` fits). A failed fit is an
-/// error and leaves `model` unchanged (the caller keeps the previous model).
+/// `focus_bf`; marks outliers and fits again without them (at most `OUTLIER_ROUNDS` fits). A
+/// failed fit is an error and leaves `model` unchanged (the caller keeps the previous model).
+/// `no_skew` holds the image axes orthogonal ([`FitOptions::no_skew`]).
 pub fn refit_camera(
     samples: &mut [Sample],
     cam: usize,
@@ -124,6 +125,7 @@ pub fn refit_camera(
     focus_bf: Option<&Vector3<f64>>,
     near_weight: f64,
     near_radius_m: f64,
+    no_skew: bool,
 ) -> Result<RefitReport> {
     let mut new_outliers = 0;
     let mut pass = 0;
@@ -148,7 +150,11 @@ pub fn refit_camera(
                 got: obs.len(),
             });
         }
-        let fit = fit_cahvor(&obs, model, &FitOptions::default())?;
+        let options = FitOptions {
+            no_skew,
+            ..FitOptions::default()
+        };
+        let fit = fit_cahvor(&obs, model, &options)?;
         let mut norms: Vec<f64> = fit.residuals_px.iter().map(|r| r.norm()).collect();
         norms.sort_by(f64::total_cmp);
         let median = norms[norms.len() / 2];

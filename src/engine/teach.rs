@@ -230,6 +230,7 @@ impl Engine {
                         Some(focus_bf),
                         self.config.near_weight,
                         self.config.near_radius_m,
+                        self.config.camera_no_skew,
                     ) {
                         Ok(report) => {
                             self.models[cam] = m;
