@@ -257,6 +257,31 @@ fn the_skew_free_fit_recovers_hidden_models_and_mrcal_reads_it_exactly() {
         if cost > 0.01 {
             assert!(String::from_utf8_lossy(&fit.stderr).contains("warning: skew"));
         }
+
+        // The fitted (skewed, O ≠ A) model to OpenCV: cv2.projectPoints confirms the printed
+        // residual.
+        let yaml = dir.join(format!("free{seed}.yaml"));
+        let line = ok(&teachless(&[
+            "camera",
+            "convert",
+            "--model",
+            free.to_str().unwrap(),
+            "--to",
+            "opencv",
+            "--out",
+            yaml.to_str().unwrap(),
+        ]));
+        let printed = field(&line, "residual_max_px");
+        let fitted = CameraModelFile::read(&free).unwrap().model;
+        let pts = points_over_image(&fitted, 300, 500 + seed);
+        let off = worst(&fitted, &pts, &project_with("cv2", &yaml, &pts));
+        eprintln!(
+            "seed {seed}: fitted model to OpenCV: cv2 off {off:.2e} px, printed {printed:.2e}"
+        );
+        assert!(
+            off < printed * 1.05 + 1e-6,
+            "cv2 {off} px, printed {printed}"
+        );
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

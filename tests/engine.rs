@@ -149,6 +149,54 @@ fn the_local_affine_model_teaches_every_target() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `[teach] camera_no_skew`: the engine fits its camera models with the image axes held
+/// orthogonal, and the taught `.cahvor` files say they are skew-free, where the default's
+/// free fit leaves a skew and its files say what it costs a reader that drops it. Measured on
+/// the default seed (analytic): 15/15 targets, p95 1.36 mm skew-free against 0.47 mm free
+/// (the free skew takes in part of the arm's error: docs/findings.md, "Skew-free camera
+/// models"); the bound is 1.5× that, and the free default is asked to stay better.
+#[test]
+fn the_engine_fits_skew_free_models_when_asked() {
+    let dir = out_dir("no-skew");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("scene.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "extends = {:?}\n[teach]\ncamera_no_skew = true\n",
+            scene_path().display().to_string()
+        ),
+    )
+    .unwrap();
+    let mut o = RehearsalOptions::new(path);
+    o.sensor = SensorMode::Analytic;
+    o.out = Some(dir.join("out"));
+    let r = rehearse(&o, Box::new(|_| {})).unwrap();
+    assert_eq!(r.summary.targets_taught, 15, "skipped: {:?}", r.skipped);
+    eprintln!("skew-free: p95 {:.3} mm", r.summary.p95_error_mm);
+    assert!(
+        r.summary.p95_error_mm <= 2.05,
+        "p95 {} mm",
+        r.summary.p95_error_mm
+    );
+    for cam in ["left", "right"] {
+        let file = dir.join("out/program").join(format!("{cam}.cahvor"));
+        let m = teachless::camera::CameraModelFile::read(&file)
+            .unwrap()
+            .model;
+        let skew = teachless::camera::skew_rad(&m);
+        assert!(skew.abs() < 1e-12, "{cam}: skew {skew} rad");
+        let text = std::fs::read_to_string(&file).unwrap();
+        assert!(text.contains("# skew-free"), "{text}");
+    }
+    let free_dir = dir.join("free");
+    let free = rehearse(&analytic_options(Some(free_dir.clone())), Box::new(|_| {})).unwrap();
+    assert!(free.summary.p95_error_mm < r.summary.p95_error_mm);
+    let text = std::fs::read_to_string(free_dir.join("program/left.cahvor")).unwrap();
+    assert!(text.contains("# skew: the image axes are"), "{text}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// The rehearsal on the analytic sensor: every target taught, repeat re-teaches when (and only
 /// when) the fixture moved, the method beats the calibrated-once baseline, and the outputs
 /// carry the keys other tools read. The bounds are 1.5–1.7× what the default seed measures

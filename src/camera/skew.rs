@@ -213,7 +213,8 @@ impl SkewReport {
                 "skew: the image axes are {:.2e} rad from orthogonal; a reader that ignores skew \
                  and orthogonalises the axes is off by up to {:.3} px over the {w}x{h} image, and \
                  mrcal's .cahvor reader (which keeps the skewed axes) can be off by more; fit with \
-                 --no-skew, or give mrcal `teachless camera convert --to cameramodel`",
+                 --no-skew (the engine: [teach] camera_no_skew), or give mrcal `teachless \
+                 camera convert --to cameramodel`",
                 self.skew_rad, self.reader_max_px
             )
         }

@@ -205,6 +205,10 @@ pub fn run(args: RehearseArgs) -> anyhow::Result<()> {
     let report = rehearse(&options, Box::new(|line| eprintln!("{line}")))?;
     print_report(&report);
     println!("wrote {}", args.out.join("report.json").display());
+    println!(
+        "wrote {} (open it in a browser)",
+        args.out.join("report.html").display()
+    );
     if args.animate {
         println!("wrote {}", args.out.join("animation.gif").display());
     }

@@ -3,13 +3,15 @@
 //!
 //! Writes into `--out`: `trials.jsonl` (one line per trial, appended as each finishes, so an
 //! interrupted study keeps its finished trials; `--resume` skips them), `summary.json` and
-//! `summary.csv`, and the pictures `error_histogram.png` and `fig5_top_view.png`. A study can run as a batch array on a cluster: job K of N runs
+//! `summary.csv`, the pictures `error_histogram.png`, `fig5_top_view.png` and
+//! `error_vs_step.png`, and `report.html`, a page of it all. A study can run as a batch array
+//! on a cluster: job K of N runs
 //! `teachless study --trials T --seed S --shard K/N --out shards/K`, and afterwards
 //! `teachless study merge shards/* --out all` combines them (every trial's seed depends only on
 //! the study's seed and its index, so the shards are independent).
 //!
 //! `teachless study compare --scenes A.toml B.toml …` runs the same study on each scene (the
-//! same trial seeds) and writes `compare.csv`, `compare.json` and `compare.png` beside each
+//! same trial seeds) and writes `compare.csv`, `compare.json`, `compare.png` and `report.html` beside each
 //! scene's study folder; `study merge` combines the shards of a comparison as of a study.
 
 use std::path::PathBuf;

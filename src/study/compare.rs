@@ -291,7 +291,8 @@ fn write_compare(out: &Path, file: &CompareFile) -> Result<()> {
     super::plots::compare_plot(&columns, &out.join("compare.png"))?;
     write_atomic(&out.join("compare.csv"), compare_csv(&file.rows).as_bytes())?;
     let json = serde_json::to_string_pretty(file).expect("the comparison serialises");
-    write_atomic(&out.join("compare.json"), json.as_bytes())
+    write_atomic(&out.join("compare.json"), json.as_bytes())?;
+    super::html_report::write_compare_page(out, &file.rows, Some(file.seed), &file.sensor)
 }
 
 #[cfg(test)]

@@ -2,6 +2,7 @@
 //! engine, read the twin's ground truth to measure what the engine achieved.
 
 mod compare;
+mod html_report;
 mod monte_carlo;
 mod path_deviation;
 mod plots;

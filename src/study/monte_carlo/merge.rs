@@ -82,5 +82,10 @@ pub fn merge_studies(dirs: &[PathBuf], out: &Path, scene: &Path) -> Result<Study
     let wall: f64 = records.iter().map(|r| r.wall_s).sum();
     let summary = write_summary(out, &records, wall)?;
     write_plots(out, &records, scene)?;
+    let sensor = records
+        .iter()
+        .find_map(|r| r.sensor.clone())
+        .unwrap_or_else(|| "unknown".into());
+    crate::study::html_report::write_study_page(out, &summary, scene, None, &sensor)?;
     Ok(summary)
 }

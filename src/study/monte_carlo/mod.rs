@@ -233,6 +233,13 @@ pub fn run_study(
     }
     let summary = write_summary(&options.out, &all, wall)?;
     write_plots(&options.out, &all, &options.scene)?;
+    crate::study::html_report::write_study_page(
+        &options.out,
+        &summary,
+        &options.scene,
+        Some(options.seed),
+        options.sensor.name(),
+    )?;
     Ok(summary)
 }
 

@@ -55,7 +55,7 @@ pub struct VaryValue {
 }
 
 /// One trial's record (a line of `trials.jsonl`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct TrialRecord {
     /// The trial's index in the study: `0..trials` on the scene as it is, then `trials`
     /// more for each value of each sweep.
@@ -159,39 +159,49 @@ pub fn run_trial(
         Err(e) if trial_outcome(&e) => return Ok(bare(Some(e.to_string()))),
         Err(e) => return Err(e),
     };
-    let targets = r
-        .targets
-        .iter()
-        .map(|t| TrialTarget {
-            id: t.id.clone(),
-            steps: t.steps,
-            taught_bf_mm: t.taught_bf_mm,
-            true_tip_pf_mm: t.true_tip_pf_mm,
-            error_mm: t.error_mm,
-            error_deg: t.error_deg,
-            baseline_error_mm: t.baseline_error_mm,
-            repeat_error_mm: t.repeat_error_mm,
-            height_mm: t.height_mm,
-            step_errors_mm: t.step_errors_mm.clone(),
-        })
-        .collect();
     Ok(TrialRecord {
-        targets,
-        skipped: r
-            .skipped
-            .iter()
-            .map(|s| format!("{}: {}", s.id, s.reason))
-            .collect(),
-        path_rms_mm: r.arcs.as_ref().map(|a| a.arcs.rms_mm),
-        path_rms_lines_mm: r.arcs.as_ref().map(|a| a.lines.rms_mm),
-        path_max_mm: r.arcs.as_ref().map(|a| a.arcs.max_mm),
         wall_s: started.elapsed().as_secs_f64(),
-        teach_cell_s: r.summary.teach_cell_s,
-        vision: r.vision,
-        collisions: r.collisions,
-        least_slack_mm: r.motion.least_slack_mm,
-        ..bare(None)
+        ..TrialRecord::of_rehearsal(&r, bare(None))
     })
+}
+
+impl TrialRecord {
+    /// The record of a rehearsal that ran to the end: its targets, skipped targets, drawn
+    /// path, vision, collisions and least slack, over `base` (the trial's identity).
+    pub(crate) fn of_rehearsal(r: &crate::study::RehearsalReport, base: TrialRecord) -> Self {
+        let targets = r
+            .targets
+            .iter()
+            .map(|t| TrialTarget {
+                id: t.id.clone(),
+                steps: t.steps,
+                taught_bf_mm: t.taught_bf_mm,
+                true_tip_pf_mm: t.true_tip_pf_mm,
+                error_mm: t.error_mm,
+                error_deg: t.error_deg,
+                baseline_error_mm: t.baseline_error_mm,
+                repeat_error_mm: t.repeat_error_mm,
+                height_mm: t.height_mm,
+                step_errors_mm: t.step_errors_mm.clone(),
+            })
+            .collect();
+        TrialRecord {
+            targets,
+            skipped: r
+                .skipped
+                .iter()
+                .map(|s| format!("{}: {}", s.id, s.reason))
+                .collect(),
+            path_rms_mm: r.arcs.as_ref().map(|a| a.arcs.rms_mm),
+            path_rms_lines_mm: r.arcs.as_ref().map(|a| a.lines.rms_mm),
+            path_max_mm: r.arcs.as_ref().map(|a| a.arcs.max_mm),
+            teach_cell_s: r.summary.teach_cell_s,
+            vision: r.vision,
+            collisions: r.collisions,
+            least_slack_mm: r.motion.least_slack_mm,
+            ..base
+        }
+    }
 }
 
 /// Whether `e`, ending a trial's rehearsal, is that trial's outcome (the engine stopped) rather

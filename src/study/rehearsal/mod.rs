@@ -23,6 +23,7 @@ pub use report::{
     WRIST_MARGIN_WARN_DEG,
 };
 
+use super::html_report::write_rehearsal_page;
 use super::path_deviation::{deviation_on_curved, ideal_tip_path, IdealPath};
 use super::recorder::Recorder;
 use super::stats::percentile;
@@ -214,8 +215,46 @@ fn rehearse_into(options: &RehearsalOptions, progress: Progress) -> Result<Rehea
     };
     if let Some(dir) = &options.out {
         write_report(dir, &report)?;
+        write_rehearsal_plots(dir, &report, &ideal, &targets)?;
+        let cameras: Vec<String> = program.cameras.iter().map(|c| c.name.clone()).collect();
+        write_rehearsal_page(dir, &report, &cameras)?;
     }
     Ok(report)
+}
+
+/// The rehearsal's pictures of its one trial, as a study draws its many:
+/// `fig5_top_view.png`, `error_vs_step.png` and `error_histogram.png` (see
+/// [`super::plots`]).
+fn write_rehearsal_plots(
+    dir: &std::path::Path,
+    report: &RehearsalReport,
+    ideal: &IdealPath,
+    targets: &[Target],
+) -> Result<()> {
+    if report.targets.is_empty() {
+        return Ok(());
+    }
+    let record = [crate::study::TrialRecord::of_rehearsal(
+        report,
+        crate::study::TrialRecord {
+            seed: report.seed,
+            sensor: Some(report.sensor.clone()),
+            ..Default::default()
+        },
+    )];
+    let targets_pf_mm: Vec<(String, [f64; 3])> = targets
+        .iter()
+        .map(|t| (t.id.clone(), t.position_pf_m.map(|x| x * 1e3)))
+        .collect();
+    super::plots::fig5_top_view(
+        &record,
+        ideal,
+        &targets_pf_mm,
+        20.0,
+        &dir.join("fig5_top_view.png"),
+    )?;
+    super::plots::error_vs_step(&record, &dir.join("error_vs_step.png"))?;
+    super::plots::error_histograms(&record, &dir.join("error_histogram.png"))
 }
 
 /// The drawn path on the part's curved region, as the first repeat ran it (circular moves
