@@ -4,9 +4,9 @@
 # them with the commit and the machine they were measured on. Nothing in docs/results.md is
 # typed by hand.
 #
-#   scripts/results.sh              everything (about 50 min on 2 cores)
+#   scripts/results.sh              everything (about 55 min on 2 cores)
 #   scripts/results.sh --no-bench   all but the benchmarks (about 30 min)
-#   scripts/results.sh --quick      the analytic rehearsals and studies only (about 3 min)
+#   scripts/results.sh --quick      the analytic rehearsals and studies only (about 9 min)
 #
 # Runs from anywhere; needs cargo and python3.
 set -euo pipefail
@@ -86,6 +86,14 @@ done
 log "study compare --scenes (local models) --trials 40 --seed 1"
 # shellcheck disable=SC2086
 "$bin" study compare --scenes $lm_scenes --trials 40 --seed 1 --out "$out/compare_local_models" >/dev/null 2>&1
+# The camera models' skew (`[teach] camera_no_skew`): the default's free fit against the
+# skew-free one on the same 200 placements (the scene written beside the results).
+mkdir -p "$out/skew_scenes"
+printf 'extends = "../../../scenes/glue_cell.toml"\n[teach]\ncamera_no_skew = true\n' \
+  >"$out/skew_scenes/glue_cell_no_skew.toml"
+log "study compare --scenes scenes/glue_cell.toml (skew-free) --trials 200 --seed 1"
+"$bin" study compare --scenes scenes/glue_cell.toml "$out/skew_scenes/glue_cell_no_skew.toml" \
+  --trials 200 --seed 1 --out "$out/compare_skew" >/dev/null 2>&1
 if [ $quick = 0 ]; then
   log "study compare --scenes $compare_scenes --trials 10 --seed 1 --sensor rendered"
   # shellcheck disable=SC2086

@@ -223,6 +223,7 @@ def main():
             ("compare_200", "--trials 200 --seed 1"),
             ("compare_rendered_10", "--trials 10 --seed 1 --sensor rendered"),
             ("compare_local_models", "--trials 40 --seed 1"),
+            ("compare_skew", "--trials 200 --seed 1"),
         ) if os.path.exists(os.path.join(out, d, "compare.json"))
     ]
     if comparisons:
@@ -243,6 +244,13 @@ def main():
                       "the local affine correction, the paper's weighted refit, none), each "
                       "scene the shipped one with that "
                       "key alone (written by the script into `out/results/local_model_scenes/`):")
+                print()
+            if d == "compare_skew":
+                print("The camera models' skew: the paper's free 18-parameter fit (the "
+                      "default) against the fit with the image axes held orthogonal "
+                      "(`[teach] camera_no_skew = true`, the scene written by the script into "
+                      "`out/results/skew_scenes/`; why it costs: [findings.md](findings.md), "
+                      "\"Skew-free camera models\"):")
                 print()
             print(f"`teachless study compare --scenes {scenes} {cmd}`")
             print()

@@ -106,6 +106,15 @@ pub struct Conversion<T> {
 }
 
 impl<T> Conversion<T> {
+    /// `model` with its residual `(rms, max)` (px).
+    fn of(model: T, (rms, max): (f64, f64)) -> Self {
+        Conversion {
+            model,
+            residual_rms_px: rms,
+            residual_max_px: max,
+        }
+    }
+
     /// Whether the conversion is exact (largest residual below [`EXACT_PX`]).
     pub fn is_exact(&self) -> bool {
         self.residual_max_px < EXACT_PX
@@ -262,32 +271,18 @@ pub fn opencv_from_cahvor(
         .into_iter()
         .map(|uv| (uv, m.unproject(&uv).direction))
         .collect();
-    let measure = |cam: &OpenCvCamera| {
-        residuals(
-            rays.iter()
-                .map(|(uv, d)| cam.project(&(m.c + d)).map(|q| q - uv)),
-        )
-    };
+    let measure = |cam: &OpenCvCamera| ray_residuals(&rays, m.c, |p| cam.project(p));
     let (rms, max) = measure(&start);
     if max < EXACT_PX {
-        return Ok(Conversion {
-            model: start,
-            residual_rms_px: rms,
-            residual_max_px: max,
-        });
+        return Ok(Conversion::of(start, (rms, max)));
     }
     let fitted = fit_opencv(&start, m.c, &rays)?;
     let (rms_fit, max_fit) = measure(&fitted);
     // The fit minimises the RMS; keep the closed form if it happens to be as good.
-    let (model, rms, max) = if rms_fit <= rms {
-        (fitted, rms_fit, max_fit)
+    Ok(if rms_fit <= rms {
+        Conversion::of(fitted, (rms_fit, max_fit))
     } else {
-        (start, rms, max)
-    };
-    Ok(Conversion {
-        model,
-        residual_rms_px: rms,
-        residual_max_px: max,
+        Conversion::of(start, (rms, max))
     })
 }
 
@@ -327,19 +322,10 @@ pub fn cahvor_from_opencv(cam: &OpenCvCamera) -> Result<Conversion<Cahvor>> {
         )));
     }
     let c = cam.centre();
-    let measure = |model: &Cahvor| {
-        residuals(
-            rays.iter()
-                .map(|(uv, d)| model.project(&(c + d)).map(|q| q - uv)),
-        )
-    };
+    let measure = |model: &Cahvor| ray_residuals(&rays, c, |p| model.project(p));
     let (rms, max) = measure(&start);
     if max < EXACT_PX {
-        return Ok(Conversion {
-            model: start,
-            residual_rms_px: rms,
-            residual_max_px: max,
-        });
+        return Ok(Conversion::of(start, (rms, max)));
     }
     let obs: Vec<Observation> = rays
         .iter()
@@ -353,19 +339,21 @@ pub fn cahvor_from_opencv(cam: &OpenCvCamera) -> Result<Conversion<Cahvor>> {
             ..FitOptions::default()
         },
     )?;
-    let (rms, max) = measure(&fit.model);
-    Ok(Conversion {
-        model: fit.model,
-        residual_rms_px: rms,
-        residual_max_px: max,
-    })
+    let residual = measure(&fit.model);
+    Ok(Conversion::of(fit.model, residual))
 }
 
-/// RMS and max of residual lengths (px); a point with no image counts as 1e6 px.
-fn residuals(r: impl Iterator<Item = Option<Vector2<f64>>>) -> (f64, f64) {
+/// RMS and max (px) over `rays` (pixel, BF direction from the centre `c`) of the distance
+/// between the pixel and `project` of a point on its ray; a point with no image counts as
+/// 1e6 px.
+fn ray_residuals(
+    rays: &[(Vector2<f64>, Vector3<f64>)],
+    c: Vector3<f64>,
+    project: impl Fn(&Vector3<f64>) -> Option<Vector2<f64>>,
+) -> (f64, f64) {
     let (mut sum, mut max, mut n) = (0.0, 0.0f64, 0usize);
-    for e in r {
-        let e = e.map(|e| e.norm()).unwrap_or(1e6);
+    for (uv, d) in rays {
+        let e = project(&(c + d)).map(|q| (q - uv).norm()).unwrap_or(1e6);
         sum += e * e;
         max = max.max(e);
         n += 1;
