@@ -156,11 +156,16 @@ fn worst(model: &Cahvor, points: &[Vector3<f64>], other: &[Vector2<f64>]) -> f64
 
 /// Points seen anywhere in a 640×480 image (corners included) at 0.8–1.6 m.
 fn points_over_image(m: &Cahvor, n: usize, seed: u64) -> Vec<Vector3<f64>> {
+    points_over_image_at(m, n, seed, (0.8, 1.6))
+}
+
+/// Points seen anywhere in a 640×480 image at `depth_m` along their rays.
+fn points_over_image_at(m: &Cahvor, n: usize, seed: u64, depth_m: (f64, f64)) -> Vec<Vector3<f64>> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     (0..n)
         .map(|_| {
             let uv = Vector2::new(rng.random_range(0.0..639.0), rng.random_range(0.0..479.0));
-            m.unproject(&uv).at(rng.random_range(0.8..1.6))
+            m.unproject(&uv).at(rng.random_range(depth_m.0..depth_m.1))
         })
         .collect()
 }
@@ -253,6 +258,18 @@ fn the_skew_free_fit_recovers_hidden_models_and_mrcal_reads_it_exactly() {
         assert!(
             text.contains(&format!("off by up to {cost:.3} px")),
             "{text}"
+        );
+        // What we print for mrcal's reading of the skewed .cahvor is what mrcal does: its
+        // projections of points over the image at 0.5–2 m (where the figure is computed) are
+        // off by no more than the printed figure, and by more than 60 % of it.
+        let mrcal_printed = field(&line, "mrcal_cahvor_max_px");
+        let fitted = CameraModelFile::read(&free).unwrap().model;
+        let far = points_over_image_at(&fitted, 400, 600 + seed, (0.5, 2.0));
+        let off = worst(&fitted, &far, &project_with("mrcal", &free, &far));
+        eprintln!("seed {seed}: mrcal reads the skewed .cahvor {off:.4} px off, printed {mrcal_printed:.4}");
+        assert!(
+            off <= mrcal_printed * 1.05 + 1e-6 && off >= 0.6 * mrcal_printed,
+            "mrcal {off} px, printed {mrcal_printed}"
         );
         if cost > 0.01 {
             assert!(String::from_utf8_lossy(&fit.stderr).contains("warning: skew"));

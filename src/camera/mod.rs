@@ -42,6 +42,7 @@ pub use opencv_model::{
 pub use pinhole::{Intrinsics, Pinhole};
 pub use ray::Ray;
 pub use skew::{
-    image_grid, measured_image, skew_dropped, skew_rad, skew_reader_error_px, SkewReport,
+    image_grid, measured_image, mrcal_cahvor_reading, reading_error_px, skew_dropped, skew_rad,
+    skew_reader_error_px, SkewReport, READING_DEPTHS_M,
 };
 pub use triangulate::{triangulate, Triangulation};

@@ -153,22 +153,94 @@ pub fn measured_image(m: &Cahvor, dims: Option<(u32, u32)>) -> Result<(u32, u32)
     }
 }
 
-/// The largest distance (px) over a `width × height` image between `m`'s projection and that
-/// of [`skew_dropped`]`(m)`: how far a reader that ignores skew is off. Each grid pixel's ray
-/// is projected by the skew-free reading (both models share `C`, so depth does not matter).
-pub fn skew_reader_error_px(m: &Cahvor, width: u32, height: u32) -> Result<f64> {
-    let dropped = skew_dropped(m)?;
+/// Depths along each pixel's ray (m from the camera) at which a reading of a model is
+/// compared with it: a cell's working range. (A reading that moves the camera's centre, as
+/// mrcal's `.cahvor` reader does for a skewed model, is off by a depth-dependent amount.)
+pub const READING_DEPTHS_M: [f64; 3] = [0.5, 1.0, 2.0];
+
+/// The largest distance (px) between each pixel of a `width × height` grid and `reading`'s
+/// projection of the points on that pixel's ray through `m` at [`READING_DEPTHS_M`]. A point
+/// `reading` cannot image counts as off by the image diagonal.
+pub fn reading_error_px(m: &Cahvor, reading: &Cahvor, width: u32, height: u32) -> f64 {
+    let diagonal = f64::from(width).hypot(f64::from(height));
     let mut worst: f64 = 0.0;
     for uv in image_grid(width, height) {
         let ray = m.unproject(&uv);
-        // A pixel whose ray the other reading cannot image counts as off by the image diagonal.
-        let e = dropped
-            .project(&(ray.origin + ray.direction))
-            .map(|q| (q - uv).norm())
-            .unwrap_or(f64::from(width).hypot(f64::from(height)));
-        worst = worst.max(e);
+        for s in READING_DEPTHS_M {
+            let e = reading
+                .project(&ray.at(s))
+                .map(|q| (q - uv).norm())
+                .unwrap_or(diagonal);
+            worst = worst.max(e);
+        }
     }
-    Ok(worst)
+    worst
+}
+
+/// How far (px, over a `width × height` image) a reader that ignores skew and orthogonalises
+/// the axes ([`skew_dropped`]) is off `m`.
+pub fn skew_reader_error_px(m: &Cahvor, width: u32, height: u32) -> Result<f64> {
+    Ok(reading_error_px(m, &skew_dropped(m)?, width, height))
+}
+
+/// The model mrcal makes of `m`'s `.cahvor` file (mrcal 2.2 `cahvor.py` and
+/// `cameramodel.py`, read for this): `fx, fy, cx, cy = Hs, Vs, Hc, Vc`; the matrix `N` whose
+/// rows are `H'`, `V'` and `A` as they are, not orthogonalised, taken as the rotation into the
+/// camera frame with the translation `−N C`; that pose stored as a Rodrigues vector
+/// (mrcal 2.2's `r_from_R(N)`, below) and the translation; and the distortion axis from
+/// `N O`. For a
+/// skew-free model this is `m` itself (to rounding); for a skewed one `r_from_R` of a matrix
+/// that is not a rotation gives a rotation off by about the skew, and the centre implied by
+/// the kept translation moves by that times the camera's distance from the BF origin.
+pub fn mrcal_cahvor_reading(m: &Cahvor) -> Result<Cahvor> {
+    m.validate()?;
+    let int = m.cahv().internal();
+    let hp = (m.h - int.hc * m.a) / int.hs;
+    let vp = (m.v - int.vc * m.a) / int.vs;
+    let n = Matrix3::from_rows(&[hp.transpose(), vp.transpose(), m.a.transpose()]);
+    let t = -(n * m.c);
+    let r = Rotation3::new(mrcal_r_from_r_matrix(&n));
+    let rt = r.matrix();
+    let (hq, vq, aq) = (
+        rt.row(0).transpose(),
+        rt.row(1).transpose(),
+        rt.row(2).transpose(),
+    );
+    let o = n * m.o;
+    let (alpha, beta) = (o.x.atan2(o.z), o.y.clamp(-1.0, 1.0).asin());
+    let o_cam = Vector3::new(
+        alpha.sin() * beta.cos(),
+        beta.sin(),
+        alpha.cos() * beta.cos(),
+    );
+    Ok(Cahvor {
+        c: -(r.transpose() * t),
+        a: aq,
+        h: int.hs * hq + int.hc * aq,
+        v: int.vs * vq + int.vc * aq,
+        o: r.transpose() * o_cam,
+        r: m.r,
+    })
+}
+
+/// mrcal's `r_from_R` (mrcal 2.2, Debian's python3-mrcal: `r_from_R_core` in
+/// poseutils-uses-autodiff.cc) on a matrix `n` that may not be a rotation: the axis from the
+/// antisymmetric part `u = (n21 − n12, n02 − n20, n10 − n01)`, the angle `acos((tr n − 1)/2)`,
+/// `r = u/|u| θ`; `u/2` where `u` vanishes or the angle is within 1e-10 of 0 or π. (Later mrcal
+/// takes the angle from `|u|` where that is better conditioned, and reads a skewed file
+/// differently.)
+fn mrcal_r_from_r_matrix(n: &Matrix3<f64>) -> Vector3<f64> {
+    let u = Vector3::new(
+        n[(2, 1)] - n[(1, 2)],
+        n[(0, 2)] - n[(2, 0)],
+        n[(1, 0)] - n[(0, 1)],
+    );
+    let costh = (n.trace() - 1.0) / 2.0;
+    if u.amax() > 1e-10 && costh.abs() < 1.0 - 1e-10 {
+        u / u.norm() * costh.acos()
+    } else {
+        u / 2.0
+    }
 }
 
 /// A model's skew and what it costs a reader without a skew term, for files' comments and
@@ -179,6 +251,9 @@ pub struct SkewReport {
     pub skew_rad: f64,
     /// [`skew_reader_error_px`] over the image (px).
     pub reader_max_px: f64,
+    /// How far mrcal's reading of the `.cahvor` file ([`mrcal_cahvor_reading`]) is off over
+    /// the image ([`reading_error_px`], px).
+    pub mrcal_cahvor_max_px: f64,
     /// The image it was measured over (px), see [`measured_image`].
     pub image: (u32, u32),
 }
@@ -190,6 +265,7 @@ impl SkewReport {
         Ok(SkewReport {
             skew_rad: skew_rad(m),
             reader_max_px: skew_reader_error_px(m, image.0, image.1)?,
+            mrcal_cahvor_max_px: reading_error_px(m, &mrcal_cahvor_reading(m)?, image.0, image.1),
             image,
         })
     }
@@ -211,11 +287,11 @@ impl SkewReport {
         } else {
             format!(
                 "skew: the image axes are {:.2e} rad from orthogonal; a reader that ignores skew \
-                 and orthogonalises the axes is off by up to {:.3} px over the {w}x{h} image, and \
-                 mrcal's .cahvor reader (which keeps the skewed axes) can be off by more; fit with \
-                 --no-skew (the engine: [teach] camera_no_skew), or give mrcal `teachless \
-                 camera convert --to cameramodel`",
-                self.skew_rad, self.reader_max_px
+                 and orthogonalises the axes is off by up to {:.3} px over the {w}x{h} image, \
+                 mrcal's .cahvor reader (which keeps the skewed axes) by up to {:.3} px at \
+                 0.5-2 m; fit with --no-skew (the engine: [teach] camera_no_skew), or give mrcal \
+                 `teachless camera convert --to cameramodel`",
+                self.skew_rad, self.reader_max_px, self.mrcal_cahvor_max_px
             )
         }
     }
@@ -289,8 +365,13 @@ mod tests {
         let (a, h, v) = chart.ahv(&x0);
         let free = Cahvor { a, h, v, ..m };
         assert!(skew_reader_error_px(&free, 640, 480).unwrap() < 1e-9);
+        let mrcal = mrcal_cahvor_reading(&free).unwrap();
+        assert!(reading_error_px(&free, &mrcal, 640, 480) < 1e-9);
         // 1e-4 rad of skew, split between the axes, at ~400 px from the centre: ~0.02 px.
         let e = skew_reader_error_px(&m, 640, 480).unwrap();
         assert!(e > 0.01 && e < 0.05, "{e}");
+        // mrcal keeps the skewed axes as its rotation: worse than orthogonalising them.
+        let mrcal = reading_error_px(&m, &mrcal_cahvor_reading(&m).unwrap(), 640, 480);
+        assert!(mrcal > e, "{mrcal} vs {e}");
     }
 }

@@ -230,7 +230,7 @@ pub fn run(cmd: CameraCommand) -> anyhow::Result<()> {
             writeln!(
                 out,
                 "rms_px={:.6} iterations={} evaluations={} status={:?} points={} \
-                 skew_rad={:.3e} skew_reader_max_px={:.6} out={}",
+                 skew_rad={:.3e} skew_reader_max_px={:.6} mrcal_cahvor_max_px={:.6} out={}",
                 report.rms_px,
                 report.iterations,
                 report.evaluations,
@@ -238,9 +238,10 @@ pub fn run(cmd: CameraCommand) -> anyhow::Result<()> {
                 obs.len(),
                 skew.skew_rad,
                 skew.reader_max_px,
+                skew.mrcal_cahvor_max_px,
                 out_path.display()
             )?;
-            if skew.reader_max_px > SKEW_WARN_PX {
+            if skew.reader_max_px.max(skew.mrcal_cahvor_max_px) > SKEW_WARN_PX {
                 eprintln!("warning: {}", skew.comment());
             }
         }
