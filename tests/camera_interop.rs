@@ -22,6 +22,36 @@ fn teachless(args: &[&str]) -> Output {
         .unwrap()
 }
 
+/// `teachless camera convert --model MODEL --to TO --out OUT EXTRA...`.
+fn convert_to(model: &Path, to: &str, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "camera",
+        "convert",
+        "--model",
+        model.to_str().unwrap(),
+        "--to",
+        to,
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    teachless(&args)
+}
+
+/// `teachless camera convert --from KIND --model MODEL --out OUT`.
+fn convert_from(kind: &str, model: &Path, out: &Path) -> Output {
+    teachless(&[
+        "camera",
+        "convert",
+        "--from",
+        kind,
+        "--model",
+        model.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ])
+}
+
 fn ok(out: &Output) -> String {
     assert!(
         out.status.success(),
@@ -278,16 +308,7 @@ fn the_skew_free_fit_recovers_hidden_models_and_mrcal_reads_it_exactly() {
         // The fitted (skewed, O ≠ A) model to OpenCV: cv2.projectPoints confirms the printed
         // residual.
         let yaml = dir.join(format!("free{seed}.yaml"));
-        let line = ok(&teachless(&[
-            "camera",
-            "convert",
-            "--model",
-            free.to_str().unwrap(),
-            "--to",
-            "opencv",
-            "--out",
-            yaml.to_str().unwrap(),
-        ]));
+        let line = ok(&convert_to(&free, "opencv", &yaml, &[]));
         let printed = field(&line, "residual_max_px");
         let fitted = CameraModelFile::read(&free).unwrap().model;
         let pts = points_over_image(&fitted, 300, 500 + seed);
@@ -330,18 +351,7 @@ fn mrcal_and_opencv_read_every_converted_file_within_the_printed_residual() {
         let pts = points_over_image(&m, 400, 7);
         let convert = |to: &str, extra: &[&str]| {
             let out = dir.join(format!("{name}.{to}{}", extra.len()));
-            let mut args = vec![
-                "camera",
-                "convert",
-                "--model",
-                model.to_str().unwrap(),
-                "--to",
-                to,
-                "--out",
-                out.to_str().unwrap(),
-            ];
-            args.extend_from_slice(extra);
-            let line = ok(&teachless(&args));
+            let line = ok(&convert_to(&model, to, &out, extra));
             (out, line)
         };
 
@@ -428,26 +438,8 @@ fn round_trips_are_exact_where_claimed() {
             .unwrap();
         let mid = dir.join(format!("{name}.{to}"));
         let back = dir.join(format!("{name}.back.cahvor"));
-        let l1 = ok(&teachless(&[
-            "camera",
-            "convert",
-            "--model",
-            model.to_str().unwrap(),
-            "--to",
-            to,
-            "--out",
-            mid.to_str().unwrap(),
-        ]));
-        let l2 = ok(&teachless(&[
-            "camera",
-            "convert",
-            "--from",
-            from,
-            "--model",
-            mid.to_str().unwrap(),
-            "--out",
-            back.to_str().unwrap(),
-        ]));
+        let l1 = ok(&convert_to(&model, to, &mid, &[]));
+        let l2 = ok(&convert_from(from, &mid, &back));
         let printed = field(&l1, "residual_max_px") + field(&l2, "residual_max_px");
         (CameraModelFile::read(&back).unwrap().model, printed)
     };
@@ -524,16 +516,7 @@ fn files_written_by_opencv_and_mrcal_are_read() {
     ));
     let from = |name: &str, kind: &str| -> (Cahvor, String) {
         let out = dir.join(format!("{name}.cahvor"));
-        let line = ok(&teachless(&[
-            "camera",
-            "convert",
-            "--from",
-            kind,
-            "--model",
-            &format!("{d}/{name}"),
-            "--out",
-            out.to_str().unwrap(),
-        ]));
+        let line = ok(&convert_from(kind, &dir.join(name), &out));
         (CameraModelFile::read(&out).unwrap().model, line)
     };
     for (name, kind, reader) in [
@@ -616,16 +599,7 @@ fn bad_input_is_named_and_writes_nothing() {
     for (kind, name, text, expect) in cases {
         let path = dir.join(name);
         std::fs::write(&path, text).unwrap();
-        let o = teachless(&[
-            "camera",
-            "convert",
-            "--from",
-            kind,
-            "--model",
-            path.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ]);
+        let o = convert_from(kind, &path, &out);
         common::assert_fails_with(&o, expect);
         common::assert_fails_with(&o, name);
         assert!(!out.exists(), "{name}: an output was written");
@@ -636,31 +610,10 @@ fn bad_input_is_named_and_writes_nothing() {
         .write(&model, "no dimensions")
         .unwrap();
     let yaml = dir.join("nodims.yaml");
-    let o = teachless(&[
-        "camera",
-        "convert",
-        "--model",
-        model.to_str().unwrap(),
-        "--to",
-        "opencv",
-        "--out",
-        yaml.to_str().unwrap(),
-    ]);
+    let o = convert_to(&model, "opencv", &yaml, &[]);
     common::assert_fails_with(&o, "no `Dimensions`; give the image size with --dimensions");
     assert!(!yaml.exists());
-    let o = teachless(&[
-        "camera",
-        "convert",
-        "--model",
-        model.to_str().unwrap(),
-        "--to",
-        "opencv",
-        "--out",
-        yaml.to_str().unwrap(),
-        "--dimensions",
-        "640",
-        "480",
-    ]);
+    let o = convert_to(&model, "opencv", &yaml, &["--dimensions", "640", "480"]);
     assert!(ok(&o).contains("exact=true"));
     let _ = std::fs::remove_dir_all(&dir);
 }
