@@ -76,6 +76,8 @@ fn chromium(scratch: &Path, profile: &str) -> Command {
         "--disable-background-networking",
         "--disable-component-update",
         "--disable-sync",
+        // A container's /dev/shm can be too small for Chromium's shared memory.
+        "--disable-dev-shm-usage",
         "--hide-scrollbars",
         "--enable-logging=stderr",
         "--log-level=0",
