@@ -1,5 +1,6 @@
 //! `report.html` in a real browser: Debian's Chromium (headless; `.ci/run` installs it) loads
-//! the pages that `rehearse`, `study` and `study compare` write, with no console error (a
+//! the pages that `rehearse` (rendered, and analytic with `--animate`), `study` and `study
+//! compare` write, with no console error (a
 //! picture that does not load is one), and its screenshot shows the tables and the pictures;
 //! the page's text holds the p95 figure of the run's JSON.
 //!
@@ -289,6 +290,29 @@ fn the_reports_render_in_chromium_with_their_figures_and_pictures() {
             "error_vs_step.png",
             "error_histogram.png",
         ],
+    );
+
+    // With --animate the page shows the animation (analytic: no overlays, so those are absent
+    // from the page rather than broken).
+    let animated = dir.join("animated");
+    teachless(&[
+        "rehearse",
+        "--scene",
+        scene,
+        "--sensor",
+        "analytic",
+        "--animate",
+        "--out",
+        animated.to_str().unwrap(),
+    ]);
+    let p95 = p95_of(&animated.join("report.json"), "/summary/p95_error_mm");
+    assert_loaded(
+        "animated rehearsal",
+        &animated.join("report.html"),
+        &dir,
+        &format!("p95 {p95} mm"),
+        &["analytic sensor"],
+        &["animation.gif", "fig5_top_view.png"],
     );
 
     // The negative controls: the page without its pictures beside it, and with a console
