@@ -283,7 +283,11 @@ fn the_skew_free_fit_recovers_hidden_models_and_mrcal_reads_it_exactly() {
         let skew = field(&line, "skew_rad");
         let cost = field(&line, "skew_reader_max_px");
         eprintln!("seed {seed}: free fit skew {skew:.2e} rad, {cost:.4} px");
-        assert!(skew.abs() > 1e-6 && cost > 0.0, "{line}");
+        // Measured 1.2e-5–1.5e-4 rad (the README's "a few 1e-5 rad").
+        assert!(
+            skew.abs() > 5e-6 && skew.abs() < 3e-4 && cost > 0.0,
+            "{line}"
+        );
         let text = std::fs::read_to_string(&free).unwrap();
         assert!(
             text.contains(&format!("off by up to {cost:.3} px")),
@@ -291,14 +295,20 @@ fn the_skew_free_fit_recovers_hidden_models_and_mrcal_reads_it_exactly() {
         );
         // What we print for mrcal's reading of the skewed .cahvor is what mrcal does: its
         // projections of points over the image at 0.5–2 m (where the figure is computed) are
-        // off by no more than the printed figure, and by more than 60 % of it.
+        // off by no more than the printed figure, and by at least 80 % of it (measured 89–91 %).
+        // It is 8–10 times what an orthogonalising reader is off by (the README's "about ten
+        // times"): asked at least 5.
         let mrcal_printed = field(&line, "mrcal_cahvor_max_px");
+        assert!(
+            mrcal_printed > 5.0 * cost,
+            "mrcal {mrcal_printed} px, orthogonalised {cost}"
+        );
         let fitted = CameraModelFile::read(&free).unwrap().model;
         let far = points_over_image_at(&fitted, 400, 600 + seed, (0.5, 2.0));
         let off = worst(&fitted, &far, &project_with("mrcal", &free, &far));
         eprintln!("seed {seed}: mrcal reads the skewed .cahvor {off:.4} px off, printed {mrcal_printed:.4}");
         assert!(
-            off <= mrcal_printed * 1.05 + 1e-6 && off >= 0.6 * mrcal_printed,
+            off <= mrcal_printed * 1.05 + 1e-6 && off >= 0.8 * mrcal_printed,
             "mrcal {off} px, printed {mrcal_printed}"
         );
         if cost > 0.01 {
@@ -385,8 +395,8 @@ fn mrcal_and_opencv_read_every_converted_file_within_the_printed_residual() {
             "cv2 {off} px, printed {printed}"
         );
         if !exact {
-            // A fit, and a useful one: a small fraction of a pixel.
-            assert!(printed > 1e-6 && printed < 0.1, "{line}");
+            // A fit, and a useful one: measured 7.5e-3 (O tilted) and 1.9e-2 px (skewed).
+            assert!(printed > 1e-6 && printed < 0.04, "{line}");
         }
 
         let (cv8, line8) = convert("opencv", &["--distortion", "rational_polynomial"]);
@@ -533,7 +543,8 @@ fn files_written_by_opencv_and_mrcal_are_read() {
         if name == "cahvor.cameramodel" {
             assert!(line.contains("exact=true") && off < 1e-6, "{line}: {off}");
         } else {
-            assert!(printed > 1e-6 && printed < 0.2, "{line}");
+            // Measured 4.4e-3 (OpenCV's full plumb_bob) and 3.6e-3 px (OPENCV8).
+            assert!(printed > 1e-6 && printed < 0.01, "{line}");
             assert!(off < printed * 1.05 + 1e-6, "{off} vs {line}");
         }
     }

@@ -194,6 +194,11 @@ fn the_engine_fits_skew_free_models_when_asked() {
     assert!(free.summary.p95_error_mm < r.summary.p95_error_mm);
     let text = std::fs::read_to_string(free_dir.join("program/left.cahvor")).unwrap();
     assert!(text.contains("# skew: the image axes are"), "{text}");
+    // The free fit where the LED flies is far more skewed than a calibration target's fit
+    // (measured 2.26e-3 rad on the left camera: the README's "up to 2e-3 rad").
+    let m = teachless::camera::read_cahvor(free_dir.join("program/left.cahvor")).unwrap();
+    let skew = teachless::camera::skew_rad(&m).abs();
+    assert!(skew > 1.5e-3 && skew < 4.5e-3, "free skew {skew} rad");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

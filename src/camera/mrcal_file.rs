@@ -5,7 +5,7 @@
 //! `imagersize`. Its CAHVOR intrinsics are `fx fy cx cy α β r0 r1 r2`: `fx = Hs`, `fy = Vs`,
 //! `cx = Hc`, `cy = Vc`, and the distortion axis in the camera frame is
 //! `O_cam = (sin α cos β, sin β, cos α cos β)` (mrcal `cahvor.py`). mrcal's CAHVOR has no skew:
-//! a model with skew is written with its axes orthogonalised ([`skew_dropped`]), and the
+//! a model with skew is written with its axes orthogonalised ([`super::skew_dropped`]), and the
 //! writer's caller reports what that costs ([`super::skew_reader_error_px`]).
 //!
 //! The reader takes what mrcal writes (comments, single-quoted keys, trailing commas) for the
@@ -15,37 +15,27 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use nalgebra::{Matrix3, Rotation3, Vector3};
+use nalgebra::{Isometry3, Vector3};
 
 use super::cahvor::Cahvor;
+use super::opencv_file::numbers;
 use super::opencv_model::OpenCvCamera;
-use super::skew::skew_dropped;
+use super::pinhole::{Intrinsics, Pinhole};
 use crate::error::{read_text, Error, Result};
 
 /// Writes `m` as an mrcal `.cameramodel` text for a `width × height` image, each line of
 /// `comment` as a `#` comment. Numbers in Rust's shortest round-trip form.
 pub fn cameramodel_text(m: &Cahvor, width: u32, height: u32, comment: &str) -> Result<String> {
     m.validate()?;
-    let free = skew_dropped(m)?;
-    let int = free.cahv().internal();
-    let hp = (free.h - int.hc * free.a) / int.hs;
-    let vp = (free.v - int.vc * free.a) / int.vs;
-    let rot = Rotation3::from_matrix_unchecked(Matrix3::from_rows(&[
-        hp.transpose(),
-        vp.transpose(),
-        free.a.transpose(),
-    ]));
-    let o = rot * free.o;
+    // The pinhole part with the axes orthogonalised: the skew-free reading of the model.
+    let pin = Pinhole::from_cahv(&m.cahv())?;
+    let (k, pose) = (pin.k, pin.camera_from_world);
+    let o = pose.rotation * m.o;
     let alpha = o.x.atan2(o.z);
     let beta = o.y.clamp(-1.0, 1.0).asin();
-    let r = rot.scaled_axis();
-    let t = -(rot * free.c);
-    let list = |x: &[f64]| {
-        x.iter()
-            .map(|v| format!("{v:?}"))
-            .collect::<Vec<_>>()
-            .join(", ")
-    };
+    let r = pose.rotation.scaled_axis();
+    let t = pose.translation.vector;
+    let list = numbers;
     let mut s = String::new();
     for line in comment.lines() {
         let _ = writeln!(s, "# {line}");
@@ -54,7 +44,7 @@ pub fn cameramodel_text(m: &Cahvor, width: u32, height: u32, comment: &str) -> R
     let _ = writeln!(
         s,
         "    # intrinsics are fx,fy,cx,cy,alpha,beta,r0,r1,r2\n    'intrinsics': [ {} ],\n",
-        list(&[int.hs, int.vs, int.hc, int.vc, alpha, beta, free.r[0], free.r[1], free.r[2]])
+        list(&[k.fx, k.fy, k.cx, k.cy, alpha, beta, m.r[0], m.r[1], m.r[2]])
     );
     let _ = writeln!(
         s,
@@ -171,12 +161,13 @@ pub fn parse_cameramodel(text: &str, path: &Path) -> Result<CameraModelRead> {
             height: dims.1,
         }));
     }
-    let rot = Rotation3::new(rvec);
-    let m = rot.matrix();
-    let (hp, vp, a) = (
-        m.row(0).transpose(),
-        m.row(1).transpose(),
-        m.row(2).transpose(),
+    let pose = Isometry3::new(tvec, rvec);
+    let linear = Cahvor::from(
+        Pinhole {
+            k: Intrinsics { fx, fy, cx, cy },
+            camera_from_world: pose,
+        }
+        .to_cahv(),
     );
     let (o, r) = if lensmodel == "LENSMODEL_CAHVOR" {
         let (alpha, beta) = (intrinsics[4], intrinsics[5]);
@@ -186,20 +177,13 @@ pub fn parse_cameramodel(text: &str, path: &Path) -> Result<CameraModelRead> {
             alpha.cos() * beta.cos(),
         );
         (
-            rot.transpose() * o_cam,
+            pose.rotation.inverse() * o_cam,
             Vector3::new(intrinsics[6], intrinsics[7], intrinsics[8]),
         )
     } else {
-        (a, Vector3::zeros())
+        (linear.a, Vector3::zeros())
     };
-    let model = Cahvor {
-        c: -(rot.transpose() * tvec),
-        a,
-        h: fx * hp + cx * a,
-        v: fy * vp + cy * a,
-        o,
-        r,
-    };
+    let model = Cahvor { o, r, ..linear };
     model.validate().map_err(|e| err(e.to_string()))?;
     Ok(CameraModelRead::Cahvor(model, dims))
 }

@@ -107,7 +107,7 @@ fn push_comment(s: &mut String, comment: &str) {
 }
 
 /// Numbers in Rust's shortest round-trip form (so no precision is lost), comma separated.
-fn numbers(x: &[f64]) -> String {
+pub(super) fn numbers(x: &[f64]) -> String {
     x.iter()
         .map(|v| format!("{v:?}"))
         .collect::<Vec<_>>()

@@ -20,12 +20,13 @@
 //! grid alone measures them.
 
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
-use nalgebra::{storage::Owned, DMatrix, DVector, Dyn, Matrix3, Rotation3, Vector2, Vector3};
+use nalgebra::{storage::Owned, DMatrix, DVector, Dyn, Isometry3, Rotation3, Vector2, Vector3};
 
 use super::cahvor::Cahvor;
 use super::fit::{fit_cahvor, FitOptions};
 use super::observation::Observation;
-use super::skew::{image_grid, skew_dropped};
+use super::pinhole::{Intrinsics, Pinhole};
+use super::skew::image_grid;
 use crate::error::{Error, Result};
 
 /// A conversion's largest residual (px) below which it is called exact: far below any
@@ -155,6 +156,19 @@ impl OpenCvCamera {
         Ok(())
     }
 
+    /// Its pinhole part: the camera matrix and the pose (the distortion left out).
+    pub fn pinhole(&self) -> Pinhole {
+        Pinhole {
+            k: Intrinsics {
+                fx: self.fx,
+                fy: self.fy,
+                cx: self.cx,
+                cy: self.cy,
+            },
+            camera_from_world: Isometry3::new(self.tvec, self.rvec),
+        }
+    }
+
     /// The rotation BF → camera frame.
     pub fn rotation(&self) -> Rotation3<f64> {
         Rotation3::new(self.rvec)
@@ -242,28 +256,21 @@ pub fn opencv_from_cahvor(
             message: format!("{width}×{height} px: at least one pixel each way"),
         });
     }
-    // The closed form, on the skew-free reading of the model.
-    let free = skew_dropped(m)?;
-    let int = free.cahv().internal();
-    let scale = 1.0 + free.r[0];
-    let rot = Matrix3::from_rows(&[
-        ((free.h - int.hc * free.a) / int.hs).transpose(),
-        ((free.v - int.vc * free.a) / int.vs).transpose(),
-        free.a.transpose(),
-    ]);
-    let rotation = Rotation3::from_matrix_unchecked(rot);
+    // The closed form, on the skew-free reading of the model (its pinhole part, the axes
+    // orthogonalised).
+    let pin = Pinhole::from_cahv(&m.cahv())?;
+    let scale = 1.0 + m.r[0];
     let mut coefficients = vec![0.0; distortion.coefficients()];
-    coefficients[0] = free.r[1] / scale;
-    coefficients[1] = free.r[2] / scale;
-    let rvec = rotation.scaled_axis();
+    coefficients[0] = m.r[1] / scale;
+    coefficients[1] = m.r[2] / scale;
     let start = OpenCvCamera {
-        fx: int.hs * scale,
-        fy: int.vs * scale,
-        cx: int.hc,
-        cy: int.vc,
+        fx: pin.k.fx * scale,
+        fy: pin.k.fy * scale,
+        cx: pin.k.cx,
+        cy: pin.k.cy,
         distortion: coefficients,
-        rvec,
-        tvec: -(rotation * m.c),
+        rvec: pin.camera_from_world.rotation.scaled_axis(),
+        tvec: pin.camera_from_world.translation.vector,
         width,
         height,
     };
@@ -292,21 +299,10 @@ pub fn opencv_from_cahvor(
 /// and 2 m, started from that.
 pub fn cahvor_from_opencv(cam: &OpenCvCamera) -> Result<Conversion<Cahvor>> {
     cam.validate()?;
-    let rot = cam.rotation();
-    let m = rot.matrix();
-    let (hp, vp, a) = (
-        m.row(0).transpose(),
-        m.row(1).transpose(),
-        m.row(2).transpose(),
-    );
     let d = |k: usize| cam.distortion.get(k).copied().unwrap_or(0.0);
     let start = Cahvor {
-        c: cam.centre(),
-        a,
-        h: cam.fx * hp + cam.cx * a,
-        v: cam.fy * vp + cam.cy * a,
-        o: a,
         r: Vector3::new(0.0, d(0), d(1)),
+        ..Cahvor::from(cam.pinhole().to_cahv())
     };
     let rays: Vec<(Vector2<f64>, Vector3<f64>)> = image_grid(cam.width, cam.height)
         .into_iter()
@@ -505,7 +501,8 @@ mod tests {
         let m = camera(0.005, 0.0); // O 0.29° from A
         let cv = opencv_from_cahvor(&m, 640, 480, DistortionModel::PlumbBob).unwrap();
         assert!(!cv.is_exact());
-        assert!(cv.residual_max_px < 0.05, "{}", cv.residual_max_px);
+        // Measured 2.8e-3 px.
+        assert!(cv.residual_max_px < 0.005, "{}", cv.residual_max_px);
         assert!(cv.residual_rms_px <= cv.residual_max_px);
     }
 }

@@ -367,9 +367,10 @@ mod tests {
         assert!(skew_reader_error_px(&free, 640, 480).unwrap() < 1e-9);
         let mrcal = mrcal_cahvor_reading(&free).unwrap();
         assert!(reading_error_px(&free, &mrcal, 640, 480) < 1e-9);
-        // 1e-4 rad of skew, split between the axes, at ~400 px from the centre: ~0.02 px.
+        // 1e-4 rad of skew, split between the axes, at ~400 px from the centre: ~0.02 px
+        // (measured 0.0199).
         let e = skew_reader_error_px(&m, 640, 480).unwrap();
-        assert!(e > 0.01 && e < 0.05, "{e}");
+        assert!(e > 0.013 && e < 0.03, "{e}");
         // mrcal keeps the skewed axes as its rotation: worse than orthogonalising them.
         let mrcal = reading_error_px(&m, &mrcal_cahvor_reading(&m).unwrap(), 640, 480);
         assert!(mrcal > e, "{mrcal} vs {e}");

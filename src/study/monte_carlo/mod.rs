@@ -25,7 +25,7 @@ use crate::atomic_file::write_atomic;
 use crate::error::{Error, Result};
 use crate::sim::SensorMode;
 pub use merge::merge_studies;
-pub(crate) use summary::{plain_trials, pooled};
+pub(crate) use summary::{plain_trials, pooled, write_trial_plots};
 pub use summary::{
     summarise, summary_csv, write_plots, write_summary, StudySummary, TargetSummary,
 };

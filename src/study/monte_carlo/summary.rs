@@ -226,26 +226,36 @@ pub fn write_summary(dir: &Path, records: &[TrialRecord], wall_s: f64) -> Result
     Ok(s)
 }
 
+/// Writes `error_histogram.png`, `error_vs_step.png` and `fig5_top_view.png` of `trials`
+/// into `dir` (see [`super::super::plots`]), against the expected path and targets; a
+/// study's plain trials, or a rehearsal's one run.
+pub(crate) fn write_trial_plots(
+    dir: &Path,
+    trials: &[TrialRecord],
+    ideal: &super::super::path_deviation::IdealPath,
+    targets: &[crate::engine::Target],
+) -> Result<()> {
+    let targets_pf_mm: Vec<(String, [f64; 3])> = targets
+        .iter()
+        .map(|t| (t.id.clone(), t.position_pf_m.map(|x| x * 1e3)))
+        .collect();
+    super::super::plots::error_histograms(trials, &dir.join("error_histogram.png"))?;
+    super::super::plots::error_vs_step(trials, &dir.join("error_vs_step.png"))?;
+    super::super::plots::fig5_top_view(
+        trials,
+        ideal,
+        &targets_pf_mm,
+        20.0,
+        &dir.join("fig5_top_view.png"),
+    )
+}
+
 /// Writes the study's pictures into `dir`: `error_histogram.png` and `fig5_top_view.png`
 /// (see [`super::plots`]), the expected path and targets from `scene`.
 pub fn write_plots(dir: &Path, records: &[TrialRecord], scene: &Path) -> Result<()> {
     let scene = crate::sim::Scene::load(scene)?;
     let ideal = super::super::path_deviation::ideal_tip_path(&scene)?;
-    let targets: Vec<(String, [f64; 3])> = scene
-        .teach_targets()?
-        .iter()
-        .map(|t| (t.id.clone(), t.position_pf_m.map(|x| x * 1e3)))
-        .collect();
-    let plain = plain_trials(records);
-    super::super::plots::error_histograms(&plain, &dir.join("error_histogram.png"))?;
-    super::super::plots::error_vs_step(&plain, &dir.join("error_vs_step.png"))?;
-    super::super::plots::fig5_top_view(
-        &plain,
-        &ideal,
-        &targets,
-        20.0,
-        &dir.join("fig5_top_view.png"),
-    )?;
+    write_trial_plots(dir, &plain_trials(records), &ideal, &scene.teach_targets()?)?;
     let points = sweep_points(records);
     let mut keys: Vec<&str> = points.iter().map(|p| p.key.as_str()).collect();
     keys.dedup();

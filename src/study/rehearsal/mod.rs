@@ -223,8 +223,7 @@ fn rehearse_into(options: &RehearsalOptions, progress: Progress) -> Result<Rehea
 }
 
 /// The rehearsal's pictures of its one trial, as a study draws its many:
-/// `fig5_top_view.png`, `error_vs_step.png` and `error_histogram.png` (see
-/// [`super::plots`]).
+/// `fig5_top_view.png`, `error_vs_step.png` and `error_histogram.png`.
 fn write_rehearsal_plots(
     dir: &std::path::Path,
     report: &RehearsalReport,
@@ -242,19 +241,7 @@ fn write_rehearsal_plots(
             ..Default::default()
         },
     )];
-    let targets_pf_mm: Vec<(String, [f64; 3])> = targets
-        .iter()
-        .map(|t| (t.id.clone(), t.position_pf_m.map(|x| x * 1e3)))
-        .collect();
-    super::plots::fig5_top_view(
-        &record,
-        ideal,
-        &targets_pf_mm,
-        20.0,
-        &dir.join("fig5_top_view.png"),
-    )?;
-    super::plots::error_vs_step(&record, &dir.join("error_vs_step.png"))?;
-    super::plots::error_histograms(&record, &dir.join("error_histogram.png"))
+    super::monte_carlo::write_trial_plots(dir, &record, ideal, targets)
 }
 
 /// The drawn path on the part's curved region, as the first repeat ran it (circular moves
