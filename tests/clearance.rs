@@ -200,3 +200,151 @@ fn every_obstacle_of_the_design_is_in_the_engines_model() {
     let c = model.at(twin.arm(), &twin.setup().clear_joints);
     assert!(c.distance_m > MOVE_CLEARANCE_M, "{c:?}");
 }
+
+/// The least slack (m) over `path` looked at densely: every segment cut so that no joint
+/// turns more than 100 µrad between two looks (a point of the arm moves about 0.1 mm, half
+/// the tolerance; the check looks every 1.5–20 mm here), each look the exact least slack of [`CellClearance::at`].
+fn dense_least_slack(
+    model: &CellClearance,
+    arm: &teachless::robot::OpwArm,
+    path: &[[f64; 6]],
+) -> f64 {
+    let mut least = f64::INFINITY;
+    for w in path.windows(2) {
+        let turn = (0..6)
+            .map(|j| (w[1][j] - w[0][j]).abs())
+            .fold(0.0, f64::max);
+        let n = ((turn / 1e-4).ceil() as usize).max(1);
+        for k in 0..=n {
+            let t = k as f64 / n as f64;
+            let q: [f64; 6] = std::array::from_fn(|j| w[0][j] + t * (w[1][j] - w[0][j]));
+            least = least.min(model.at(arm, &q).slack_m());
+        }
+    }
+    least
+}
+
+#[test]
+fn the_swept_check_agrees_with_a_dense_look_along_moves_over_the_part() {
+    // Reference: the exact least slack at configurations 20 µrad apart (about 20 µm of
+    // motion), parry's distances with no bound in between. The check looks far less often
+    // (it steps by the slack it measured and remembers each pair's distance); its promise
+    // is that a move it passes comes no closer than SWEEP_TOLERANCE_M past the required
+    // clearance anywhere, and that a move it refuses is too close at the configuration
+    // the error names.
+    let scene = Scene::load(Path::new("scenes/glue_cell.toml")).unwrap();
+    let targets = scene.teach_targets().unwrap();
+    let twin = TwinWorld::new(scene, 7, SensorMode::Analytic).unwrap();
+    let setup = twin.setup().clone();
+    let arm = twin.arm().clone();
+    let mut model = CellClearance::new(&setup, &arm).unwrap();
+    model.place_fixture(&setup.nominal_bf_from_pf, false);
+    let hover = |k: usize, above_m: f64| {
+        setup.nominal_bf_from_pf
+            * targets[k].pf_from_tool(&Vector3::x())
+            * Translation3::new(0.0, 0.0, -above_m)
+    };
+    let (mut passed_near, mut refused) = (0, 0);
+    let mut least_passed = f64::INFINITY;
+    let n = targets.len();
+    for k in (0..n).step_by(2) {
+        for (above_m, to) in [
+            (0.0, (k + 1) % n),
+            (0.001, (k + 4) % n),
+            (0.02, (k + 7) % n),
+        ] {
+            let Ok(q0) =
+                arm.inverse_nearest(&hover(k, above_m), &setup.tip_frame, &setup.clear_joints)
+            else {
+                continue;
+            };
+            let Ok(rest) = teachless::robot::linear_path(
+                &arm,
+                &q0,
+                &hover(to, above_m),
+                &setup.tip_frame,
+                &teachless::robot::LinearPathOptions::default(),
+            ) else {
+                continue;
+            };
+            // A joint move from the clear pose to the hover, then the linear move.
+            let path: Vec<[f64; 6]> = if k == 6 && above_m > 0.01 {
+                vec![setup.clear_joints, q0]
+            } else {
+                std::iter::once(q0).chain(rest).collect()
+            };
+            if model.at(&arm, &q0).slack_m() < 0.0 {
+                continue;
+            }
+            let dense = dense_least_slack(&model, &arm, &path);
+            match model.along(&arm, &path, "the test's move") {
+                Ok(least) => {
+                    assert!(
+                        dense >= -SWEEP_TOLERANCE_M,
+                        "targets {k}→{to}, {above_m} m above: passed, but the dense look \
+                         finds {dense} m of slack (check: {least:?})"
+                    );
+                    assert!(least.slack_m() >= dense - 1e-9, "{least:?} below {dense}");
+                    if dense < 0.005 {
+                        passed_near += 1;
+                    }
+                    least_passed = least_passed.min(dense);
+                }
+                Err(Error::MoveNotClear { joints_deg, .. }) => {
+                    let q = joints_deg.map(f64::to_radians);
+                    assert!(
+                        model.at(&arm, &q).slack_m() < 0.0,
+                        "targets {k}→{to}: refused where it is clear"
+                    );
+                    refused += 1;
+                }
+                Err(e) => panic!("{e}"),
+            }
+        }
+    }
+    // Measured: 16 of 24 moves passed within 5 mm of the required clearance (the closest
+    // 1.7 mm), none refused.
+    assert!(
+        passed_near >= 12,
+        "{passed_near} moves passed near the part"
+    );
+    assert!(
+        least_passed < 0.0025,
+        "the closest passed move kept {least_passed} m"
+    );
+    assert_eq!(refused, 0, "hovers over the part are clear");
+
+    // A dip between two clear hovers, 1 cm above, to 4 mm below the taught standoff: its
+    // ends are clear and its middle too close, which only a look in the middle sees (the
+    // pair's remembered distance, from 1 cm away, must not excuse it).
+    let linear = |from: &[f64; 6], to: &Isometry3<f64>| {
+        teachless::robot::linear_path(
+            &arm,
+            from,
+            to,
+            &setup.tip_frame,
+            &teachless::robot::LinearPathOptions::default(),
+        )
+        .unwrap()
+    };
+    for (k, to) in [(1, 2), (7, 8), (10, 11)] {
+        let q0 = arm
+            .inverse_nearest(&hover(k, 0.01), &setup.tip_frame, &setup.clear_joints)
+            .unwrap();
+        let down = linear(&q0, &hover(k, -0.004));
+        let up = linear(down.last().unwrap(), &hover(to, 0.01));
+        let path: Vec<[f64; 6]> = std::iter::once(q0).chain(down).chain(up).collect();
+        let dense = dense_least_slack(&model, &arm, &path);
+        assert!(
+            dense < -SWEEP_TOLERANCE_M,
+            "target {k}: the dip keeps {dense} m"
+        );
+        match model.along(&arm, &path, "the dip") {
+            Err(Error::MoveNotClear { joints_deg, .. }) => {
+                let q = joints_deg.map(f64::to_radians);
+                assert!(model.at(&arm, &q).slack_m() < -SWEEP_TOLERANCE_M / 2.0);
+            }
+            other => panic!("target {k}: the dip was not refused: {other:?}"),
+        }
+    }
+}

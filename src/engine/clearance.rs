@@ -21,17 +21,26 @@
 //! A move is checked along its swept path, as a sequence of joint-linear segments. A joint
 //! move is one segment (the controller's MoveAbsJ, and the twin's synchronised joint moves,
 //! interpolate the joints linearly). A linear or circular move is the joint samples of its
-//! plan, 2 mm apart. Along a segment no point of the arm moves farther than
-//! `R = Σ_j |Δq_j| · reach_j` per unit of the segment, where `reach_j` bounds the distance
-//! from joint j's axis to any shape beyond it; over a short segment, no farther than its
-//! shape's centre's chord plus its radius times `Σ_j |Δq_j|` plus the path's bulge off the
-//! chord. From a configuration whose least slack (clearance less the pair's required
-//! clearance) is s, the arm may therefore move `s + SWEEP_TOLERANCE_M` before it must be
-//! looked at again (conservative advancement). The end keeps the required clearance, the
-//! configurations looked at between start and end are allowed half the tolerance, and
-//! between those no pair comes closer than the required clearance less
-//! [`SWEEP_TOLERANCE_M`]. A move may start too close (where a rougher model of the fixture
-//! put it): the pairs too close there may back out, coming no closer than they started.
+//! plan, 2 mm apart. Over a fraction of a segment no point of the arm moves farther than the
+//! lesser of two bounds: `R = Σ_j |Δq_j| · reach_j` times the fraction, where `reach_j`
+//! bounds the distance from joint j's axis to any shape beyond it; and the largest shape
+//! centre's chord between the fraction's ends plus its radius times the turn `Σ_j |Δq_j|`
+//! plus the path's bulge off the chord. From a configuration whose least slack (clearance
+//! less the pair's required clearance) is s, the arm may therefore move
+//! `s + SWEEP_TOLERANCE_M` before it must be looked at again (conservative advancement);
+//! the next look is as far along as that allows, the step halved until its bound fits. The
+//! end keeps the required clearance, the configurations looked at between start and end are
+//! allowed half the tolerance, and between those no pair comes closer than the required
+//! clearance less [`SWEEP_TOLERANCE_M`]. A move may start too close (where a rougher model
+//! of the fixture put it): the pairs too close there may back out, coming no closer than
+//! they started.
+//!
+//! A look finds the least slack exactly but measures few pairs: each pair is bounded below
+//! first, by its shape's bounding sphere against the obstacle's box and by its last measured
+//! distance along the same sweep less how far the arm has moved since, and pairs are measured
+//! in the order of their bounds until no bound can beat the least found. Over the part the
+//! tool's other shapes, centimetres away, are then measured once in many looks instead of at
+//! every one (`tests/clearance.rs` compares the check with a look every 0.1 mm).
 
 use nalgebra::{Isometry3, Point3, Vector3};
 use rapier3d::parry::bounding_volume::Aabb;
@@ -267,7 +276,7 @@ impl CellClearance {
     /// The pair with the least slack at joints `q` (rad). A pair parry cannot measure counts
     /// as touching.
     pub fn at(&self, arm: &OpwArm, q: &Joints) -> Clearance {
-        self.at_poses(&self.shape_poses(arm, q), &[])
+        self.at_poses(&self.shape_poses(arm, q), &[], &mut PairBounds::default())
     }
 
     /// Every pair too close at `shape_poses`, with how much too close (m).
@@ -306,10 +315,19 @@ impl CellClearance {
     }
 
     /// [`CellClearance::at`] for the arm shapes at `shape_poses` (BF), the pairs in
-    /// `allowed` given their allowance.
-    fn at_poses(&self, shape_poses: &[Isometry3<f64>], allowed: &[Allowance]) -> Clearance {
-        // Every pair's lower bound first (the shape's bounding sphere against the body's
-        // box), then exact distances in that order until no bound can beat the best.
+    /// `allowed` given their allowance, and what `known` holds of earlier distances along
+    /// the same sweep (updated with the distances measured here).
+    fn at_poses(
+        &self,
+        shape_poses: &[Isometry3<f64>],
+        allowed: &[Allowance],
+        known: &mut PairBounds,
+    ) -> Clearance {
+        // Every pair's lower bound first (the better of the shape's bounding sphere against
+        // the body's box and the pair's last measured distance less the arm's motion since),
+        // then exact distances in that order until no bound can beat the best.
+        let n_bodies = self.fixed.len() + self.on_fixture.len();
+        known.resize(self.arm.len() * n_bodies);
         let mut pairs: Vec<(f64, usize, usize, f64, f64)> = Vec::new();
         let mut poses = Vec::with_capacity(self.arm.len());
         for (i, part) in self.arm.iter().enumerate() {
@@ -322,10 +340,10 @@ impl CellClearance {
                     .iter()
                     .find(|a| a.0 == i && a.1 == j)
                     .map_or(0.0, |a| a.2);
-                let lower = aabb_distance(&body.local_aabb, &(body.body_from_bf * centre))
-                    - part.radius_m
-                    - required
-                    + allowance;
+                let distance = (aabb_distance(&body.local_aabb, &(body.body_from_bf * centre))
+                    - part.radius_m)
+                    .max(known.distance_at_least_m(i * n_bodies + j));
+                let lower = distance - required + allowance;
                 pairs.push((lower, i, j, required, allowance));
             }
         }
@@ -344,6 +362,7 @@ impl CellClearance {
                 &body.bf_from_body,
                 &*body.shape,
             );
+            known.measured(i * n_bodies + j, d);
             if d - required + allowance < best_slack {
                 best = Some(Clearance {
                     distance_m: d,
@@ -389,12 +408,13 @@ impl CellClearance {
             joints_deg: Box::new(q.map(f64::to_degrees)),
         };
         let mut poses_a = self.shape_poses(arm, first);
-        let mut least = self.at_poses(&poses_a, &[]);
+        let mut known = PairBounds::default();
+        let mut least = self.at_poses(&poses_a, &[], &mut known);
         // A move that starts too close to something (the arm where an earlier, rougher
         // model put less in the way) may back out: those pairs may come no closer.
         let allowed = if least.slack_m() < 0.0 {
             let allowed = self.too_close(&poses_a);
-            least = self.at_poses(&poses_a, &allowed);
+            least = self.at_poses(&poses_a, &allowed, &mut known);
             allowed
         } else {
             Vec::new()
@@ -407,31 +427,38 @@ impl CellClearance {
         let max_reach = self.reach_m.iter().copied().fold(0.0, f64::max);
         for pair in path.windows(2) {
             let (a, b) = (pair[0], pair[1]);
-            let turn: f64 = (0..6).map(|j| (b[j] - a[j]).abs()).sum();
-            let rate: f64 = (0..6).map(|j| (b[j] - a[j]).abs() * self.reach_m[j]).sum();
-            // A short segment (a linear move's 2 mm samples): every shape's centre moves at
-            // most its chord, plus the curve's bulge (|p''| ≤ 2·turn²·reach, so at most
-            // turn²·reach/4 off the chord), and turns by at most `turn`.
+            let sweep = Sweep {
+                turn: (0..6).map(|j| (b[j] - a[j]).abs()).sum(),
+                rate: (0..6).map(|j| (b[j] - a[j]).abs() * self.reach_m[j]).sum(),
+                max_reach,
+            };
             let poses_b = self.shape_poses(arm, &b);
-            let bulge = turn * turn * max_reach / 4.0;
-            let chord = self
-                .arm
-                .iter()
-                .zip(poses_a.iter().zip(&poses_b))
-                .map(|(p, (pa, pb))| {
-                    ((pb * p.centre) - (pa * p.centre)).norm() + p.radius_m * turn + bulge
-                })
-                .fold(0.0, f64::max);
-            poses_a = poses_b;
-            if chord <= budget {
-                budget -= chord;
-                continue;
-            }
-            let mut t: f64 = 0.0;
-            while rate * (1.0 - t) > budget {
-                t += budget / rate;
-                let q = lerp(&a, &b, t);
-                let here = self.at_poses(&self.shape_poses(arm, &q), &allowed);
+            // From the last configuration passed (fraction `t` of the segment, its shapes at
+            // `poses_t`), step as far as the budget allows, and look there.
+            let mut t = 0.0;
+            let mut poses_t = std::mem::replace(&mut poses_a, poses_b.clone());
+            loop {
+                let rest = self.moved_at_most(&sweep, 1.0 - t, &poses_t, &poses_b);
+                if rest <= budget {
+                    budget -= rest;
+                    known.moved_m += rest;
+                    break;
+                }
+                // A step in proportion to the budget, halved until its bound fits (the bound
+                // falls with the step, to 0); a spent budget looks where the arm is.
+                let mut step = (1.0 - t) * budget / rest;
+                let (q, poses_q) = loop {
+                    let q = lerp(&a, &b, t + step);
+                    let poses_q = self.shape_poses(arm, &q);
+                    let moved = self.moved_at_most(&sweep, step, &poses_t, &poses_q);
+                    if step == 0.0 || moved <= budget {
+                        known.moved_m += moved;
+                        break (q, poses_q);
+                    }
+                    step = if step < 1e-9 { 0.0 } else { step / 2.0 };
+                };
+                t += step;
+                let here = self.at_poses(&poses_q, &allowed, &mut known);
                 // Inside a segment a configuration may come within half the tolerance
                 // (the budget stays positive); the ends must keep the whole clearance.
                 if here.slack_m() < -SWEEP_TOLERANCE_M / 2.0 {
@@ -441,10 +468,10 @@ impl CellClearance {
                 if here.slack_m() < least.slack_m() {
                     least = here;
                 }
+                poses_t = poses_q;
             }
-            budget -= rate * (1.0 - t);
         }
-        let end = self.at_poses(&self.shape_poses(arm, last), &allowed);
+        let end = self.at_poses(&self.shape_poses(arm, last), &allowed, &mut known);
         if end.slack_m() < 0.0 {
             return Err(blocked(end, last));
         }
@@ -452,6 +479,68 @@ impl CellClearance {
             least = end;
         }
         Ok(least)
+    }
+}
+
+/// What one sweep knows of each arm-shape/obstacle pair: its distance (m) when last measured,
+/// and how far the arm may have moved by then; a pair is then at least that distance less
+/// the arm's motion since (any point of the arm moves at most [`PairBounds::moved_m`] along
+/// the sweep).
+#[derive(Default)]
+struct PairBounds {
+    /// Per pair (arm shape × obstacle, row-major): the distance measured and `moved_m` then.
+    measured: Vec<Option<(f64, f64)>>,
+    /// A bound on how far any point of the arm has moved since the sweep began (m).
+    moved_m: f64,
+}
+
+impl PairBounds {
+    fn resize(&mut self, pairs: usize) {
+        self.measured.resize(pairs, None);
+    }
+
+    /// A lower bound on pair `k`'s distance now (m; −∞ when never measured).
+    fn distance_at_least_m(&self, k: usize) -> f64 {
+        self.measured[k].map_or(f64::NEG_INFINITY, |(d, at)| d - (self.moved_m - at))
+    }
+
+    fn measured(&mut self, k: usize, distance_m: f64) {
+        self.measured[k] = Some((distance_m, self.moved_m));
+    }
+}
+
+/// One joint-linear segment of a swept path, for bounding how far the arm moves along it.
+struct Sweep {
+    /// Σ_j |Δq_j| over the whole segment (rad).
+    turn: f64,
+    /// Σ_j |Δq_j| · reach_j over the whole segment (m).
+    rate: f64,
+    /// The largest joint reach (m).
+    max_reach: f64,
+}
+
+impl CellClearance {
+    /// A bound (m) on how far any point of any arm shape moves over a `fraction` of `sweep`
+    /// from the shapes at `from` to those at `to` (BF): the lesser of the reach bound
+    /// (`rate · fraction`) and the largest centre chord plus its radius times the turn, plus
+    /// the curve's bulge off the chord (its second derivative is at most 2·turn²·reach, so it
+    /// strays at most turn²·reach/4 from the chord).
+    fn moved_at_most(
+        &self,
+        sweep: &Sweep,
+        fraction: f64,
+        from: &[Isometry3<f64>],
+        to: &[Isometry3<f64>],
+    ) -> f64 {
+        let turn = sweep.turn * fraction;
+        let bulge = turn * turn * sweep.max_reach / 4.0;
+        let chord = self
+            .arm
+            .iter()
+            .zip(from.iter().zip(to))
+            .map(|(p, (pa, pb))| ((pb * p.centre) - (pa * p.centre)).norm() + p.radius_m * turn)
+            .fold(0.0, f64::max);
+        (chord + bulge).min(sweep.rate * fraction)
     }
 }
 
