@@ -26,6 +26,7 @@ mod samples;
 mod stop_guard;
 mod target;
 mod teach;
+mod triangulated_samples;
 mod vision_counts;
 
 use nalgebra::{Isometry3, Vector2, Vector3};
@@ -91,6 +92,8 @@ pub struct Engine {
     setup: CellSetup,
     models: Vec<Cahvor>,
     samples: Vec<Sample>,
+    /// The samples as the current models triangulate them, kept between looks.
+    triangulated: triangulated_samples::TriangulatedSamples,
     fixture: Option<FixtureEstimate>,
     /// Each of the tool's LEDs in the tip's frame (m), in the setup's order.
     tip_from_leds: Vec<Isometry3<f64>>,
@@ -170,6 +173,7 @@ impl Engine {
             setup,
             models,
             samples: Vec::new(),
+            triangulated: Default::default(),
             fixture: None,
             tip_from_leds,
             local_shift_bf: Vector3::zeros(),

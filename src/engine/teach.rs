@@ -14,7 +14,6 @@ use super::program::{ProgramCamera, SkippedTarget, TaughtProgram, TaughtTarget, 
 use super::samples::{refit_camera, SampleStage};
 use super::target::Target;
 use super::Engine;
-use crate::camera::triangulate;
 use crate::error::{Error, Result};
 use crate::robot::{linear_path, Joints, LinearPathOptions};
 
@@ -98,29 +97,24 @@ impl Engine {
     /// each with its weight `exp(−(d/r)²)` (`r = near_radius_m`, none below 1e-3), the LED as
     /// the robot reported it and as the current models triangulate it from the cameras that
     /// did not flag it an outlier (BF, m).
-    fn near_samples(&self, led: usize, focus_bf: &Vector3<f64>) -> Vec<NearSample> {
+    fn near_samples(&mut self, led: usize, focus_bf: &Vector3<f64>) -> Vec<NearSample> {
         let r = self.config.near_radius_m;
         let mut out = Vec::new();
-        for s in self.samples.iter().filter(|s| s.led == led) {
+        for (k, s) in self
+            .samples
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| s.led == led)
+        {
             let w = (-((s.led_bf_m - focus_bf).norm() / r).powi(2)).exp();
             if w < 1e-3 {
                 continue;
             }
-            let (models, uvs): (Vec<_>, Vec<_>) = s
-                .uv_px
-                .iter()
-                .zip(&self.models)
-                .zip(&s.outlier)
-                .filter_map(|((uv, m), &outlier)| Some((*m, (*uv)?)).filter(|_| !outlier))
-                .unzip();
-            if uvs.len() < 2 {
-                continue;
-            }
-            if let Ok(t) = triangulate(&models, &uvs) {
+            if let Some(seen_bf_m) = self.triangulated.seen_bf_m(&self.models, k, s) {
                 out.push(NearSample {
                     weight: w,
                     reported_bf_m: s.led_bf_m,
-                    seen_bf_m: t.point,
+                    seen_bf_m,
                 });
             }
         }
