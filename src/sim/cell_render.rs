@@ -250,6 +250,17 @@ impl CellRenderer {
         self.truth_servo(q, q, bf_from_pf, rng)
     }
 
+    /// The true tip (BF, m) when the servos hold `q_servo` (rad), with no repeatability
+    /// draw: [`CellTruth::tip_bf`] of [`CellRenderer::truth_servo`] without the rest, for the
+    /// tip's trace at every physics step.
+    pub fn true_tip_bf(&self, q_servo: &[f64; 6]) -> Result<Vector3<f64>> {
+        let joints_true = self
+            .robot
+            .true_joints(q_servo, None::<&mut rand_chacha::ChaCha8Rng>);
+        let bf_from_tool0 = self.robot.chain.forward(&joints_true, "tool0")?;
+        Ok((bf_from_tool0 * Point3::from(v3(&self.scene.robot.tip_true_m))).coords)
+    }
+
     /// The truth for commanded joints `q` (rad) when the servos hold `q_servo` (rad: where
     /// the arm's dynamics left the motors); `rng` as in [`CellRenderer::truth`].
     pub fn truth_servo<R: Rng>(

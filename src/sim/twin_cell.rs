@@ -38,7 +38,7 @@ impl Cell for TwinWorld {
     }
 
     fn move_linear(&mut self, goal: &Isometry3<f64>, frame: &str, speed_m_s: f64) -> Result<()> {
-        TwinWorld::move_linear(self, goal, frame, speed_m_s).map(|_| ())
+        TwinWorld::move_linear_untraced(self, goal, frame, speed_m_s)
     }
 
     fn run_path(&mut self, moves: &[PathMove], frame: &str, speed_m_s: f64) -> Result<()> {

@@ -70,6 +70,29 @@ impl TwinWorld {
         frame: &str,
         speed_m_s: f64,
     ) -> Result<Vec<Vector3<f64>>> {
+        self.linear(goal, frame, speed_m_s, true)
+    }
+
+    /// [`TwinWorld::move_linear`] without the tip's trace: the move as the engine commands
+    /// it (the trace, the tool's forward kinematics at every physics step, is for the ink
+    /// and the studies).
+    pub fn move_linear_untraced(
+        &mut self,
+        goal: &Isometry3<f64>,
+        frame: &str,
+        speed_m_s: f64,
+    ) -> Result<()> {
+        self.linear(goal, frame, speed_m_s, false).map(|_| ())
+    }
+
+    /// A linear move; the true tip after every physics step when `trace`, else none.
+    fn linear(
+        &mut self,
+        goal: &Isometry3<f64>,
+        frame: &str,
+        speed_m_s: f64,
+        trace: bool,
+    ) -> Result<Vec<Vector3<f64>>> {
         let goal = &controller_resolution::quantize_pose(goal);
         let speed_m_s = quantized_speed(speed_m_s);
         check_speed(speed_m_s)?;
@@ -82,12 +105,13 @@ impl TwinWorld {
             &LinearPathOptions::default(),
         )?;
         let length_m = (goal.translation.vector - from.translation.vector).norm();
-        self.run_cartesian(path, length_m, &from, goal, speed_m_s)
+        self.run_cartesian(path, length_m, &from, goal, speed_m_s, trace)
     }
 
     /// Runs the joint samples `path` of a Cartesian move from `from` to `goal` (`length_m`
     /// long; a reorientation counts as a tool point 0.1 m from the axis) at `speed_m_s`
-    /// through the arm's dynamics; returns the true tip after every physics step (BF).
+    /// through the arm's dynamics; returns the true tip after every physics step (BF) when
+    /// `trace`, else nothing.
     pub(super) fn run_cartesian(
         &mut self,
         path: Vec<Joints>,
@@ -95,6 +119,7 @@ impl TwinWorld {
         from: &Isometry3<f64>,
         goal: &Isometry3<f64>,
         speed_m_s: f64,
+        trace: bool,
     ) -> Result<Vec<Vector3<f64>>> {
         let end = *path.last().expect("at least one sample");
         let length_m = length_m.max(0.1 * from.rotation.angle_to(&goal.rotation));
@@ -104,7 +129,7 @@ impl TwinWorld {
         let trajectory =
             SampledPath::new(samples, length_m, speed_m_s, &self.cell.scene.robot.servo);
         let mut tips = Vec::new();
-        self.simulate(&trajectory, end, Some(&mut tips))?;
+        self.simulate(&trajectory, end, trace.then_some(&mut tips))?;
         Ok(tips)
     }
 
@@ -121,12 +146,11 @@ impl TwinWorld {
         self.epoch = None;
         let start_clock = self.dynamics.clock_s();
         let cell = &self.cell;
-        let bf_from_pf = self.bf_from_pf;
         let mut tip_error = None;
         let outcome = self.dynamics.run(trajectory, |_, q_servo| {
             if let Some(tips) = tips.as_deref_mut() {
-                match cell.truth_servo(q_servo, q_servo, &bf_from_pf, None::<&mut ChaCha8Rng>) {
-                    Ok(t) => tips.push(t.tip_bf),
+                match cell.true_tip_bf(q_servo) {
+                    Ok(tip_bf) => tips.push(tip_bf),
                     Err(e) => tip_error = Some(e),
                 }
             }
@@ -192,7 +216,7 @@ impl TwinWorld {
             &goal.translation.vector,
         )
         .expect("checked by circular_path");
-        self.run_cartesian(path, arc.length_m(), &from, goal, speed_m_s)
+        self.run_cartesian(path, arc.length_m(), &from, goal, speed_m_s, true)
     }
 
     /// Runs a buffered path of `frame` moves (linear and circular, each to a fine point), and
