@@ -26,6 +26,25 @@ fn plot_err(e: impl std::fmt::Display) -> Error {
 
 const BLACK_LABEL: Rgb<u8> = Rgb([20, 20, 20]);
 
+/// How far [`draw_label`] moves right per character (px).
+const LABEL_ADVANCE_PX: u32 = 8;
+
+/// A histogram panel's title, "`id` (peak bar `n`)", at most `max_chars` characters: a long
+/// target id is cut (ending in `~`) so that the title stays inside its panel.
+fn panel_title(id: &str, peak: usize, max_chars: usize) -> String {
+    let suffix = format!(" (peak bar {peak})");
+    let room = max_chars.saturating_sub(suffix.chars().count());
+    let id: String = if id.chars().count() > room {
+        id.chars()
+            .take(room.saturating_sub(1))
+            .chain(std::iter::once('~'))
+            .collect()
+    } else {
+        id.to_string()
+    };
+    format!("{id}{suffix}")
+}
+
 /// The error histograms, one panel per target (5 across), on a shared millimetre axis.
 pub fn error_histograms(records: &[TrialRecord], path: &Path) -> Result<()> {
     let mut ids: Vec<String> = Vec::new();
@@ -108,7 +127,7 @@ pub fn error_histograms(records: &[TrialRecord], path: &Path) -> Result<()> {
         6,
         8,
         &format!(
-            "tool-tip error per target over {} trials: 0 to {:.1} mm across each panel, a tick every 0.5 mm",
+            "tool-tip error per target over {} trials: 0 to {:.1} mm across each panel, a tick every 0.5 mm, peak bar: the trials in the tallest bar",
             records.len(),
             x_max
         ),
@@ -120,7 +139,7 @@ pub fn error_histograms(records: &[TrialRecord], path: &Path) -> Result<()> {
             &mut img,
             cx as i32 + 20,
             cy as i32 + 2,
-            &format!("{id}  (tallest bar {} trials)", counts_max[k]),
+            &panel_title(id, counts_max[k], ((pw - 24) / LABEL_ADVANCE_PX) as usize),
             BLACK_LABEL,
         );
         draw_label(
@@ -614,4 +633,19 @@ pub fn compare_plot(columns: &[Distribution], path: &Path) -> Result<()> {
         }
     }
     write_png(path, &img)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The default part's titles are whole; a long id is cut to the panel's width.
+    #[test]
+    fn a_panel_title_fits_its_panel() {
+        let max = ((240 - 24) / LABEL_ADVANCE_PX) as usize;
+        assert_eq!(panel_title("bead01", 48, max), "bead01 (peak bar 48)");
+        let long = panel_title("flange_weld_seam_outer_17", 123, max);
+        assert_eq!(long.chars().count(), max);
+        assert!(long.starts_with("flange_weld") && long.ends_with("~ (peak bar 123)"));
+    }
 }
