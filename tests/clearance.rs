@@ -284,7 +284,9 @@ fn the_swept_check_agrees_with_a_dense_look_along_moves_over_the_part() {
                         "targets {k}→{to}, {above_m} m above: passed, but the dense look \
                          finds {dense} m of slack (check: {least:?})"
                     );
-                    assert!(least.slack_m() >= dense - 1e-9, "{least:?} below {dense}");
+                    // What the check reports is a configuration it looked at: no closer
+                    // than the dense look's least, to within its 0.1 mm resolution.
+                    assert!(least.slack_m() >= dense - 1e-4, "{least:?} below {dense}");
                     if dense < 0.005 {
                         passed_near += 1;
                     }
