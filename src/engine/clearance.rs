@@ -39,8 +39,8 @@
 //! first, by its shape's bounding sphere against the obstacle's box and by its last measured
 //! distance along the same sweep less how far the arm has moved since, and pairs are measured
 //! in the order of their bounds until no bound can beat the least found. Over the part the
-//! tool's other shapes, centimetres away, are then measured once in many looks instead of at
-//! every one (`tests/clearance.rs` compares the check with a look every 0.1 mm).
+//! pairs farther than the closest one are then measured only once the arm has moved enough
+//! to bring them near it (`tests/clearance.rs` compares the check with a look every 0.1 mm).
 
 use nalgebra::{Isometry3, Point3, Vector3};
 use rapier3d::parry::bounding_volume::Aabb;
@@ -436,7 +436,7 @@ impl CellClearance {
             // From the last configuration passed (fraction `t` of the segment, its shapes at
             // `poses_t`), step as far as the budget allows, and look there.
             let mut t = 0.0;
-            let mut poses_t = std::mem::replace(&mut poses_a, poses_b.clone());
+            let mut poses_t = poses_a;
             loop {
                 let rest = self.moved_at_most(&sweep, 1.0 - t, &poses_t, &poses_b);
                 if rest <= budget {
@@ -470,6 +470,7 @@ impl CellClearance {
                 }
                 poses_t = poses_q;
             }
+            poses_a = poses_b;
         }
         let end = self.at_poses(&self.shape_poses(arm, last), &allowed, &mut known);
         if end.slack_m() < 0.0 {

@@ -15,7 +15,7 @@ use super::monte_carlo::TrialRecord;
 use super::path_deviation::IdealPath;
 use super::stats::percentile;
 use crate::error::{Error, Result};
-use crate::vision::{draw_label, write_png};
+use crate::vision::{draw_label, write_png, LABEL_ADVANCE_PX};
 
 fn plot_err(e: impl std::fmt::Display) -> Error {
     Error::Output {
@@ -25,9 +25,6 @@ fn plot_err(e: impl std::fmt::Display) -> Error {
 }
 
 const BLACK_LABEL: Rgb<u8> = Rgb([20, 20, 20]);
-
-/// How far [`draw_label`] moves right per character (px).
-const LABEL_ADVANCE_PX: u32 = 8;
 
 /// A histogram panel's title, "`id` (peak bar `n`)", at most `max_chars` characters: a long
 /// target id is cut (ending in `~`) so that the title stays inside its panel.
@@ -139,7 +136,11 @@ pub fn error_histograms(records: &[TrialRecord], path: &Path) -> Result<()> {
             &mut img,
             cx as i32 + 20,
             cy as i32 + 2,
-            &panel_title(id, counts_max[k], ((pw - 24) / LABEL_ADVANCE_PX) as usize),
+            &panel_title(
+                id,
+                counts_max[k],
+                (pw as i32 - 24) as usize / LABEL_ADVANCE_PX as usize,
+            ),
             BLACK_LABEL,
         );
         draw_label(
@@ -642,7 +643,7 @@ mod tests {
     /// The default part's titles are whole; a long id is cut to the panel's width.
     #[test]
     fn a_panel_title_fits_its_panel() {
-        let max = ((240 - 24) / LABEL_ADVANCE_PX) as usize;
+        let max = (240 - 24) / LABEL_ADVANCE_PX as usize;
         assert_eq!(panel_title("bead01", 48, max), "bead01 (peak bar 48)");
         let long = panel_title("flange_weld_seam_outer_17", 123, max);
         assert_eq!(long.chars().count(), max);

@@ -72,6 +72,9 @@ fn glyph(c: char) -> Option<[u8; 5]> {
     })
 }
 
+/// How far [`draw_label`] moves right per character (px): a 3×5 glyph drawn at 2×, and a gap.
+pub const LABEL_ADVANCE_PX: i32 = 8;
+
 /// Draws `text` with its top-left corner at (x, y), 2× scale; unknown characters are skipped.
 pub fn draw_label(img: &mut RgbImage, x: i32, y: i32, text: &str, colour: Rgb<u8>) {
     let mut cx = x;
@@ -94,7 +97,7 @@ pub fn draw_label(img: &mut RgbImage, x: i32, y: i32, text: &str, colour: Rgb<u8
                 }
             }
         }
-        cx += 8;
+        cx += LABEL_ADVANCE_PX;
     }
 }
 
