@@ -126,7 +126,8 @@ fn detections_in_rendered_frames_match_the_true_models() {
         }
     }
     eprintln!("rendered vs true model: LED worst {worst_led:.3} px, cues worst {worst_cue:.3} px");
-    // Measured: LED 0.129 px, cues 0.074 px at worst. The LED was 0.069 px before the lens
+    // Measured: LED 0.136 px (0.129 px with the centroid of the deviation, before the blink
+    // amplitude's), cues 0.074 px at worst. The LED was 0.069 px before the lens
     // (src/sim/optics.rs): its halo lifts the LED's graded rim into the clipped core, whose
     // edge then falls on whole pixels (0.091 px with the halo alone; vignetting alone changes
     // nothing; weighting the centroid away from the clipped core was tried: 0.21 px).

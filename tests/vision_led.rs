@@ -8,7 +8,9 @@ use common::synthetic::{Ellipse, Flicker, Led, Mirror, Scene2d};
 use image::RgbImage;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use teachless::vision::{detect_coded_leds, detect_leds, BlinkCode, BurstStats, LedOptions};
+use teachless::vision::{
+    detect_coded_leds, detect_leds, BlinkCode, BurstStats, LedCentre, LedOptions,
+};
 
 fn scene(rng: &mut ChaCha8Rng, seed: u64) -> (Scene2d, (f64, f64)) {
     let mut s = Scene2d::new(640, 480, seed);
@@ -329,4 +331,89 @@ fn a_tools_leds_are_told_apart_by_their_blink_codes() {
         stranger_coded <= 4,
         "the uncoded LED coded in {stranger_coded} bursts"
     );
+}
+
+/// A still bright edge a few pixels from the LED, the whole image shaken by the camera
+/// support's vibration (0.1 px at 8 Hz, the twin's, seen at 15 FPS). The reference is where
+/// the LED is, moved by the shake averaged over the frames it is lit in (the analytic twin's
+/// model, `src/sim/analytic.rs`). The centroid of each pixel's deviation over the burst is
+/// pulled toward the edge, which the shake makes vary; the centroid of each pixel's blink
+/// amplitude (the default) is not. The background's texture is not shaken (it is smooth:
+/// under 0.5 grey levels of change at this shake).
+#[test]
+fn a_still_edge_shaken_by_vibration_does_not_pull_the_centre() {
+    let mut rng = ChaCha8Rng::seed_from_u64(23);
+    let (amplitude_px, hz, fps) = (0.1, 8.0, 15.0);
+    let trials = 20;
+    let mut toward = [0.0f64; 2];
+    let mut sq = [0.0f64; 2];
+    for t in 0..trials {
+        let (u, v) = (rng.random_range(60.0..100.0), rng.random_range(45.0..75.0));
+        let phase = rng.random_range(0.0..3.0);
+        let theta: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+        let gap = rng.random_range(4.0..7.0);
+        let (eu, ev) = (theta.cos(), theta.sin());
+        let (r_disc, lit) = (25.0, [230.0, 230.0, 230.0]);
+        let (du, dv) = (u + (r_disc + gap) * eu, v + (r_disc + gap) * ev);
+        let (pu, pv) = (
+            rng.random_range(0.0..std::f64::consts::TAU),
+            rng.random_range(0.0..std::f64::consts::TAU),
+        );
+        let shake = |k: usize| {
+            let a = std::f64::consts::TAU * hz * k as f64 / fps;
+            (amplitude_px * (a + pu).sin(), amplitude_px * (a + pv).sin())
+        };
+        let frames: Vec<RgbImage> = (0..10)
+            .map(|k| {
+                let (su, sv) = shake(k);
+                let mut s = Scene2d::new(160, 120, 700 + t);
+                s.leds.push(Led {
+                    cu: u + su,
+                    cv: v + sv,
+                    radius: 2.5,
+                    period_frames: 3.0,
+                    phase_frames: phase,
+                });
+                s.discs.push(Ellipse::circle(du + su, dv + sv, r_disc, lit));
+                s.burst(k + 1, 2.0, 900 + 10 * t + k as u64).pop().unwrap()
+            })
+            .collect();
+        let (mut wu, mut wv, mut w) = (0.0, 0.0, 0.0);
+        for k in 0..10 {
+            let f = common::synthetic::on_fraction(k as f64, 3.0, phase);
+            let (su, sv) = shake(k);
+            wu += f * su;
+            wv += f * sv;
+            w += f;
+        }
+        let (want_u, want_v) = (u + wu / w, v + wv / w);
+        for (i, centre) in [LedCentre::Deviation, LedCentre::BlinkAmplitude]
+            .into_iter()
+            .enumerate()
+        {
+            let o = LedOptions {
+                centre,
+                ..LedOptions::default()
+            };
+            let d = detect_leds(&refs(&frames), &o).unwrap();
+            assert_eq!(d.len(), 1, "{centre:?}, trial {t}: {d:?}");
+            let (eu_px, ev_px) = (d[0].uv.x - want_u, d[0].uv.y - want_v);
+            toward[i] += (eu_px * eu + ev_px * ev) / trials as f64;
+            sq[i] += (eu_px * eu_px + ev_px * ev_px) / trials as f64;
+        }
+    }
+    let rms = sq.map(f64::sqrt);
+    eprintln!(
+        "shaken edge: deviation centroid {:.4} px toward it, {:.4} px RMS; blink amplitude {:.4} px toward it, {:.4} px RMS",
+        toward[0], rms[0], toward[1], rms[1]
+    );
+    // Measured: the deviation's centroid 0.178 px toward the edge (0.366 px RMS), the blink
+    // amplitude's 0.021 px (0.053 px RMS). The first bound shows the case is one the old
+    // centroid fails; the others hold the default at about 1.5×.
+    assert!(toward[0] > 0.1, "the deviation's centroid: {toward:?}");
+    assert!(
+        toward[1].abs() < 0.035,
+        "the blink amplitude's centroid: {toward:?}"
+    );
+    assert!(rms[1] < 0.08, "{rms:?}");
 }

@@ -34,6 +34,12 @@
 //!    own sample, its channel scaled by the LED's colour (measured over the light itself), so
 //!    that all pixels sample the LED's light as a monochrome sensor would. The threshold's noise
 //!    is measured on the mosaic too (the demosaic's interpolation hides a fifth of it).
+//! 8. With [`LedCentre::BlinkAmplitude`] the centre is instead the centroid of each pixel's
+//!    blink amplitude: the regression coefficient of its light over the burst on the LED's
+//!    own on/off signal (on a Bayer sensor each pixel's own sample, as in step 7). The
+//!    camera's vibration shakes a still edge near the LED; its deviation then biases step 5's
+//!    centroid (a near-tip LED over the part in the twin: 0.1–0.2 px), its amplitude
+//!    hardly does (docs/findings.md, "The rendered LED shaken by the camera's vibration").
 
 use super::components::label_components;
 use image::{GrayImage, Luma, RgbImage};
@@ -65,6 +71,23 @@ pub struct LedOptions {
     /// raw frames put through [`super::demosaic_bilinear`]): each centre is refined on the
     /// mosaic (see the module docs). Default false.
     pub bayer: bool,
+    /// How each LED's centre is taken (module docs, steps 5, 7 and 8). Default
+    /// [`LedCentre::BlinkAmplitude`].
+    pub centre: LedCentre,
+}
+
+/// How [`detect_leds`] takes a detected LED's centre.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LedCentre {
+    /// The centroid of each pixel's standard deviation over the burst (module docs, step 5;
+    /// on a Bayer sensor step 7).
+    Deviation,
+    /// The centroid of each pixel's blink amplitude: the regression of its light over the
+    /// burst on the LED's own on/off signal (module docs, step 8). A still edge near the LED
+    /// that the camera's vibration shakes varies too, and biases the deviation's centroid;
+    /// it does not vary with the LED's blink.
+    #[default]
+    BlinkAmplitude,
 }
 
 impl Default for LedOptions {
@@ -77,6 +100,7 @@ impl Default for LedOptions {
             max_area_px: 2000,
             max_motion_px: 1.0,
             bayer: false,
+            centre: LedCentre::BlinkAmplitude,
         }
     }
 }
@@ -127,17 +151,120 @@ pub fn detect_coded_leds(
 
 /// [`detect_leds`] on the burst's statistics `stats`.
 fn detect_in(frames: &[&RgbImage], stats: &BurstStats, options: &LedOptions) -> Vec<LedDetection> {
-    if !options.bayer {
-        return detect_with_noise(stats, Some(frames), options, stats.noise_std());
-    }
-    let noise = mosaic_noise_std(frames, stats);
+    let noise = if options.bayer {
+        mosaic_noise_std(frames, stats)
+    } else {
+        stats.noise_std()
+    };
     let mut found = detect_with_noise(stats, Some(frames), options, noise);
     for d in &mut found {
-        if let Some(uv) = centre_on_mosaic(frames, stats, d, noise) {
+        let refined = match options.centre {
+            LedCentre::Deviation if options.bayer => centre_on_mosaic(frames, stats, d, noise),
+            LedCentre::Deviation => None,
+            LedCentre::BlinkAmplitude => centre_by_blink(frames, stats, d, noise, options.bayer),
+        };
+        if let Some(uv) = refined {
             d.uv = uv;
         }
     }
     found
+}
+
+/// The LED's centre from its blink (module docs, step 8): the LED's light over the burst `s_k`
+/// ([`led_signal`] at the detection, scaled to 0 when off and 1 when fully on); per pixel of
+/// the detection's box grown by 3 px, the regression coefficient of its light on `s_k` (its
+/// own Bayer site's sample when `bayer`, else G + B; each frame's room-light gain divided
+/// out), less twice that coefficient's noise; on a Bayer sensor each channel scaled to
+/// green's as in [`centre_on_mosaic`]; their centroid. The coefficient is the LED's on/off
+/// amplitude at the pixel. A still edge shaken by the camera's vibration adds to a pixel's
+/// deviation whatever the sign of the shift, but to the coefficient only as far as the shake
+/// follows the blink. None when the LED's signal does not change over the burst or the box
+/// shows no light.
+fn centre_by_blink(
+    frames: &[&RgbImage],
+    stats: &BurstStats,
+    d: &LedDetection,
+    noise: f32,
+    bayer: bool,
+) -> Option<Vector2<f64>> {
+    let signal = led_signal(frames, &stats.gains, &d.uv);
+    let (lo, hi) = signal
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+            (a.min(x), b.max(x))
+        });
+    if hi - lo <= 2.0 * noise as f64 {
+        return None;
+    }
+    let s: Vec<f64> = signal.iter().map(|x| (x - lo) / (hi - lo)).collect();
+    let s_mean = s.iter().sum::<f64>() / s.len() as f64;
+    let s_var: f64 = s.iter().map(|x| (x - s_mean).powi(2)).sum();
+    // A channel's noise is the G + B noise over √2.
+    let pixel_noise = if bayer {
+        noise as f64 / std::f64::consts::SQRT_2
+    } else {
+        noise as f64
+    };
+    let floor = 2.0 * pixel_noise / s_var.sqrt();
+    let (w, h) = (stats.width as usize, stats.height as usize);
+    let reach = ((d.area_px as f64 / std::f64::consts::PI).sqrt() + 3.0).ceil() as usize;
+    let (cu, cv) = (d.uv.x.round() as usize, d.uv.y.round() as usize);
+    let (u0, v0) = (cu.saturating_sub(reach), cv.saturating_sub(reach));
+    let (u1, v1) = ((cu + reach).min(w - 1), (cv + reach).min(h - 1));
+    let mut cells = Vec::with_capacity((u1 - u0 + 1) * (v1 - v0 + 1));
+    let (mut sum_c, mut count_c) = ([0.0f64; 3], [0usize; 3]);
+    let mut light = vec![0.0; frames.len()];
+    for v in v0..=v1 {
+        for u in u0..=u1 {
+            let c = if bayer {
+                super::bayer::site_channel(u, v)
+            } else {
+                1
+            };
+            for ((x, f), g) in light.iter_mut().zip(frames).zip(&stats.gains) {
+                let p = &f.as_raw()[3 * (v * w + u)..3 * (v * w + u) + 3];
+                let dn = if bayer {
+                    p[c] as f64
+                } else {
+                    p[1] as f64 + p[2] as f64
+                };
+                *x = dn / g;
+            }
+            let x_mean = light.iter().sum::<f64>() / light.len() as f64;
+            let amplitude = light
+                .iter()
+                .zip(&s)
+                .map(|(x, sk)| (x - x_mean) * (sk - s_mean))
+                .sum::<f64>()
+                / s_var;
+            let wgt = (amplitude - floor).max(0.0);
+            sum_c[c] += wgt;
+            count_c[c] += 1;
+            cells.push((u as f64, v as f64, c, wgt));
+        }
+    }
+    let mean = |c: usize| sum_c[c] / count_c[c].max(1) as f64;
+    let green = mean(1);
+    if green <= 0.0 {
+        return None;
+    }
+    // As in centre_on_mosaic: a channel the LED hardly lights is left out, not amplified.
+    let scale = [0, 1, 2].map(|c| {
+        let m = mean(c);
+        if m > 0.05 * green {
+            green / m
+        } else {
+            0.0
+        }
+    });
+    let (mut sw, mut su, mut sv) = (0.0, 0.0, 0.0);
+    for (u, v, c, wgt) in cells {
+        let x = wgt * scale[c];
+        sw += x;
+        su += x * u;
+        sv += x * v;
+    }
+    (sw > 0.0).then(|| Vector2::new(su / sw, sv / sw))
 }
 
 /// A clipped grey level: a channel at or above it has reached the sensor's full scale.

@@ -22,5 +22,7 @@ pub use burst_stats::{
 pub use ellipse_fit::{fit_ellipse, EllipseFit};
 pub use fiducial::{detect_fiducials, FiducialDetection, FiducialOptions};
 pub use frame_io::{read_frame, write_png};
-pub use led::{detect_coded_leds, detect_leds, detect_leds_in_stats, LedDetection, LedOptions};
+pub use led::{
+    detect_coded_leds, detect_leds, detect_leds_in_stats, LedCentre, LedDetection, LedOptions,
+};
 pub use overlay::{draw_fiducials, draw_label, draw_leds, LABEL_ADVANCE_PX};
