@@ -39,10 +39,11 @@ fn out_dir(name: &str) -> PathBuf {
 /// The two-LED tool (scenes/axis_leds_cell.toml: the near-tip LED and one 78 mm up the
 /// nozzle, told apart by their blink codes): the preplan samples both LEDs at every pose, and
 /// the rehearsal teaches every target with the tip's shift taken from both LEDs. Measured on
-/// the default seed (analytic): p95 0.64 mm against the baseline's 1.27 mm, where the one-LED
-/// near-tip tool gives 1.43 mm on the same seed (over 40 placements, seeds 1 and 7: 0.87 and
-/// 0.94 mm against 1.03 and 1.05 mm; docs/findings.md, "Two LEDs along the nozzle"). Bounds:
-/// 1.5–1.55× the measured p95, and better than the one-LED tool.
+/// the default seed (analytic): p95 0.48 mm against the baseline's 1.17 mm, where the one-LED
+/// near-tip tool gives 0.63 mm on the same seed (with the LED's noise at 0.088 px, before
+/// 2026-12-24: 0.64, 1.27 and 1.43 mm; over 40 placements, seeds 1 and 7: 0.87 and 0.94 mm
+/// against 1.03 and 1.05 mm; docs/findings.md, "Two LEDs along the nozzle"). Bounds: 1.5× the
+/// measured p95, and better than the one-LED tool.
 #[test]
 fn the_two_led_tool_samples_both_leds_and_teaches_every_target() {
     let axis = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/axis_leds_cell.toml");
@@ -98,7 +99,7 @@ fn the_two_led_tool_samples_both_leds_and_teaches_every_target() {
         two.summary.p95_error_mm, two.summary.baseline_p95_error_mm, one.summary.p95_error_mm
     );
     assert!(
-        two.summary.p95_error_mm <= 1.0,
+        two.summary.p95_error_mm <= 0.72,
         "p95 {} mm",
         two.summary.p95_error_mm
     );
@@ -120,9 +121,10 @@ fn the_two_led_tool_samples_both_leds_and_teaches_every_target() {
 }
 
 /// The local affine correction (`[teach] local_model = "local_affine"`) runs the whole
-/// rehearsal: every target taught. Measured on the default seed: p95 0.71 mm, against the rigid
-/// shift's 0.47 mm (docs/findings.md, "A local affine correction", has the 40-placement
-/// comparison, where the two are even); bound at 1.5×.
+/// rehearsal: every target taught. Measured on the default seed: p95 0.43 mm, as the rigid
+/// shift's 0.43 mm (0.71 and 0.47 mm with the LED's noise at 0.088 px, before 2026-12-24;
+/// docs/findings.md, "A local affine correction", has the 40-placement comparison, where the
+/// two are even); bound at 1.5×.
 #[test]
 fn the_local_affine_model_teaches_every_target() {
     let dir = out_dir("local-affine");
@@ -142,7 +144,7 @@ fn the_local_affine_model_teaches_every_target() {
     assert_eq!(r.summary.targets_taught, 15, "skipped: {:?}", r.skipped);
     eprintln!("local affine: p95 {:.3} mm", r.summary.p95_error_mm);
     assert!(
-        r.summary.p95_error_mm <= 1.05,
+        r.summary.p95_error_mm <= 0.65,
         "p95 {} mm",
         r.summary.p95_error_mm
     );
@@ -152,7 +154,8 @@ fn the_local_affine_model_teaches_every_target() {
 /// `[teach] camera_no_skew`: the engine fits its camera models with the image axes held
 /// orthogonal, and the taught `.cahvor` files say they are skew-free, where the default's
 /// free fit leaves a skew and its files say what it costs a reader that drops it. Measured on
-/// the default seed (analytic): 15/15 targets, p95 1.36 mm skew-free against 0.47 mm free
+/// the default seed (analytic): 15/15 targets, p95 1.10 mm skew-free against 0.43 mm free
+/// (1.36 and 0.47 mm with the LED's noise at 0.088 px, before 2026-12-24)
 /// (the free skew takes in part of the arm's error: docs/findings.md, "Skew-free camera
 /// models"); the bound is 1.5× that, and the free default is asked to stay better.
 #[test]
@@ -175,7 +178,7 @@ fn the_engine_fits_skew_free_models_when_asked() {
     assert_eq!(r.summary.targets_taught, 15, "skipped: {:?}", r.skipped);
     eprintln!("skew-free: p95 {:.3} mm", r.summary.p95_error_mm);
     assert!(
-        r.summary.p95_error_mm <= 2.05,
+        r.summary.p95_error_mm <= 1.65,
         "p95 {} mm",
         r.summary.p95_error_mm
     );
@@ -912,9 +915,10 @@ fn a_camera_that_misses_a_cue_is_left_out_and_detection_goes_on() {
         eprintln!(
             "camera {cam} left out: the fixture estimate puts the targets {err:.3} mm off at most"
         );
-        // Measured 1.57 mm (camera 2 left out) and 1.08 mm (camera 0), before the teach.
+        // Measured 1.18 mm (camera 2 left out) and 1.10 mm (camera 0), before the teach
+        // (1.57 and 1.08 mm with the LED's noise at 0.088 px, before 2026-12-24).
         assert!(
-            err < 2.5,
+            err < 1.8,
             "camera {cam} left out: the pair's estimate is {err} mm off"
         );
     }
@@ -935,7 +939,8 @@ fn a_third_camera_is_matched_by_the_rays_meeting_not_by_the_pairs_estimate() {
     assert_eq!(f.cues_uv_px.iter().flatten().count(), 3, "{:?}", e.notes());
     let err = target_error_mm(&s, &f.bf_from_pf, &twin.truth().bf_from_pf);
     eprintln!("three cameras: fixture estimate puts the targets {err:.3} mm off at most");
-    // Measured 1.23 mm (before the teach's local correction).
+    // Measured 1.21 mm (before the teach's local correction; 1.23 mm with the LED's noise at
+    // 0.088 px).
     assert!(err < 2.0, "{err} mm");
 }
 
@@ -961,7 +966,8 @@ fn a_third_camera_makes_the_fixture_estimate_better_than_the_pairs() {
     let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
     let (t, p) = (rms(&trio), rms(&pair));
     eprintln!("fixture estimate, worst target, RMS over 12 placements: three cameras {t:.3} mm, the pair {p:.3} mm");
-    // Measured 1.19 mm against 1.77 mm (1.49×).
+    // Measured 1.19 mm against 1.71 mm (1.43×; 1.19 against 1.77 mm with the LED's noise at
+    // 0.088 px).
     assert!(
         t < 1.8 && p / t > 1.25,
         "three cameras {t} mm, the pair {p} mm"
@@ -991,9 +997,10 @@ fn six_cues_make_the_fixture_estimate_better_than_three() {
     }
     let (three, six) = (rms[0], rms[1]);
     eprintln!("fixture estimate, worst target, RMS over 12 placements: three cues {three:.3} mm, six cues {six:.3} mm");
-    // Measured 1.715 mm against 1.185 mm (1.45×), before the teach's local correction.
+    // Measured 1.40 mm against 1.02 mm (1.37×), before the teach's local correction (1.715
+    // against 1.185 mm with the LED's noise at 0.088 px).
     assert!(
-        six < 1.8 && three / six > 1.25,
+        six < 1.55 && three / six > 1.25,
         "three cues {three} mm, six cues {six} mm"
     );
 }

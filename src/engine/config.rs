@@ -127,7 +127,7 @@ pub struct TeachConfig {
     /// Fit the camera models with their image axes held orthogonal (no skew; see `camera fit
     /// --no-skew`), so that the models the engine writes are read exactly by mrcal, OpenCV and
     /// ROS. Default false: the paper's full 18-parameter model, whose free skew takes in part
-    /// of the arm's kinematic error (200 analytic placements: p95 1.92 mm free, 2.24 mm
+    /// of the arm's kinematic error (200 analytic placements: p95 1.44 mm free, 1.81 mm
     /// skew-free; docs/findings.md, "Skew-free camera models").
     pub camera_no_skew: bool,
     /// Cue observations (bursts per camera) averaged at each detection. Default 12. (Over 40

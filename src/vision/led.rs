@@ -85,7 +85,8 @@ pub enum LedCentre {
     /// The centroid of each pixel's blink amplitude: the regression of its light over the
     /// burst on the LED's own on/off signal (module docs, step 8). A still edge near the LED
     /// that the camera's vibration shakes varies too, and biases the deviation's centroid;
-    /// it does not vary with the LED's blink.
+    /// it does not vary with the LED's blink. Where the LED's own light does not change over
+    /// the burst, the deviation's centroid is kept.
     #[default]
     BlinkAmplitude,
 }
