@@ -176,7 +176,7 @@ fn detect_in(frames: &[&RgbImage], stats: &BurstStats, options: &LedOptions) -> 
 /// the detection's box grown by 3 px, the regression coefficient of its light on `s_k` (its
 /// own Bayer site's sample when `bayer`, else G + B; each frame's room-light gain divided
 /// out), less twice that coefficient's noise; on a Bayer sensor each channel scaled to
-/// green's as in [`centre_on_mosaic`]; their centroid. The coefficient is the LED's on/off
+/// green's ([`colour_balanced_centroid`]); their centroid. The coefficient is the LED's on/off
 /// amplitude at the pixel. A still edge shaken by the camera's vibration adds to a pixel's
 /// deviation whatever the sign of the shift, but to the coefficient only as far as the shake
 /// follows the blink. None when the LED's signal does not change over the burst or the box
@@ -213,7 +213,6 @@ fn centre_by_blink(
     let (u0, v0) = (cu.saturating_sub(reach), cv.saturating_sub(reach));
     let (u1, v1) = ((cu + reach).min(w - 1), (cv + reach).min(h - 1));
     let mut cells = Vec::with_capacity((u1 - u0 + 1) * (v1 - v0 + 1));
-    let (mut sum_c, mut count_c) = ([0.0f64; 3], [0usize; 3]);
     let mut light = vec![0.0; frames.len()];
     for v in v0..=v1 {
         for u in u0..=u1 {
@@ -238,34 +237,10 @@ fn centre_by_blink(
                 .map(|(x, sk)| (x - x_mean) * (sk - s_mean))
                 .sum::<f64>()
                 / s_var;
-            let wgt = (amplitude - floor).max(0.0);
-            sum_c[c] += wgt;
-            count_c[c] += 1;
-            cells.push((u as f64, v as f64, c, wgt));
+            cells.push((u as f64, v as f64, c, (amplitude - floor).max(0.0)));
         }
     }
-    let mean = |c: usize| sum_c[c] / count_c[c].max(1) as f64;
-    let green = mean(1);
-    if green <= 0.0 {
-        return None;
-    }
-    // As in centre_on_mosaic: a channel the LED hardly lights is left out, not amplified.
-    let scale = [0, 1, 2].map(|c| {
-        let m = mean(c);
-        if m > 0.05 * green {
-            green / m
-        } else {
-            0.0
-        }
-    });
-    let (mut sw, mut su, mut sv) = (0.0, 0.0, 0.0);
-    for (u, v, c, wgt) in cells {
-        let x = wgt * scale[c];
-        sw += x;
-        su += x * u;
-        sv += x * v;
-    }
-    (sw > 0.0).then(|| Vector2::new(su / sw, sv / sw))
+    colour_balanced_centroid(&cells)
 }
 
 /// A clipped grey level: a channel at or above it has reached the sensor's full scale.
@@ -356,22 +331,31 @@ fn centre_on_mosaic(
     // LED's rim.
     let floor = 1.5 * noise as f64 / std::f64::consts::SQRT_2;
     let mut cells = Vec::with_capacity((u1 - u0 + 1) * (v1 - v0 + 1));
-    let (mut sum_c, mut count_c) = ([0.0f64; 3], [0usize; 3]);
     for v in v0..=v1 {
         for u in u0..=u1 {
             let c = super::bayer::site_channel(u, v);
             let wgt = (site_std(frames, &stats.gains, w, u, v) - floor).max(0.0);
-            sum_c[c] += wgt;
-            count_c[c] += 1;
             cells.push((u as f64, v as f64, c, wgt));
         }
+    }
+    colour_balanced_centroid(&cells)
+}
+
+/// The centroid of weighted pixels `(u, v, channel, weight)` (px), each channel's weights
+/// scaled to green's by the ratio of their means (the LED's colour), so that every pixel
+/// samples the LED's light alike; a channel the LED hardly lights (under 5 % of green) is left
+/// out, not amplified. None when green or the whole has no weight.
+fn colour_balanced_centroid(cells: &[(f64, f64, usize, f64)]) -> Option<Vector2<f64>> {
+    let (mut sum_c, mut count_c) = ([0.0f64; 3], [0usize; 3]);
+    for &(_, _, c, wgt) in cells {
+        sum_c[c] += wgt;
+        count_c[c] += 1;
     }
     let mean = |c: usize| sum_c[c] / count_c[c].max(1) as f64;
     let green = mean(1);
     if green <= 0.0 {
         return None;
     }
-    // A channel the LED hardly lights (under 5 % of green) is left out, not amplified.
     let scale = [0, 1, 2].map(|c| {
         let m = mean(c);
         if m > 0.05 * green {
@@ -381,7 +365,7 @@ fn centre_on_mosaic(
         }
     });
     let (mut sw, mut su, mut sv) = (0.0, 0.0, 0.0);
-    for (u, v, c, wgt) in cells {
+    for &(u, v, c, wgt) in cells {
         let x = wgt * scale[c];
         sw += x;
         su += x * u;
