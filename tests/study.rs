@@ -362,8 +362,8 @@ fn a_small_study_shows_the_gain_over_the_baseline_and_the_ablation() {
 // trials, seed 1), mm; with the LED's noise at 0.058 px (the LED's centre from its blink
 // amplitude, 2026-12-24). Before, at 0.088 px: 1.984, 2.133, 2.133, 3.954, with the analytic
 // covered cue of the fiducial detector's arcs scored against points outside the fit
-// (0.106 px, missed in 2.5 % of bursts: every trial's draws changed with it). Before: 1.541, 2.383, 2.382, 3.946 (covered cue 0.121 px, missed in
-// 10 %); 200 trials moved less (p95 1.71 → 1.84 mm, baseline 2.61 → 2.70: docs/results.md).
+// (0.106 px, missed in 2.5 % of bursts: every trial's draws changed with it). Before: 1.541,
+// 2.383, 2.382, 3.946 (covered cue 0.121 px, missed in 10 %); 200 trials moved less (p95 1.71 → 1.84 mm, baseline 2.61 → 2.70: docs/results.md).
 // Then 1.822, 2.097, 2.097, 4.330, until the design's table moved 3 cm away from the arm's
 // base (the fixture settles on it in rapier, so every placement moved by float rounding) and
 // the engine's moves were checked for clearance (docs/findings.md, 2026-12-18).

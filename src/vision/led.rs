@@ -86,7 +86,7 @@ pub enum LedCentre {
     /// burst on the LED's own on/off signal (module docs, step 8). A still edge near the LED
     /// that the camera's vibration shakes varies too, and biases the deviation's centroid;
     /// it does not vary with the LED's blink. Where the LED's own light does not change over
-    /// the burst, the deviation's centroid is kept.
+    /// the burst, [`LedCentre::Deviation`]'s centre is kept.
     #[default]
     BlinkAmplitude,
 }
@@ -162,7 +162,15 @@ fn detect_in(frames: &[&RgbImage], stats: &BurstStats, options: &LedOptions) -> 
         let refined = match options.centre {
             LedCentre::Deviation if options.bayer => centre_on_mosaic(frames, stats, d, noise),
             LedCentre::Deviation => None,
-            LedCentre::BlinkAmplitude => centre_by_blink(frames, stats, d, noise, options.bayer),
+            // Where the blink gives no centre, the deviation's is kept (on a Bayer sensor
+            // the one on the mosaic).
+            LedCentre::BlinkAmplitude => centre_by_blink(frames, stats, d, noise, options.bayer)
+                .or_else(|| {
+                    options
+                        .bayer
+                        .then(|| centre_on_mosaic(frames, stats, d, noise))
+                        .flatten()
+                }),
         };
         if let Some(uv) = refined {
             d.uv = uv;
