@@ -63,20 +63,19 @@ if [ $quick = 0 ]; then
     --vary lighting.glare=0..0 --vary cue_cover.probability=0..0 \
     --vary-steps 1 --out "$out/study_effects" >/dev/null 2>&1
 fi
-# Cell designs side by side (`study compare`): the paper's tool, the near-tip LED, three
-# cameras, three cameras with the near-tip LED, and six cues on the same 200 placements
-# (analytic), and
-# (full run) on ten rendered ones.
-compare_scenes="scenes/paper_cell.toml scenes/tip_led_cell.toml scenes/axis_leds_cell.toml scenes/three_camera_cell.toml scenes/three_camera_tip_led_cell.toml scenes/three_camera_axis_leds_cell.toml scenes/six_cue_cell.toml"
+# Cell designs side by side (`study compare`): the paper's tool, the near-tip LED, the
+# default's two LEDs, three cameras with each tool, and six cues on the same 200 placements
+# (analytic), and (full run) on ten rendered ones.
+compare_scenes="scenes/paper_cell.toml scenes/tip_led_cell.toml scenes/glue_cell.toml scenes/three_camera_cell.toml scenes/three_camera_tip_led_cell.toml scenes/three_camera_axis_leds_cell.toml scenes/six_cue_cell.toml"
 log "study compare --scenes $compare_scenes --trials 200 --seed 1"
 # shellcheck disable=SC2086
 "$bin" study compare --scenes $compare_scenes --trials 200 --seed 1 --out "$out/compare_200" >/dev/null 2>&1
-# The local models near each target (`[teach] local_model`) on the paper's cell and on three
-# cameras: scenes that extend the shipped ones by that key alone, written beside the results.
+# The local models near each target (`[teach] local_model`) on the paper's cell, the default
+# and three cameras: scenes that extend the shipped ones by that key alone, written beside the results.
 lm="$out/local_model_scenes"
 mkdir -p "$lm"
 lm_scenes=""
-for cell in paper_cell three_camera_cell; do
+for cell in paper_cell glue_cell three_camera_cell; do
   for model in rigid_shift local_affine weighted_refit none; do
     printf 'extends = "../../../scenes/%s.toml"\n[teach]\nlocal_model = "%s"\n' "$cell" "$model" \
       >"$lm/${cell%_cell}_$model.toml"

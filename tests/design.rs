@@ -103,21 +103,21 @@ fn a_design_refuses_every_true_value() {
             "cues_pf_m = [[0.0, 0.0, 0.0], [0.30, 0.0, 0.0], [0.08, 0.0, 0.17], [0.33, 0.02, 0.21]]",
             "every cue is on the cue plane",
         ),
-        // A tool's LEDs that could not be told apart: a second without a blink code, two
-        // periods within two frames, one frame named twice.
+        // A tool's LEDs that could not be told apart (the design's two, changed): one
+        // without a blink code, two periods within two frames, one frame named twice.
         (
-            "[robot]\n",
-            "[robot]\nleds = [{ frame = \"led\" }, { frame = \"led_upper\", blink = { period_frames = 5.0, duty = 0.5 } }]\n",
+            "frame = \"led\"\nblink = { period_frames = 3.0, duty = 0.5 }\n",
+            "frame = \"led\"\n",
             "robot.leds[0].blink",
         ),
         (
-            "[robot]\n",
-            "[robot]\nleds = [{ frame = \"led\", blink = { period_frames = 3.0, duty = 0.5 } }, { frame = \"led_upper\", blink = { period_frames = 4.0, duty = 0.5 } }]\n",
+            "blink = { period_frames = 5.0, duty = 0.5 }",
+            "blink = { period_frames = 4.0, duty = 0.5 }",
             "robot.leds[1].blink.period_frames",
         ),
         (
-            "[robot]\n",
-            "[robot]\nleds = [{ frame = \"led\", blink = { period_frames = 3.0, duty = 0.5 } }, { frame = \"led\", blink = { period_frames = 5.0, duty = 0.5 } }]\n",
+            "frame = \"led_upper\"",
+            "frame = \"led\"",
             "names two LEDs",
         ),
         // Too few and too many cues.
@@ -149,12 +149,19 @@ fn the_nominal_twin_of_a_design_is_the_cell_as_designed() {
         assert_eq!(c.truth, c.nominal);
         assert_eq!(c.true_model().unwrap(), c.nominal_model().unwrap());
     }
-    // The URDF's nominal LED and tip, in tool0 (irb140.urdf: (-0.076, 0, 0.072) and (0, 0, 0.150)).
+    // The URDF's nominal LEDs and tip, in tool0 (irb140_axis_leds.urdf: `led` at
+    // (-0.019, 0, 0.128), `led_upper` at (-0.030, 0, 0.050), `tool_tip` at (0, 0, 0.150)).
     let close = |a: [f64; 3], b: [f64; 3]| (0..3).all(|k| (a[k] - b[k]).abs() < 1e-12);
     assert!(
-        close(twin.robot.led_true_m, [-0.076, 0.0, 0.072]),
+        close(twin.robot.led_true_m, [-0.019, 0.0, 0.128]),
         "{:?}",
         twin.robot.led_true_m
+    );
+    assert!(
+        twin.robot.more_leds_true_m.len() == 1
+            && close(twin.robot.more_leds_true_m[0], [-0.030, 0.0, 0.050]),
+        "{:?}",
+        twin.robot.more_leds_true_m
     );
     assert!(
         close(twin.robot.tip_true_m, [0.0, 0.0, 0.150]),
@@ -245,21 +252,23 @@ fn cameras_without_a_baseline_are_refused_naming_them() {
     let _ = std::fs::remove_dir_all(dir);
 }
 
-/// The two-LED scene refuses a true place missing for its second LED, and a twin LED that
+/// The two-LED scene (the default's tool) refuses a true place missing for its second LED, and a twin LED that
 /// blinks with another code than the design's first LED, each naming the key.
 #[test]
 fn a_two_led_scene_names_what_does_not_fit_its_design() {
-    let text = std::fs::read_to_string(scenes().join("axis_leds_cell.toml")).unwrap();
-    let root = scenes();
-    let absolute = text
-        .replace(
-            "extends = \"glue_cell.toml\"",
-            &format!(
-                "extends = {:?}",
-                root.join("glue_cell.toml").display().to_string()
-            ),
-        )
-        .replace("\"../robots/", &format!("\"{}/../robots/", root.display()));
+    // The default cell's two-LED tool, its keys given again over the default scene.
+    let base = scenes().join("glue_cell.toml").display().to_string();
+    let absolute = format!(
+        "extends = {base:?}\n\
+         [robot]\n\
+         more_leds_true_m = [[-0.0304, -0.0003, 0.0497]]\n\n\
+         [[robot.leds]]\n\
+         frame = \"led\"\n\
+         blink = {{ period_frames = 3.0, duty = 0.5 }}\n\n\
+         [[robot.leds]]\n\
+         frame = \"led_upper\"\n\
+         blink = {{ period_frames = 5.0, duty = 0.5 }}\n"
+    );
     let dir = std::env::temp_dir().join(format!("teachless-two-led-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let p = dir.join("s.toml");
@@ -269,7 +278,7 @@ fn a_two_led_scene_names_what_does_not_fit_its_design() {
     for (from, to, want) in [
         (
             "more_leds_true_m = [[-0.0304, -0.0003, 0.0497]]\n",
-            "",
+            "more_leds_true_m = []\n",
             "robot.more_leds_true_m",
         ),
         (

@@ -36,7 +36,7 @@ fn out_dir(name: &str) -> PathBuf {
     d
 }
 
-/// The two-LED tool (scenes/axis_leds_cell.toml: the near-tip LED and one 78 mm up the
+/// The two-LED tool (the default's, scenes/glue_cell_design.toml: the near-tip LED and one 78 mm up the
 /// nozzle, told apart by their blink codes): the preplan samples both LEDs at every pose, and
 /// the rehearsal teaches every target with the tip's shift taken from both LEDs. Measured on
 /// the default seed (analytic): p95 0.48 mm against the baseline's 1.17 mm, where the one-LED
@@ -46,8 +46,7 @@ fn out_dir(name: &str) -> PathBuf {
 /// measured p95, and better than the one-LED tool.
 #[test]
 fn the_two_led_tool_samples_both_leds_and_teaches_every_target() {
-    let axis = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/axis_leds_cell.toml");
-    let scene = Scene::load(&axis).unwrap();
+    let scene = scene();
     let mut twin = TwinWorld::new(scene.clone(), 3, SensorMode::Analytic).unwrap();
     let mut engine = Engine::new(&mut twin, scene.teach.clone()).unwrap();
     let preplan = engine.preplan(&mut twin).unwrap();
@@ -91,7 +90,7 @@ fn the_two_led_tool_samples_both_leds_and_teaches_every_target() {
         o.sensor = SensorMode::Analytic;
         rehearse(&o, Box::new(|_| {})).unwrap()
     };
-    let two = run(axis);
+    let two = run(scene_path());
     let one = run(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/tip_led_cell.toml"));
     assert_eq!(two.summary.targets_taught, 15, "skipped: {:?}", two.skipped);
     eprintln!(
@@ -207,11 +206,13 @@ fn the_engine_fits_skew_free_models_when_asked() {
 
 /// The rehearsal on the analytic sensor: every target taught, repeat re-teaches when (and only
 /// when) the fixture moved, the method beats the calibrated-once baseline, and the outputs
-/// carry the keys other tools read. The bounds are 1.5–1.7× what the default seed measures
-/// (`teachless rehearse --sensor analytic`; docs/results.md): p95 0.35 mm against 0.66 mm for
-/// the baseline, the tool's orientation within 0.151°, 0.52 mm after the re-teach; on the bend
-/// the drawn path runs 0.13 mm RMS (0.25 mm at most) from the bead with circular moves,
-/// 0.41 mm RMS (0.86 mm) with as many straight ones.
+/// carry the keys other tools read. The bounds are 1.5× what the default seed measures with
+/// the default's two-LED tool (`teachless rehearse --sensor analytic`; docs/results.md): p95
+/// 0.476 mm against 1.172 mm for the baseline, the tool's orientation within 0.140°, 0.445 mm
+/// after the re-teach; on the bend the drawn path runs 0.280 mm RMS (0.426 mm at most) from
+/// the bead with circular moves, 0.441 mm RMS (0.860 mm) with as many straight ones (1.57×).
+/// (With the paper's tool, the default's before 2026-12-24: 0.43, 0.61 mm, 0.151°, 0.71 mm;
+/// 0.14 / 0.25 mm and 0.37 / 0.86 mm on the bend.)
 #[test]
 fn analytic_rehearsal_end_to_end() {
     let out = out_dir("analytic");
@@ -233,8 +234,8 @@ fn analytic_rehearsal_end_to_end() {
             && r.reteach.as_ref().unwrap().cue_shift_without_move_px < 1.0
     );
     let s = &r.summary;
-    assert!(s.p95_error_mm <= 0.55, "p95 {} mm", s.p95_error_mm);
-    assert!(s.max_error_deg <= 0.25, "orientation {}°", s.max_error_deg);
+    assert!(s.p95_error_mm <= 0.72, "p95 {} mm", s.p95_error_mm);
+    assert!(s.max_error_deg <= 0.21, "orientation {}°", s.max_error_deg);
     // Every taught pose far from the wrist singularity (joint 5 from 0 or 180°): measured
     // 35.5° at the closest on this seed, 31.2–35.4° over seeds 1–8 (docs/results.md's runs).
     // Bound at 1.5×.
@@ -246,12 +247,12 @@ fn analytic_rehearsal_end_to_end() {
     let arcs = r.arcs.as_ref().expect("the default path has arcs");
     assert_eq!(arcs.circular_moves, 3);
     assert!(
-        arcs.arcs.rms_mm <= 0.2 && arcs.arcs.max_mm <= 0.4,
+        arcs.arcs.rms_mm <= 0.42 && arcs.arcs.max_mm <= 0.64,
         "arcs {:?}",
         arcs.arcs
     );
     assert!(
-        arcs.lines.rms_mm <= 0.62 && arcs.lines.rms_mm > 2.0 * arcs.arcs.rms_mm,
+        arcs.lines.rms_mm <= 0.66 && arcs.lines.rms_mm > 1.3 * arcs.arcs.rms_mm,
         "lines {:?} against arcs {:?}",
         arcs.lines,
         arcs.arcs
@@ -263,7 +264,7 @@ fn analytic_rehearsal_end_to_end() {
         s.baseline_p95_error_mm
     );
     assert!(
-        r.reteach.as_ref().unwrap().p95_error_mm < 0.8,
+        r.reteach.as_ref().unwrap().p95_error_mm < 0.67,
         "{}",
         r.reteach.as_ref().unwrap().p95_error_mm
     );
@@ -343,29 +344,29 @@ fn rendered_rehearsal_end_to_end() {
     // The quick start's figures (seed 2012; every effect of the harsh twin on: the room light
     // flickering 25 %, the LED's mirror images, the lamp's highlights, the Bayer sensor, the
     // lens's vignetting and bloom, a glue drop on a cue; the LED read in its window;
-    // docs/results.md): p95 0.462 mm against 0.899 mm for the baseline, orientation within
-    // 0.153°, 0.711 mm after the re-teach, the drawn path on the bend 0.295 mm RMS with
-    // circular moves against 0.565 mm with straight ones. Bounds at 1.5×. (With the LED's
-    // centre from its deviation over the burst, before its blink amplitude: 0.419, 0.833,
-    // 0.153°, 0.468, 0.191 mm. Over seeds 2012 and 1–4 the two centres give teach p95s of
-    // median 0.54 and 0.56 mm and re-teach p95s of median 0.61 and 0.57 mm: one seed's
+    // docs/results.md), with the default's two-LED tool: p95 0.418 mm against 0.927 mm for
+    // the baseline, orientation within 0.143°, 0.549 mm after the re-teach, the drawn path on
+    // the bend 0.200 mm RMS with circular moves against 0.324 mm with straight ones. Bounds
+    // at 1.5×. (With the paper's tool, the default's before 2026-12-24: 0.462, 0.899 mm,
+    // 0.153°, 0.711, 0.295 mm; with its LED's centre from its deviation over the burst,
+    // before its blink amplitude: 0.419, 0.833 mm, 0.153°, 0.468, 0.191 mm. One seed's
     // figures move with any change to what is detected; docs/findings.md, "The rendered LED
     // shaken by the camera's vibration".)
     let s = &r.summary;
     // The mirror images that fall in the window the LED is read in (its gate and a margin:
-    // 160 px a side at least) were seen and refused (measured: 8 candidates in 882 bursts; on
-    // whole frames, before the window, 478 in 880), and no LED sighting lost to them
-    // (measured: none).
+    // 160 px a side at least) were seen and refused, and at most one LED sighting in 50 lost
+    // (measured: 970 candidates refused and 7 sightings missed in 904 bursts; with the
+    // paper's tool, whose LED is 11 cm from the part's steel, 8 in 882 and none).
     let v = &r.vision;
     assert!(v.led_candidates_rejected >= 4, "{v:?}");
     assert!(v.led_missed * 50 <= v.led_bursts, "{v:?}");
-    assert!(s.p95_error_mm <= 0.69, "p95 {}", s.p95_error_mm);
-    assert!(s.max_error_deg <= 0.23, "orientation {}°", s.max_error_deg);
+    assert!(s.p95_error_mm <= 0.63, "p95 {}", s.p95_error_mm);
+    assert!(s.max_error_deg <= 0.22, "orientation {}°", s.max_error_deg);
     let reteach = r.reteach.as_ref().unwrap().p95_error_mm;
-    assert!(reteach <= 1.07, "re-teach p95 {reteach}");
+    assert!(reteach <= 0.83, "re-teach p95 {reteach}");
     let arcs = r.arcs.as_ref().unwrap();
     assert!(
-        arcs.arcs.rms_mm <= 0.44 && arcs.arcs.rms_mm < arcs.lines.rms_mm,
+        arcs.arcs.rms_mm <= 0.30 && arcs.arcs.rms_mm < arcs.lines.rms_mm,
         "{:?} against {:?}",
         arcs.arcs,
         arcs.lines
@@ -497,11 +498,18 @@ fn analytic_twin(seed: u64) -> TwinWorld {
     TwinWorld::new(scene(), seed, SensorMode::Analytic).unwrap()
 }
 
+/// The paper's cell (scenes/paper_cell.toml: the default's cameras and part, its one-LED
+/// tool), analytic: [`Spoiled`] spoils what `observe_leds` returns, the one LED's candidates.
+fn paper_twin(seed: u64) -> TwinWorld {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper_cell.toml");
+    TwinWorld::new(Scene::load(&p).unwrap(), seed, SensorMode::Analytic).unwrap()
+}
+
 /// An LED hidden at a few approach steps: the engine asks again, goes on without the sample,
 /// notes it, and still reaches the target.
 #[test]
 fn occluded_led_is_retried_and_noted() {
-    let mut twin = analytic_twin(3);
+    let mut twin = paper_twin(3);
     let s = scene();
     let mut cell = Spoiled::new(&mut twin);
     let mut e = Engine::new(&mut cell, s.teach.clone()).unwrap();
@@ -527,7 +535,7 @@ fn occluded_led_is_retried_and_noted() {
 #[test]
 fn a_burst_whose_view_changed_is_captured_again_and_counted() {
     use teachless::engine::VIEW_CHANGE_RETRIES;
-    let mut twin = analytic_twin(3);
+    let mut twin = paper_twin(3);
     let s = scene();
     let targets = s.teach_targets().unwrap();
     let mut cell = Spoiled::new(&mut twin);
@@ -560,7 +568,7 @@ fn a_burst_whose_view_changed_is_captured_again_and_counted() {
 /// An LED that never shows up: the target is skipped with the reason, the others are taught.
 #[test]
 fn lost_led_skips_the_target_with_a_reason() {
-    let mut twin = analytic_twin(3);
+    let mut twin = paper_twin(3);
     let s = scene();
     let mut cell = Spoiled::new(&mut twin);
     let mut e = Engine::new(&mut cell, s.teach.clone()).unwrap();
@@ -587,7 +595,7 @@ fn lost_led_skips_the_target_with_a_reason() {
 /// LED sightings.
 #[test]
 fn mirror_images_are_refused_and_never_used() {
-    let mut twin = analytic_twin(2012);
+    let mut twin = paper_twin(2012);
     let s = scene();
     let mut cell = Spoiled::new(&mut twin);
     let mut e = Engine::new(&mut cell, s.teach.clone()).unwrap();
@@ -631,7 +639,7 @@ fn mirror_images_are_refused_and_never_used() {
 /// and leaves it out; the fit's RMS stays at the noise level.
 #[test]
 fn false_led_detection_is_left_out_of_the_fit() {
-    let mut twin = analytic_twin(4);
+    let mut twin = paper_twin(4);
     let s = scene();
     let mut cell = Spoiled::new(&mut twin);
     cell.bend_led_calls = 20..21;
@@ -647,7 +655,7 @@ fn false_led_detection_is_left_out_of_the_fit() {
 /// the camera and what to check — no panic, no model.
 #[test]
 fn diverging_fit_is_a_named_error() {
-    let mut twin = analytic_twin(4);
+    let mut twin = paper_twin(4);
     let s = scene();
     let mut cell = Spoiled::new(&mut twin);
     cell.scramble_led = true;
@@ -664,7 +672,7 @@ fn diverging_fit_is_a_named_error() {
 /// cue is lost — never a pose from two cues.
 #[test]
 fn lost_cue_is_a_named_error() {
-    let mut twin = analytic_twin(4);
+    let mut twin = paper_twin(4);
     let s = scene();
     let mut cell = Spoiled::new(&mut twin);
     let mut e = Engine::new(&mut cell, s.teach.clone()).unwrap();
@@ -997,10 +1005,12 @@ fn six_cues_make_the_fixture_estimate_better_than_three() {
     }
     let (three, six) = (rms[0], rms[1]);
     eprintln!("fixture estimate, worst target, RMS over 12 placements: three cues {three:.3} mm, six cues {six:.3} mm");
-    // Measured 1.40 mm against 1.02 mm (1.37×), before the teach's local correction (1.715
-    // against 1.185 mm with the LED's noise at 0.088 px).
+    // Measured 1.081 mm against 0.873 mm (1.24×), before the teach's local correction, with
+    // the default's two-LED tool (its near-tip LED flies lower, nearer the cues, than the
+    // paper's: 1.40 against 1.02 mm, 1.37×, with the paper's tool; 1.715 against 1.185 mm
+    // with the LED's noise at 0.088 px).
     assert!(
-        six < 1.55 && three / six > 1.25,
+        six < 1.31 && three / six > 1.15,
         "three cues {three} mm, six cues {six} mm"
     );
 }

@@ -1,4 +1,5 @@
-//! The twin on the default scene (scenes/glue_cell.toml): rendered frames agree with the true
+//! The twin of the default cell (scenes/glue_cell.toml; with the paper's one-LED tool,
+//! scenes/paper_cell.toml, where a test looks for one LED): rendered frames agree with the true
 //! camera models, bursts are deterministic for a seed, and the sensor noise has the configured
 //! statistics.
 
@@ -46,13 +47,19 @@ const LED_FACING_POSES_DEG: [[f64; 6]; 4] = [
     [5.0, 10.0, 25.0, 0.0, 55.0, 30.0],
 ];
 
+/// The paper's cell: the default's with the paper's one-LED tool.
+const PAPER_SCENE: &str = "scenes/paper_cell.toml";
+
 fn twin(seed: u64) -> Option<(CellRenderer, ChaCha8Rng)> {
     twin_with(seed, &[])
 }
 
-/// The default scene's twin with some of its numbers replaced (`Scene::load_with`).
+/// The paper's cell's twin (scenes/paper_cell.toml: the default's cameras, fixture, part and
+/// effects, and the paper's one-LED tool, which [`LED_FACING_POSES_DEG`] face to the cameras)
+/// with some of its numbers replaced (`Scene::load_with`). The default's two LEDs are
+/// `the_two_led_tools_leds_are_told_apart_in_rendered_frames`'s.
 fn twin_with(seed: u64, overrides: &[(String, f64)]) -> Option<(CellRenderer, ChaCha8Rng)> {
-    twin_of("scenes/glue_cell.toml", seed, overrides)
+    twin_of(PAPER_SCENE, seed, overrides)
 }
 
 /// The twin of the scene file `scene` (relative to the crate) with some of its numbers
@@ -223,13 +230,13 @@ fn the_rendered_led_blinks_with_its_code() {
     assert_eq!(right, views);
 }
 
-/// The two-LED tool (scenes/axis_leds_cell.toml): in rendered noisy bursts through the harsh
+/// The two-LED tool (the default's, scenes/glue_cell_design.toml): in rendered noisy bursts through the harsh
 /// scene, each LED is found within 0.5 px of its true projection and given its own code (3 and
 /// 5 frames), never the other's, and only it and its mirror images carry that code. Measured:
 /// 32 of 32 views (4 poses × 2 cameras × 2 LEDs, each burst drawn at its own time).
 #[test]
 fn the_two_led_tools_leds_are_told_apart_in_rendered_frames() {
-    let Some((twin, mut rng)) = twin_of("scenes/axis_leds_cell.toml", 12, &[]) else {
+    let Some((twin, mut rng)) = twin_of("scenes/glue_cell.toml", 12, &[]) else {
         return;
     };
     let codes: Vec<BlinkCode> = twin.scene.led_blinks();
@@ -292,7 +299,7 @@ fn same_seed_same_frames_and_noise_has_the_configured_statistics() {
         return;
     };
     // The LED in a real burst (blink, 0.1 px vibration, noise) sits on its true projection.
-    let model = Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/glue_cell.toml"))
+    let model = Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join(PAPER_SCENE))
         .unwrap()
         .cameras[0]
         .true_model()
@@ -326,7 +333,7 @@ fn same_seed_same_frames_and_noise_has_the_configured_statistics() {
     // Noise: on a flat, dark region (the plate) away from the LED, the temporal σ over the
     // burst matches √(read² + shot · signal) within 15 %; vibration of 0.1 px adds little there.
     let scene = Scene::load_with(
-        &Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/glue_cell.toml"),
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join(PAPER_SCENE),
         &steady,
     )
     .unwrap();
@@ -424,28 +431,64 @@ fn bad_scene_files_name_the_key() {
     }
 }
 
+/// The analytic sensor's noise is the rendered detectors' (the studies on the analytic sensor
+/// rest on it): over 30 placements of the fixture, both cameras, every LED of the tool and the
+/// cues, the rendered detection less the exact analytic value scatters within 20 % of the
+/// scene's `analytic` σ. Measured on the default cell (its two LEDs, each found by its blink
+/// code) and on the paper's tool (scenes/paper_cell.toml, one LED), which share the σ.
 #[test]
 fn analytic_sensor_matches_rendered_detections() {
-    let Some((twin, mut rng)) = twin(3) else {
+    for scene in ["scenes/glue_cell.toml", "scenes/paper_cell.toml"] {
+        analytic_sensor_matches_rendered_detections_in(scene);
+    }
+}
+
+fn analytic_sensor_matches_rendered_detections_in(scene: &str) {
+    let Some((twin, mut rng)) = twin_of(scene, 3, &[]) else {
         return;
     };
     let mut exact = twin.scene.clone();
     exact.analytic.led_sigma_px = 0.0;
     exact.analytic.cue_sigma_px = 0.0;
+    let codes = twin.scene.led_blinks();
     let q = twin.scene.robot.home_joints_deg.map(f64::to_radians);
     let (mut led_sq, mut cue_sq, mut n_led, mut n_cue) = (0.0, 0.0, 0.0, 0.0);
-    // 30 placements, both cameras: 120 LED and 360 cue coordinates, enough to tell a σ within
-    // 20 % (the RMS of n normal draws scatters by about 1/√(2n): 6 % for the LED's 120).
+    // 30 placements, both cameras: 120 coordinates of each LED and 360 of the cues, enough to
+    // tell a σ within 20 % (the RMS of n normal draws scatters by about 1/√(2n): 6 % for
+    // 120).
     for _ in 0..30 {
         let fixture = twin.random_bf_from_pf(&mut rng);
         let truth = twin.truth(&q, &fixture, Some(&mut rng)).unwrap();
         for (i, cam) in twin.cameras.iter().enumerate() {
             let (frames, draw, leds) = burst_and_leds(&twin, i, &truth, &mut rng);
-            let a =
-                analytic_led(&exact, i, &cam.true_model, &truth.led_bf, &draw, &mut rng).unwrap();
-            assert_eq!(leds.len(), 1);
-            led_sq += (leds[0].uv - a).norm_squared();
-            n_led += 1.0;
+            // One LED: the detector's one light; several: each by its code, the candidate
+            // nearest the exact place (the others are its mirror images).
+            let found: Vec<Vec<nalgebra::Vector2<f64>>> = if codes.len() == 1 {
+                assert_eq!(leds.len(), 1, "{scene}");
+                vec![vec![leds[0].uv]]
+            } else {
+                teachless::engine::coded_leds_in_burst(&frames, twin.scene.sensor.bayer, &codes)
+                    .unwrap()
+            };
+            for (k, led_bf) in truth.leds_bf().enumerate() {
+                let a = teachless::sim::analytic_blinking_led(
+                    &exact,
+                    i,
+                    &cam.true_model,
+                    led_bf,
+                    &codes[k],
+                    &draw,
+                    &mut rng,
+                )
+                .unwrap();
+                let e = found[k]
+                    .iter()
+                    .map(|d| (d - a).norm())
+                    .fold(f64::INFINITY, f64::min);
+                assert!(e < 0.5, "{scene}: LED {k} {e} px from the analytic one");
+                led_sq += e * e;
+                n_led += 1.0;
+            }
             // The cues as the engine measures them: the mean over the burst's frames.
             let cues = cues_in_burst(&frames, 3);
             // A partly covered cue is measured on its own (below).
@@ -477,17 +520,16 @@ fn analytic_sensor_matches_rendered_detections() {
             }
         }
     }
-    // Per-coordinate RMS of rendered minus exact analytic: the detectors' own noise, which the
-    // scene's analytic σ must match within 20 % (the studies on the analytic sensor rest on it).
+    // Per-coordinate RMS of rendered minus exact analytic: the detectors' own noise.
     let (led_rms, cue_rms) = ((led_sq / n_led / 2.0).sqrt(), (cue_sq / n_cue / 2.0).sqrt());
-    eprintln!("rendered - analytic: LED {led_rms:.4} px, cues {cue_rms:.4} px per coordinate (scene: {}, {})", twin.scene.analytic.led_sigma_px, twin.scene.analytic.cue_sigma_px);
+    eprintln!("{scene}: rendered - analytic: LED {led_rms:.4} px ({} LEDs), cues {cue_rms:.4} px per coordinate (scene: {}, {})", codes.len(), twin.scene.analytic.led_sigma_px, twin.scene.analytic.cue_sigma_px);
     for (what, measured, configured) in [
         ("LED", led_rms, twin.scene.analytic.led_sigma_px),
         ("cues", cue_rms, twin.scene.analytic.cue_sigma_px),
     ] {
         assert!(
             (measured / configured - 1.0).abs() <= 0.2,
-            "{what}: the detectors scatter {measured:.4} px on rendered frames, the analytic sensor is set to {configured} px"
+            "{scene}: {what}: the detectors scatter {measured:.4} px on rendered frames, the analytic sensor is set to {configured} px"
         );
     }
 }
@@ -1011,7 +1053,7 @@ fn a_burst_read_out_in_a_window_has_the_whole_frames_pixels_there() {
     ];
     for bayer in [true, false] {
         let mut scene = Scene::load_with(
-            &Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/glue_cell.toml"),
+            &Path::new(env!("CARGO_MANIFEST_DIR")).join(PAPER_SCENE),
             &quiet,
         )
         .unwrap();

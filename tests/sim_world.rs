@@ -8,8 +8,10 @@ use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use teachless::engine::PathMove;
 use teachless::sim::{Scene, SensorMode, TwinWorld};
 
+/// The paper's cell (scenes/paper_cell.toml: the default's, with the paper's one-LED tool): the
+/// observations here are of one LED (`observe_leds`).
 fn scene() -> Scene {
-    Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/glue_cell.toml")).unwrap()
+    Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper_cell.toml")).unwrap()
 }
 
 #[test]

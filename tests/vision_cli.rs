@@ -3,7 +3,7 @@
 
 mod common;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use common::synthetic::{Ellipse, Led, Scene2d};
@@ -180,14 +180,20 @@ fn detect_fiducials_prints_u_v_radius_confidence_for_three_cues() {
     assert!(!o.status.success());
 }
 
-/// The twin's two cameras rendered (`teachless render`), their bursts interleaved: the LED
-/// detector reported three LEDs, the edges between the two views. A burst that is not of one
+/// The twin's two cameras rendered (`teachless render`, the paper's cell: its one LED), their
+/// bursts interleaved: the LED detector reported three LEDs, the edges between the two views. A burst that is not of one
 /// camera is an error; each camera's own burst still gives its one LED, and a burst whose
 /// every other frame is 25 % darker (a lamp's flicker) is still one view.
 #[test]
 fn detect_led_refuses_a_burst_of_two_cameras() {
     let dir = tmp("two-cameras");
-    let o = bin().args(["render", "--out"]).arg(&dir).output().unwrap();
+    let o = bin()
+        .args(["render", "--scene"])
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper_cell.toml"))
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     if !o.status.success() && err.contains("no usable graphics adapter") {
         // Without any adapter (not on CI, where Mesa is installed) the twin cannot render.

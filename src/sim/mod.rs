@@ -26,7 +26,7 @@ mod twin_cell;
 mod twin_executor;
 mod view;
 
-pub use analytic::{analytic_cues, analytic_led};
+pub use analytic::{analytic_blinking_led, analytic_cues, analytic_led};
 pub use arm_dynamics::{
     ArmDynamics, ContactChecks, Hold, JointMove, JointTrajectory, MoveOutcome, Obstacle,
     SampledPath, ServoSpec, CLEARANCE_MARGIN_M, FELT_TIP_M,

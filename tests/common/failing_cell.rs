@@ -7,6 +7,7 @@ use image::RgbImage;
 use nalgebra::{Isometry3, Vector2};
 use teachless::engine::{Cell, CellSetup, PathMove, PixelWindow};
 use teachless::robot::{Joints, OpwArm};
+use teachless::vision::BlinkCode;
 use teachless::Error;
 
 /// What the `n`th motion does instead of moving.
@@ -91,6 +92,14 @@ impl Cell for FailingCell<'_> {
         window: &PixelWindow,
     ) -> teachless::Result<Vec<Vector2<f64>>> {
         self.inner.observe_leds_in(cam, window)
+    }
+    fn observe_coded_leds_in(
+        &mut self,
+        cam: usize,
+        window: Option<&PixelWindow>,
+        codes: &[BlinkCode],
+    ) -> teachless::Result<Vec<Vec<Vector2<f64>>>> {
+        self.inner.observe_coded_leds_in(cam, window, codes)
     }
     fn observe_cues(
         &mut self,

@@ -38,7 +38,7 @@ MODULE TeachlessServer
   CONST num ER_BUFFER_FULL := 6;
 
   VAR iodev channel;
-  PERS tooldata tTeach := [TRUE,[[0,0,150],[1,0,0,0]],[0.700,[-19.2857,0.0000,54.2857],[1,0,0,0],0,0,0]];
+  PERS tooldata tTeach := [TRUE,[[0,0,150],[1,0,0,0]],[0.440,[-1.5455,0.0000,53.5455],[1,0,0,0],0,0,0]];
   VAR speeddata vTeach := [50,500,5000,1000];
   VAR zonedata zTeach := [TRUE,0,0,0,0,0,0];
   VAR num jointFraction := 0.1;
