@@ -58,6 +58,11 @@ pub struct RehearseArgs {
     /// speed, far faster than any serial line.
     #[arg(long, default_value_t = 115_200)]
     pub baud: u32,
+    /// Also write detections.csv: every LED and cue detection beside the place the analytic
+    /// sensor without noise puts it (the twin's ground truth: the detectors' own error, burst
+    /// by burst, px), and print each LED's and the cues' mean and RMS error.
+    #[arg(long)]
+    pub detections: bool,
 }
 
 /// How the rehearsal's engine reaches the twin.
@@ -187,6 +192,7 @@ pub fn run(args: RehearseArgs) -> anyhow::Result<()> {
     };
     options.out = Some(args.out.clone());
     options.animate = args.animate;
+    options.detections = args.detections;
     options.link = match args.link {
         LinkKind::InProcess => {
             anyhow::ensure!(args.faults.is_none(), "--faults needs --link serial");
@@ -211,6 +217,23 @@ pub fn run(args: RehearseArgs) -> anyhow::Result<()> {
     );
     if args.animate {
         println!("wrote {}", args.out.join("animation.gif").display());
+    }
+    if let Some(d) = &report.detections {
+        println!("detections against their exact places (the twin's truth; px, u / v):");
+        for s in d {
+            println!(
+                "  {:<6} {:>5} of {:>5} found, mean {:+.3} / {:+.3}, RMS {:.3} / {:.3}, max {:.3}",
+                s.what,
+                s.found,
+                s.expected,
+                s.mean_error_px[0],
+                s.mean_error_px[1],
+                s.rms_error_px[0],
+                s.rms_error_px[1],
+                s.max_error_px
+            );
+        }
+        println!("wrote {}", args.out.join("detections.csv").display());
     }
     Ok(())
 }

@@ -75,4 +75,21 @@ mod tests {
             "{load:?} vs {want:?}"
         );
     }
+
+    #[test]
+    fn the_two_led_tool_is_its_nozzle_and_two_clips() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("robots/abb_irb140/irb140_axis_leds.urdf");
+        let arm = OpwArm::new(SerialChain::from_urdf_file(&path).unwrap()).unwrap();
+        let load = tool_load(&arm).unwrap();
+        // By hand from the URDF: the nozzle 0.4 kg at (0, 0, 50) mm in tool0, the two clips
+        // 0.02 kg each at (-11, 0, 128) and (-23, 0, 50) mm: 0.44 kg at
+        // ((-0.22 - 0.46) / 0.44, 0, (20 + 2.56 + 1) / 0.44) = (-1.5455, 0, 53.5455) mm.
+        assert!((load.mass_kg - 0.44).abs() < 1e-12, "{load:?}");
+        let want = Vector3::new(-0.68 / 0.44, 0.0, 23.56 / 0.44) * 1e-3;
+        assert!(
+            (load.cog_tool0_m - want).norm() < 1e-12,
+            "{load:?} vs {want:?}"
+        );
+    }
 }

@@ -2,6 +2,7 @@
 //! engine, read the twin's ground truth to measure what the engine achieved.
 
 mod compare;
+mod detection_log;
 mod html_report;
 mod monte_carlo;
 mod path_deviation;
@@ -12,6 +13,9 @@ mod stats;
 
 pub use compare::{
     compare_csv, is_comparison, merge_comparisons, run_compare, CompareOptions, CompareRow,
+};
+pub use detection_log::{
+    Detected, DetectionLog, DetectionRow, DetectionSummary, DETECTION_MATCH_PX,
 };
 pub use monte_carlo::{
     effective_jobs, merge_studies, read_trials, run_study, run_trial, summarise, summary_csv,

@@ -11,6 +11,7 @@ use image::codecs::gif::{GifEncoder, Repeat};
 use image::{Delay, Frame, Rgb, RgbImage, RgbaImage};
 use nalgebra::{Isometry3, Vector2, Vector3};
 
+use super::detection_log::DetectionLog;
 use crate::atomic_file::write_atomic;
 use crate::engine::{Cell, CellSetup, PathMove, PixelWindow, SampleStage};
 use crate::error::{Error, Result};
@@ -37,6 +38,8 @@ pub struct Recorder {
     stage: Option<SampleStage>,
     /// GROUND TRUTH after every linear move: the engine's stage then, and the true tip (BF).
     linear_moves: Vec<(Option<SampleStage>, Vector3<f64>)>,
+    /// GROUND TRUTH: every detection beside its exact place, when asked for.
+    detections: Option<DetectionLog>,
 }
 
 impl std::fmt::Debug for Recorder {
@@ -65,6 +68,25 @@ impl Recorder {
             moves: 0,
             stage: None,
             linear_moves: Vec::new(),
+            detections: None,
+        }
+    }
+
+    /// Logs every detection from now on beside its exact place (see [`DetectionLog`]).
+    pub fn log_detections(&mut self) {
+        let log = DetectionLog::new(self.twin().scene());
+        self.detections = Some(log);
+    }
+
+    /// The detection log (None unless [`Recorder::log_detections`] was called).
+    pub fn detections(&self) -> Option<&DetectionLog> {
+        self.detections.as_ref()
+    }
+
+    /// Logs camera `cam`'s LED candidates (one list per LED), if logging.
+    fn log_leds(&mut self, cam: usize, per_led: &[Vec<Vector2<f64>>]) {
+        if let Some(log) = &mut self.detections {
+            log.leds(&lock_twin(&self.twin), self.stage.as_ref(), cam, per_led);
         }
     }
 
@@ -169,10 +191,14 @@ impl Cell for Recorder {
         self.inner.capture_burst(cam)
     }
     fn observe_leds(&mut self, cam: usize) -> Result<Vec<Vector2<f64>>> {
-        self.inner.observe_leds(cam)
+        let found = self.inner.observe_leds(cam)?;
+        self.log_leds(cam, std::slice::from_ref(&found));
+        Ok(found)
     }
     fn observe_leds_in(&mut self, cam: usize, window: &PixelWindow) -> Result<Vec<Vector2<f64>>> {
-        self.inner.observe_leds_in(cam, window)
+        let found = self.inner.observe_leds_in(cam, window)?;
+        self.log_leds(cam, std::slice::from_ref(&found));
+        Ok(found)
     }
     fn observe_coded_leds_in(
         &mut self,
@@ -180,10 +206,16 @@ impl Cell for Recorder {
         window: Option<&PixelWindow>,
         codes: &[BlinkCode],
     ) -> Result<Vec<Vec<Vector2<f64>>>> {
-        self.inner.observe_coded_leds_in(cam, window, codes)
+        let found = self.inner.observe_coded_leds_in(cam, window, codes)?;
+        self.log_leds(cam, &found);
+        Ok(found)
     }
     fn observe_cues(&mut self, cam: usize, max_cues: usize) -> Result<Vec<Vector2<f64>>> {
-        self.inner.observe_cues(cam, max_cues)
+        let found = self.inner.observe_cues(cam, max_cues)?;
+        if let Some(log) = &mut self.detections {
+            log.cues(&lock_twin(&self.twin), self.stage.as_ref(), cam, &found);
+        }
+        Ok(found)
     }
     fn stop(&mut self) -> Result<()> {
         self.inner.stop()

@@ -181,7 +181,7 @@ impl TwinWorld {
 
     /// Camera `cam`'s share of an exposure's draw: its own noise stream, and a passer-by
     /// seen with its disparity.
-    fn camera_draw(&self, base: &BurstDraw, cam: usize) -> BurstDraw {
+    pub(super) fn camera_draw(&self, base: &BurstDraw, cam: usize) -> BurstDraw {
         let mut draw = *base;
         draw.noise_seed ^= (cam as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
         if let Some(p) = &mut draw.passer_by {

@@ -66,6 +66,17 @@ impl TwinWorld {
         self.cell.led_mirror_images(cam, &self.truth)
     }
 
+    /// GROUND TRUTH: the random draws of camera `cam`'s latest burst (its blink phase,
+    /// vibration phases, drift and noise seed), or None if it has not captured since the
+    /// last move: with the truth, where a perfect detector would have found what it saw.
+    pub fn last_burst_draw(&self, cam: usize) -> Option<crate::sim::BurstDraw> {
+        let e = self.epoch.as_ref()?;
+        if !e.used.get(cam).copied().unwrap_or(false) {
+            return None;
+        }
+        Some(self.camera_draw(&e.draw, cam))
+    }
+
     /// GROUND TRUTH: the TRUE camera models.
     pub fn true_camera_models(&self) -> Vec<crate::camera::Cahvor> {
         self.cell.cameras.iter().map(|c| c.true_model).collect()

@@ -27,7 +27,7 @@ use super::html_report::write_rehearsal_page;
 use super::path_deviation::{deviation_on_curved, ideal_tip_path, IdealPath};
 use super::recorder::Recorder;
 use super::stats::percentile;
-use crate::atomic_file::fill_dir_atomically;
+use crate::atomic_file::{fill_dir_atomically, write_atomic};
 use crate::engine::{path_moves, Engine, PathMove, Progress, RepeatOutcome, Target, TaughtProgram};
 use crate::error::{Error, Result};
 use crate::export::{write_program_exports, RapidOptions};
@@ -116,6 +116,9 @@ fn rehearse_into(options: &RehearsalOptions, progress: Progress) -> Result<Rehea
         }
     };
     let mut cell = Recorder::new(inner, twin, bystander, caption);
+    if options.detections {
+        cell.log_detections();
+    }
     let rapid = RapidOptions::from_config(&config);
     let mut engine = Engine::new(&mut cell, config)?.with_progress(progress);
 
@@ -197,6 +200,7 @@ fn rehearse_into(options: &RehearsalOptions, progress: Progress) -> Result<Rehea
         motion: engine.motion_checks().clone(),
         #[cfg(unix)]
         link: None,
+        detections: cell.detections().map(|d| d.summary()),
     };
     #[cfg(unix)]
     let report = {
@@ -214,6 +218,9 @@ fn rehearse_into(options: &RehearsalOptions, progress: Progress) -> Result<Rehea
         report
     };
     if let Some(dir) = &options.out {
+        if let Some(log) = cell.detections() {
+            write_atomic(&dir.join("detections.csv"), log.csv().as_bytes())?;
+        }
         write_report(dir, &report)?;
         write_rehearsal_plots(dir, &report, &ideal, &targets)?;
         let cameras: Vec<String> = program.cameras.iter().map(|c| c.name.clone()).collect();

@@ -32,6 +32,10 @@ pub struct RehearsalOptions {
     /// How the engine reaches the twin's arm: in-process, or over the serial protocol to a
     /// virtual controller (with these line faults). Default in-process.
     pub link: RehearsalLink,
+    /// Log every LED and cue detection beside its exact place (GROUND TRUTH; see
+    /// [`crate::study::DetectionLog`]): the report's `detections` summary, and
+    /// `detections.csv` in `out`. Default false.
+    pub detections: bool,
 }
 
 /// How a rehearsal's engine reaches the twin's arm.
@@ -71,6 +75,7 @@ impl RehearsalOptions {
             overrides: Vec::new(),
             local_model: None,
             link: RehearsalLink::InProcess,
+            detections: false,
         }
     }
 }

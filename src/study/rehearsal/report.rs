@@ -181,6 +181,10 @@ pub struct RehearsalReport {
     /// What crossed the serial link (None in-process).
     #[cfg(unix)]
     pub link: Option<LinkReport>,
+    /// GROUND TRUTH: each LED's and the cues' detection errors against their exact places
+    /// over the whole rehearsal (px; only when asked for: `RehearsalOptions::detections`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub detections: Option<Vec<crate::study::DetectionSummary>>,
 }
 
 pub(super) fn summary_of(reports: &[TargetReport], total: usize) -> Summary {
