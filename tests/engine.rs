@@ -344,10 +344,14 @@ fn rendered_rehearsal_end_to_end() {
     // The quick start's figures (seed 2012; every effect of the harsh twin on: the room light
     // flickering 25 %, the LED's mirror images, the lamp's highlights, the Bayer sensor, the
     // lens's vignetting and bloom, a glue drop on a cue; the LED read in its window;
-    // docs/results.md), with the default's two-LED tool: p95 0.418 mm against 0.927 mm for
-    // the baseline, orientation within 0.143°, 0.549 mm after the re-teach, the drawn path on
-    // the bend 0.200 mm RMS with circular moves against 0.324 mm with straight ones. Bounds
-    // at 1.5×. (With the paper's tool, the default's before 2026-12-24: 0.462, 0.899 mm,
+    // docs/results.md), with the default's two-LED tool: p95 0.595 mm against 0.913 mm for
+    // the baseline, orientation within 0.143°, 0.401 mm after the re-teach, the drawn path on
+    // the bend 0.211 mm RMS with circular moves against 0.320 mm with straight ones. Bounds
+    // at 1.5×. (Before the LED detector left out still highlights that clip, the upper LED
+    // beside the white nozzle: 0.418, 0.927 mm, 0.143°, 0.549, 0.200 mm; the p95 is one
+    // target's, bead01's, whose LED sightings are as good in both; docs/findings.md, "The
+    // upper LED beside the white nozzle". With the paper's tool, the default's before
+    // 2026-12-24: 0.462, 0.899 mm,
     // 0.153°, 0.711, 0.295 mm; with its LED's centre from its deviation over the burst,
     // before its blink amplitude: 0.419, 0.833 mm, 0.153°, 0.468, 0.191 mm. One seed's
     // figures move with any change to what is detected; docs/findings.md, "The rendered LED
@@ -355,23 +359,90 @@ fn rendered_rehearsal_end_to_end() {
     let s = &r.summary;
     // The mirror images that fall in the window the LED is read in (its gate and a margin:
     // 160 px a side at least) were seen and refused, and at most one LED sighting in 50 lost
-    // (measured: 970 candidates refused and 7 sightings missed in 904 bursts; with the
+    // (measured: 984 candidates refused and 5 sightings missed in 908 bursts; with the
     // paper's tool, whose LED is 11 cm from the part's steel, 8 in 882 and none).
     let v = &r.vision;
     assert!(v.led_candidates_rejected >= 4, "{v:?}");
     assert!(v.led_missed * 50 <= v.led_bursts, "{v:?}");
-    assert!(s.p95_error_mm <= 0.63, "p95 {}", s.p95_error_mm);
+    assert!(s.p95_error_mm <= 0.89, "p95 {}", s.p95_error_mm);
     assert!(s.max_error_deg <= 0.22, "orientation {}°", s.max_error_deg);
     let reteach = r.reteach.as_ref().unwrap().p95_error_mm;
-    assert!(reteach <= 0.83, "re-teach p95 {reteach}");
+    assert!(reteach <= 0.60, "re-teach p95 {reteach}");
     let arcs = r.arcs.as_ref().unwrap();
     assert!(
-        arcs.arcs.rms_mm <= 0.30 && arcs.arcs.rms_mm < arcs.lines.rms_mm,
+        arcs.arcs.rms_mm <= 0.32 && arcs.arcs.rms_mm < arcs.lines.rms_mm,
         "{:?} against {:?}",
         arcs.arcs,
         arcs.lines
     );
     assert!(r.summary.p95_error_mm < r.summary.baseline_p95_error_mm);
+}
+
+/// The rehearsal's detection log (`RehearsalOptions::detections`, `rehearse --detections`): on
+/// the analytic sensor with its noise set to zero every detection is exactly at the log's
+/// exact place (the two are one computation from the twin's burst draws, so this checks that
+/// the log reads the draw of the burst the camera saw); with the scene's noise, the log
+/// measures it: each LED's RMS per coordinate is `analytic.led_sigma_px` and the cues'
+/// `analytic.cue_sigma_px`, their means zero, within three standard errors (measured over
+/// 508 sightings of each LED: 0.0588 / 0.0594 and 0.0586 / 0.0575 px against 0.058 px; over
+/// 84 of the cues 0.0623 / 0.0620 px against 0.067 px); `detections.csv` has a row per
+/// expected detection.
+#[test]
+fn the_detection_log_measures_each_detection_against_its_exact_place() {
+    let run = |overrides: Vec<(String, f64)>, out: Option<PathBuf>| {
+        let mut o = analytic_options(out);
+        o.overrides = overrides;
+        o.detections = true;
+        o.reteach = false;
+        rehearse(&o, Box::new(|_| {})).unwrap()
+    };
+    let quiet = [
+        "analytic.led_sigma_px",
+        "analytic.cue_sigma_px",
+        "analytic.covered_cue_sigma_px",
+        "analytic.covered_cue_miss_rate",
+    ]
+    .map(|k| (k.to_string(), 0.0))
+    .to_vec();
+    let exact = run(quiet, None);
+    let d = exact.detections.as_ref().unwrap();
+    assert_eq!(d.len(), 3, "{d:?}");
+    for s in d {
+        assert!(s.found * 20 >= s.expected * 19, "{s:?}");
+        assert!(s.max_error_px < 1e-9, "{s:?}");
+    }
+    let out = out_dir("detections");
+    let noisy = run(Vec::new(), Some(out.clone()));
+    let sc = scene();
+    for s in noisy.detections.as_ref().unwrap() {
+        let sigma = if s.what == "cues" {
+            sc.analytic.cue_sigma_px
+        } else {
+            sc.analytic.led_sigma_px
+        };
+        eprintln!("{s:?} (σ {sigma} px)");
+        // Three standard errors of n normal draws: σ/√n for the mean, σ/√(2n) for the RMS.
+        let n = s.found as f64;
+        for k in 0..2 {
+            assert!(
+                (s.rms_error_px[k] / sigma - 1.0).abs() < 3.0 / (2.0 * n).sqrt(),
+                "{s:?} against σ {sigma}"
+            );
+            assert!(s.mean_error_px[k].abs() < 3.0 * sigma / n.sqrt(), "{s:?}");
+        }
+    }
+    let csv = std::fs::read_to_string(out.join("detections.csv")).unwrap();
+    let rows = noisy
+        .detections
+        .as_ref()
+        .unwrap()
+        .iter()
+        .map(|s| s.expected)
+        .sum::<usize>();
+    assert_eq!(csv.lines().count(), rows + 1);
+    assert!(csv.starts_with("stage,clock_s,camera,what,index,exact_u_px"));
+    assert!(csv.contains("\"teach bead01\""), "{}", &csv[..400]);
+    let _ = std::fs::remove_dir_all(out);
 }
 
 /// Same seed, same result, to the last bit; another seed, another cell.

@@ -8,7 +8,7 @@ use std::path::Path;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use teachless::engine::cues_in_burst;
-use teachless::sim::{analytic_cues, analytic_led, on_fraction, CellRenderer, Scene};
+use teachless::sim::{analytic_cues, on_fraction, CellRenderer, Scene};
 use teachless::vision::{
     detect_coded_leds, detect_fiducials, detect_leds, BlinkCode, FiducialOptions, LedDetection,
     LedOptions,

@@ -417,3 +417,80 @@ fn a_still_edge_shaken_by_vibration_does_not_pull_the_centre() {
     );
     assert!(rms[1] < 0.08, "{rms:?}");
 }
+
+/// A still white surface that clips in the flicker's bright frames, a few pixels from the LED
+/// (the two-LED tool's upper LED on its clip on the white nozzle: in the twin its centre was
+/// 1.6 px off at some of the teach's poses; docs/findings.md, "The upper LED beside the white
+/// nozzle"). The room light flickers 25 % at 100 Hz, so the surface clips in some frames and
+/// the gains divided out leave it varying; the LED blinks every 5 frames (the upper LED's
+/// code), which that variation partly follows. The centroid of each pixel's deviation is
+/// pulled toward the surface; the blink amplitude's (the default), which leaves out still
+/// highlights that clip, is not. The LED's reference is its true centre (nothing shakes).
+#[test]
+fn a_still_highlight_clipping_in_the_flicker_does_not_pull_the_centre() {
+    let mut rng = ChaCha8Rng::seed_from_u64(31);
+    let trials = 20;
+    let mut toward = [0.0f64; 2];
+    let mut sq = [0.0f64; 2];
+    for t in 0..trials {
+        let (u, v) = (rng.random_range(60.0..100.0), rng.random_range(45.0..75.0));
+        let theta: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+        let gap = rng.random_range(3.0..5.0);
+        let (eu, ev) = (theta.cos(), theta.sin());
+        let r_disc = 10.0;
+        let (du, dv) = (u + (r_disc + gap) * eu, v + (r_disc + gap) * ev);
+        let mut s = Scene2d::new(160, 120, 1300 + t);
+        s.leds.push(Led {
+            cu: u,
+            cv: v,
+            radius: 2.5,
+            period_frames: 5.0,
+            phase_frames: rng.random_range(0.0..5.0),
+        });
+        // White: it clips where the room light is 15 % above its mean.
+        s.discs
+            .push(Ellipse::circle(du, dv, r_disc, [218.0, 218.0, 218.0]));
+        s.flicker = Some(Flicker {
+            depth: 0.25,
+            mains_hz: 50.0,
+            fps: 15.0,
+            exposure_s: 0.002,
+            phase_rad: rng.random_range(0.0..std::f64::consts::TAU),
+        });
+        let frames = s.burst(10, 2.0, 1500 + t);
+        for (i, centre) in [LedCentre::Deviation, LedCentre::BlinkAmplitude]
+            .into_iter()
+            .enumerate()
+        {
+            let o = LedOptions {
+                centre,
+                ..LedOptions::default()
+            };
+            let d = detect_leds(&refs(&frames), &o).unwrap();
+            let at = nalgebra::Vector2::new(u, v);
+            let near = d
+                .iter()
+                .min_by(|a, b| (a.uv - at).norm().total_cmp(&(b.uv - at).norm()))
+                .unwrap_or_else(|| panic!("{centre:?}, trial {t}: no LED"));
+            let (eu_px, ev_px) = (near.uv.x - u, near.uv.y - v);
+            toward[i] += (eu_px * eu + ev_px * ev) / trials as f64;
+            sq[i] += (eu_px * eu_px + ev_px * ev_px) / trials as f64;
+        }
+    }
+    let rms = sq.map(f64::sqrt);
+    eprintln!(
+        "clipping highlight: deviation centroid {:.4} px toward it, {:.4} px RMS; blink amplitude {:.4} px toward it, {:.4} px RMS",
+        toward[0], rms[0], toward[1], rms[1]
+    );
+    // Measured: the deviation's centroid 0.449 px toward the surface (0.512 px RMS), the
+    // blink amplitude's 0.015 px (0.040 px RMS); before it left the highlight out, 5.4 px
+    // (the LED's signal read on the merged surface in some trials). The first bound shows
+    // the case is one the deviation's centroid fails; the others hold the default at 2× and
+    // 1.5×.
+    assert!(toward[0] > 0.2, "the deviation's centroid: {toward:?}");
+    assert!(
+        toward[1].abs() < 0.03,
+        "the blink amplitude's centroid: {toward:?}"
+    );
+    assert!(rms[1] < 0.06, "{rms:?}");
+}

@@ -6,7 +6,10 @@
 //!    standard deviation, where nothing blinks), never below a floor.
 //! 3. Pixels above it are labelled into connected components (8-connected,
 //!    `imageproc::region_labelling`) inside their bounding box only, so the cost does not grow
-//!    with the image.
+//!    with the image. A pixel of a still highlight that clips in the flicker's bright frames
+//!    (see step 4) is left out first: it varies, but it is no LED's light, and beside an LED
+//!    (a white tool body around the LED's clip) it would join the LED's component and pull
+//!    its centre by pixels.
 //! 4. A component is an LED if its mean is also high: its brightest mean exceeds the image's
 //!    median mean by the threshold (a blinking LED is bright while on; a flickering shadow is
 //!    not), and if motion cannot explain it: where a bright edge shakes by `A` px (vibration of
@@ -40,6 +43,10 @@
 //!    camera's vibration shakes a still edge near the LED; its deviation then biases step 5's
 //!    centroid (a near-tip LED over the part in the twin: 0.1–0.2 px), its amplitude
 //!    hardly does (docs/findings.md, "The rendered LED shaken by the camera's vibration").
+//!    Still highlights that clip are left out of it, each with its mirror image about the
+//!    centre so far (so that the LED's light left stays symmetric), and the centre is taken
+//!    twice, the LED's signal read again at the first (docs/findings.md, "The upper LED
+//!    beside the white nozzle").
 
 use super::components::label_components;
 use image::{GrayImage, Luma, RgbImage};
@@ -165,6 +172,11 @@ fn detect_in(frames: &[&RgbImage], stats: &BurstStats, options: &LedOptions) -> 
             // Where the blink gives no centre, the deviation's is kept (on a Bayer sensor
             // the one on the mosaic).
             LedCentre::BlinkAmplitude => centre_by_blink(frames, stats, d, noise, options.bayer)
+                .map(|first| {
+                    // The LED's signal read again at the first centre.
+                    let again = LedDetection { uv: first, ..*d };
+                    centre_by_blink(frames, stats, &again, noise, options.bayer).unwrap_or(first)
+                })
                 .or_else(|| {
                     options
                         .bayer
@@ -222,8 +234,42 @@ fn centre_by_blink(
     let (u1, v1) = ((cu + reach).min(w - 1), (cv + reach).min(h - 1));
     let mut cells = Vec::with_capacity((u1 - u0 + 1) * (v1 - v0 + 1));
     let mut light = vec![0.0; frames.len()];
+    // A still highlight that clips in the flicker's bright frames (a white tool body beside
+    // the LED) varies with the gains, not the LED: its coefficient on the blink is not the
+    // LED's light. It is left out, and so is its mirror image about the centre so far, so
+    // that the LED's light left keeps its symmetry (the LED's halo over the highlight is
+    // lost with it).
+    let highlight = |u: i64, v: i64| {
+        u >= 0
+            && v >= 0
+            && (u as usize) < w
+            && (v as usize) < h
+            && clipped_still_highlight(frames, &stats.gains, v as usize * w + u as usize)
+    };
+    let masked: Vec<bool> = (v0..=v1)
+        .flat_map(|v| (u0..=u1).map(move |u| (u, v)))
+        .map(|(u, v)| highlight(u as i64, v as i64))
+        .collect();
+    let any_masked = masked.iter().any(|&m| m);
+    let row = u1 - u0 + 1;
     for v in v0..=v1 {
         for u in u0..=u1 {
+            if any_masked {
+                let (mu, mv) = (
+                    (2.0 * d.uv.x - u as f64).round() as i64,
+                    (2.0 * d.uv.y - v as f64).round() as i64,
+                );
+                let mirrored = if (u0 as i64..=u1 as i64).contains(&mu)
+                    && (v0 as i64..=v1 as i64).contains(&mv)
+                {
+                    masked[(mv as usize - v0) * row + (mu as usize - u0)]
+                } else {
+                    highlight(mu, mv)
+                };
+                if masked[(v - v0) * row + (u - u0)] || mirrored {
+                    continue;
+                }
+            }
             let c = if bayer {
                 super::bayer::site_channel(u, v)
             } else {
@@ -399,8 +445,13 @@ fn detect_with_noise(
 ) -> Vec<LedDetection> {
     let (w, h) = (stats.width as usize, stats.height as usize);
     let threshold = (options.noise_factor * noise).max(options.min_threshold);
-    // Candidate pixels and their bounding box.
-    let candidates = stats.pixels_above(threshold);
+    // Candidate pixels and their bounding box. A still highlight that clips in the
+    // flicker's bright frames varies too; it is left out pixel by pixel, so that it neither
+    // joins an LED beside it (a white tool body) nor stands as a light of its own.
+    let mut candidates = stats.pixels_above(threshold);
+    if let Some(f) = frames {
+        candidates.retain(|&i| !clipped_still_highlight(f, &stats.gains, i));
+    }
     if candidates.is_empty() {
         return Vec::new();
     }
