@@ -39,8 +39,9 @@ fn out_dir(name: &str) -> PathBuf {
 /// The two-LED tool (the default's, scenes/glue_cell_design.toml: the near-tip LED and one 78 mm up the
 /// nozzle, told apart by their blink codes): the preplan samples both LEDs at every pose, and
 /// the rehearsal teaches every target with the tip's shift taken from both LEDs. Measured on
-/// the default seed (analytic): p95 0.48 mm against the baseline's 1.17 mm, where the one-LED
-/// near-tip tool gives 0.63 mm on the same seed (with the LED's noise at 0.088 px, before
+/// the default seed (analytic, 48 cue observations): p95 0.440 mm against the baseline's
+/// 1.092 mm, where the one-LED near-tip tool gives 0.565 mm on the same seed (with 12 cue
+/// observations: 0.48, 1.17 and 0.63 mm; with the LED's noise at 0.088 px, before
 /// 2026-12-24: 0.64, 1.27 and 1.43 mm; over 40 placements, seeds 1 and 7: 0.87 and 0.94 mm
 /// against 1.03 and 1.05 mm; docs/findings.md, "Two LEDs along the nozzle"). Bounds: 1.5× the
 /// measured p95, and better than the one-LED tool.
@@ -98,13 +99,14 @@ fn the_two_led_tool_samples_both_leds_and_teaches_every_target() {
         two.summary.p95_error_mm, two.summary.baseline_p95_error_mm, one.summary.p95_error_mm
     );
     assert!(
-        two.summary.p95_error_mm <= 0.72,
+        two.summary.p95_error_mm <= 0.66,
         "p95 {} mm",
         two.summary.p95_error_mm
     );
     assert!(two.summary.p95_error_mm < one.summary.p95_error_mm);
     // The same tool with three cameras, its LEDs on one clip and no prior on the rotation
-    // (scenes/three_camera_axis_leds_cell.toml): measured p95 0.34 mm on this seed.
+    // (scenes/three_camera_axis_leds_cell.toml): measured p95 0.323 mm on this seed (0.34 mm
+    // with 12 cue observations).
     let three =
         run(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/three_camera_axis_leds_cell.toml"));
     assert_eq!(
@@ -113,15 +115,16 @@ fn the_two_led_tool_samples_both_leds_and_teaches_every_target() {
         three.skipped
     );
     assert!(
-        three.summary.p95_error_mm <= 0.51,
+        three.summary.p95_error_mm <= 0.49,
         "p95 {} mm",
         three.summary.p95_error_mm
     );
 }
 
 /// The local affine correction (`[teach] local_model = "local_affine"`) runs the whole
-/// rehearsal: every target taught. Measured on the default seed: p95 0.43 mm, as the rigid
-/// shift's 0.43 mm (0.71 and 0.47 mm with the LED's noise at 0.088 px, before 2026-12-24;
+/// rehearsal: every target taught. Measured on the default seed: p95 0.440 mm, as the rigid
+/// shift's 0.440 mm (the default's two-LED tool, 48 cue observations; 0.43 and 0.43 mm with
+/// the paper's tool and 12; 0.71 and 0.47 mm with the LED's noise at 0.088 px, before 2026-12-24;
 /// docs/findings.md, "A local affine correction", has the 40-placement comparison, where the
 /// two are even); bound at 1.5×.
 #[test]
@@ -153,8 +156,9 @@ fn the_local_affine_model_teaches_every_target() {
 /// `[teach] camera_no_skew`: the engine fits its camera models with the image axes held
 /// orthogonal, and the taught `.cahvor` files say they are skew-free, where the default's
 /// free fit leaves a skew and its files say what it costs a reader that drops it. Measured on
-/// the default seed (analytic): 15/15 targets, p95 1.10 mm skew-free against 0.43 mm free
-/// (1.36 and 0.47 mm with the LED's noise at 0.088 px, before 2026-12-24)
+/// the default seed (analytic): 15/15 targets, p95 0.694 mm skew-free against 0.440 mm free
+/// (the default's two-LED tool, 48 cue observations; with the paper's tool and 12, 1.10 and
+/// 0.43 mm; 1.36 and 0.47 mm with the LED's noise at 0.088 px, before 2026-12-24)
 /// (the free skew takes in part of the arm's error: docs/findings.md, "Skew-free camera
 /// models"); the bound is 1.5× that, and the free default is asked to stay better.
 #[test]
@@ -177,7 +181,7 @@ fn the_engine_fits_skew_free_models_when_asked() {
     assert_eq!(r.summary.targets_taught, 15, "skipped: {:?}", r.skipped);
     eprintln!("skew-free: p95 {:.3} mm", r.summary.p95_error_mm);
     assert!(
-        r.summary.p95_error_mm <= 1.65,
+        r.summary.p95_error_mm <= 1.04,
         "p95 {} mm",
         r.summary.p95_error_mm
     );
@@ -207,12 +211,14 @@ fn the_engine_fits_skew_free_models_when_asked() {
 /// The rehearsal on the analytic sensor: every target taught, repeat re-teaches when (and only
 /// when) the fixture moved, the method beats the calibrated-once baseline, and the outputs
 /// carry the keys other tools read. The bounds are 1.5× what the default seed measures with
-/// the default's two-LED tool (`teachless rehearse --sensor analytic`; docs/results.md): p95
-/// 0.476 mm against 1.172 mm for the baseline, the tool's orientation within 0.140°, 0.445 mm
-/// after the re-teach; on the bend the drawn path runs 0.280 mm RMS (0.426 mm at most) from
-/// the bead with circular moves, 0.441 mm RMS (0.860 mm) with as many straight ones (1.57×).
-/// (With the paper's tool, the default's before 2026-12-24: 0.43, 0.61 mm, 0.151°, 0.71 mm;
-/// 0.14 / 0.25 mm and 0.37 / 0.86 mm on the bend.)
+/// the default's two-LED tool and 48 cue observations a detection (`teachless rehearse
+/// --sensor analytic`; docs/results.md): p95 0.440 mm against 1.092 mm for the baseline, the
+/// tool's orientation within 0.143°, 0.512 mm after the re-teach; on the bend the drawn path
+/// runs 0.329 mm RMS (0.491 mm at most) from the bead with circular moves, 0.456 mm RMS
+/// (0.879 mm) with as many straight ones (1.39×). (With 12 cue observations: 0.476,
+/// 1.172 mm, 0.140°, 0.445 mm; 0.280 / 0.426 and 0.441 / 0.860 mm. With the paper's tool,
+/// the default's before 2026-12-24: 0.43, 0.61 mm, 0.151°, 0.71 mm; 0.14 / 0.25 mm and
+/// 0.37 / 0.86 mm on the bend.)
 #[test]
 fn analytic_rehearsal_end_to_end() {
     let out = out_dir("analytic");
@@ -234,8 +240,8 @@ fn analytic_rehearsal_end_to_end() {
             && r.reteach.as_ref().unwrap().cue_shift_without_move_px < 1.0
     );
     let s = &r.summary;
-    assert!(s.p95_error_mm <= 0.72, "p95 {} mm", s.p95_error_mm);
-    assert!(s.max_error_deg <= 0.21, "orientation {}°", s.max_error_deg);
+    assert!(s.p95_error_mm <= 0.66, "p95 {} mm", s.p95_error_mm);
+    assert!(s.max_error_deg <= 0.22, "orientation {}°", s.max_error_deg);
     // Every taught pose far from the wrist singularity (joint 5 from 0 or 180°): measured
     // 35.5° at the closest on this seed, 31.2–35.4° over seeds 1–8 (docs/results.md's runs).
     // Bound at 1.5×.
@@ -247,12 +253,12 @@ fn analytic_rehearsal_end_to_end() {
     let arcs = r.arcs.as_ref().expect("the default path has arcs");
     assert_eq!(arcs.circular_moves, 3);
     assert!(
-        arcs.arcs.rms_mm <= 0.42 && arcs.arcs.max_mm <= 0.64,
+        arcs.arcs.rms_mm <= 0.49 && arcs.arcs.max_mm <= 0.74,
         "arcs {:?}",
         arcs.arcs
     );
     assert!(
-        arcs.lines.rms_mm <= 0.66 && arcs.lines.rms_mm > 1.3 * arcs.arcs.rms_mm,
+        arcs.lines.rms_mm <= 0.68 && arcs.lines.rms_mm > 1.2 * arcs.arcs.rms_mm,
         "lines {:?} against arcs {:?}",
         arcs.lines,
         arcs.arcs
@@ -264,7 +270,7 @@ fn analytic_rehearsal_end_to_end() {
         s.baseline_p95_error_mm
     );
     assert!(
-        r.reteach.as_ref().unwrap().p95_error_mm < 0.67,
+        r.reteach.as_ref().unwrap().p95_error_mm < 0.77,
         "{}",
         r.reteach.as_ref().unwrap().p95_error_mm
     );
@@ -344,10 +350,11 @@ fn rendered_rehearsal_end_to_end() {
     // The quick start's figures (seed 2012; every effect of the harsh twin on: the room light
     // flickering 25 %, the LED's mirror images, the lamp's highlights, the Bayer sensor, the
     // lens's vignetting and bloom, a glue drop on a cue; the LED read in its window;
-    // docs/results.md), with the default's two-LED tool: p95 0.595 mm against 0.913 mm for
-    // the baseline, orientation within 0.143°, 0.401 mm after the re-teach, the drawn path on
-    // the bend 0.211 mm RMS with circular moves against 0.320 mm with straight ones. Bounds
-    // at 1.5×. (Before the LED detector left out still highlights that clip, the upper LED
+    // docs/results.md), with the default's two-LED tool and 48 cue observations: p95
+    // 0.433 mm against 0.938 mm for the baseline, orientation within 0.143°, 0.420 mm after
+    // the re-teach, the drawn path on the bend 0.195 mm RMS with circular moves against
+    // 0.337 mm with straight ones. Bounds at 1.5×. (With 12 cue observations: 0.595, 0.913 mm,
+    // 0.143°, 0.401, 0.211 mm. Before the LED detector left out still highlights that clip, the upper LED
     // beside the white nozzle: 0.418, 0.927 mm, 0.143°, 0.549, 0.200 mm; the p95 is one
     // target's, bead01's, whose LED sightings are as good in both; docs/findings.md, "The
     // upper LED beside the white nozzle". With the paper's tool, the default's before
@@ -359,18 +366,18 @@ fn rendered_rehearsal_end_to_end() {
     let s = &r.summary;
     // The mirror images that fall in the window the LED is read in (its gate and a margin:
     // 160 px a side at least) were seen and refused, and at most one LED sighting in 50 lost
-    // (measured: 984 candidates refused and 5 sightings missed in 908 bursts; with the
+    // (measured: 978 candidates refused and 5 sightings missed in 906 bursts; with the
     // paper's tool, whose LED is 11 cm from the part's steel, 8 in 882 and none).
     let v = &r.vision;
     assert!(v.led_candidates_rejected >= 4, "{v:?}");
     assert!(v.led_missed * 50 <= v.led_bursts, "{v:?}");
-    assert!(s.p95_error_mm <= 0.89, "p95 {}", s.p95_error_mm);
+    assert!(s.p95_error_mm <= 0.65, "p95 {}", s.p95_error_mm);
     assert!(s.max_error_deg <= 0.22, "orientation {}°", s.max_error_deg);
     let reteach = r.reteach.as_ref().unwrap().p95_error_mm;
-    assert!(reteach <= 0.60, "re-teach p95 {reteach}");
+    assert!(reteach <= 0.63, "re-teach p95 {reteach}");
     let arcs = r.arcs.as_ref().unwrap();
     assert!(
-        arcs.arcs.rms_mm <= 0.32 && arcs.arcs.rms_mm < arcs.lines.rms_mm,
+        arcs.arcs.rms_mm <= 0.29 && arcs.arcs.rms_mm < arcs.lines.rms_mm,
         "{:?} against {:?}",
         arcs.arcs,
         arcs.lines
@@ -994,8 +1001,9 @@ fn a_camera_that_misses_a_cue_is_left_out_and_detection_goes_on() {
         eprintln!(
             "camera {cam} left out: the fixture estimate puts the targets {err:.3} mm off at most"
         );
-        // Measured 1.18 mm (camera 2 left out) and 1.10 mm (camera 0), before the teach
-        // (1.57 and 1.08 mm with the LED's noise at 0.088 px, before 2026-12-24).
+        // Measured 1.22 mm (camera 2 left out) and 1.10 mm (camera 0), before the teach, with
+        // 48 cue observations (12: 1.18 and 1.10 mm; 1.57 and 1.08 mm with the LED's noise
+        // at 0.088 px, before 2026-12-24).
         assert!(
             err < 1.8,
             "camera {cam} left out: the pair's estimate is {err} mm off"
@@ -1018,8 +1026,8 @@ fn a_third_camera_is_matched_by_the_rays_meeting_not_by_the_pairs_estimate() {
     assert_eq!(f.cues_uv_px.iter().flatten().count(), 3, "{:?}", e.notes());
     let err = target_error_mm(&s, &f.bf_from_pf, &twin.truth().bf_from_pf);
     eprintln!("three cameras: fixture estimate puts the targets {err:.3} mm off at most");
-    // Measured 1.21 mm (before the teach's local correction; 1.23 mm with the LED's noise at
-    // 0.088 px).
+    // Measured 1.24 mm (before the teach's local correction; 1.21 mm with 12 cue
+    // observations, 1.23 mm with the LED's noise at 0.088 px).
     assert!(err < 2.0, "{err} mm");
 }
 
@@ -1045,8 +1053,8 @@ fn a_third_camera_makes_the_fixture_estimate_better_than_the_pairs() {
     let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
     let (t, p) = (rms(&trio), rms(&pair));
     eprintln!("fixture estimate, worst target, RMS over 12 placements: three cameras {t:.3} mm, the pair {p:.3} mm");
-    // Measured 1.19 mm against 1.71 mm (1.43×; 1.19 against 1.77 mm with the LED's noise at
-    // 0.088 px).
+    // Measured 1.17 mm against 1.61 mm (1.37×) with 48 cue observations (12: 1.19 against
+    // 1.71 mm, 1.43×; 1.19 against 1.77 mm with the LED's noise at 0.088 px).
     assert!(
         t < 1.8 && p / t > 1.25,
         "three cameras {t} mm, the pair {p} mm"
@@ -1076,8 +1084,8 @@ fn six_cues_make_the_fixture_estimate_better_than_three() {
     }
     let (three, six) = (rms[0], rms[1]);
     eprintln!("fixture estimate, worst target, RMS over 12 placements: three cues {three:.3} mm, six cues {six:.3} mm");
-    // Measured 1.081 mm against 0.873 mm (1.24×), before the teach's local correction, with
-    // the default's two-LED tool (its near-tip LED flies lower, nearer the cues, than the
+    // Measured 1.066 mm against 0.839 mm (1.27×), before the teach's local correction, with
+    // the default's two-LED tool and 48 cue observations (12: 1.081 against 0.873 mm, 1.24×) (its near-tip LED flies lower, nearer the cues, than the
     // paper's: 1.40 against 1.02 mm, 1.37×, with the paper's tool; 1.715 against 1.185 mm
     // with the LED's noise at 0.088 px).
     assert!(
@@ -1088,7 +1096,8 @@ fn six_cues_make_the_fixture_estimate_better_than_three() {
 
 /// With three cameras, a camera that loses the LED during a target's approach (the part in its
 /// way) costs no step: the other two triangulate it, the local shift uses them, and the target
-/// is taught to the pair's precision (measured 1.09 mm, against 0.45 mm with all three). With
+/// is taught to the pair's precision (measured 0.73 mm, against 0.30 mm with all three; 1.09
+/// and 0.45 mm with 12 cue observations; bounds at 2×). With
 /// two cameras the same loss is a miss at every step and skips the target
 /// (`lost_led_skips_the_target_with_a_reason`).
 #[test]
@@ -1114,5 +1123,5 @@ fn with_three_cameras_the_led_lost_by_one_is_not_a_miss() {
         "target {}: {:.3} mm with three cameras, {:.3} mm with the side camera blind",
         target.id, errors[0], errors[1]
     );
-    assert!(errors[0] < 0.8 && errors[1] < 2.0, "{errors:?}");
+    assert!(errors[0] < 0.6 && errors[1] < 1.45, "{errors:?}");
 }

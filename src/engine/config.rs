@@ -130,10 +130,13 @@ pub struct TeachConfig {
     /// of the arm's kinematic error (200 analytic placements: p95 1.44 mm free, 1.81 mm
     /// skew-free; docs/findings.md, "Skew-free camera models").
     pub camera_no_skew: bool,
-    /// Cue observations (bursts per camera) averaged at each detection. Default 12. (Over 40
-    /// analytic study trials the p95 tip error was 1.28 mm with 3, 1.15 with 12, 1.13 with
-    /// 24 and 1.25 with 36: beyond a dozen bursts the cameras' drift during the longer
-    /// detection outweighs the averaged noise.)
+    /// Cue observations (bursts per camera) averaged at each detection. Default 48: on the
+    /// default cell's pair the cues' detection noise is the largest single source left (200
+    /// analytic placements with the two-LED tool: p95 0.77 mm with 12, 0.70 with 24, 0.64
+    /// with 48, 0.63 with no cue noise at all), for 25 s more of the cell's time a rehearsal
+    /// (docs/findings.md, "What remains on the pair, by source"). (With the paper's tool and
+    /// the LED's noise overstated, 40 trials: 1.28 mm with 3, 1.15 with 12, 1.13 with 24,
+    /// 1.25 with 36.)
     pub cue_observations: usize,
     /// The fixture rests on a level table: its pose is a turn about BF's z and a shift (see
     /// `estimate_fixture`). Default true.
@@ -181,7 +184,7 @@ impl Default for TeachConfig {
             local_model: LocalModel::RigidShift,
             tool_rotation_ridge_m2: TOOL_ROTATION_RIDGE_M2,
             camera_no_skew: false,
-            cue_observations: 12,
+            cue_observations: 48,
             dwell_observations: 4,
             level_fixture: true,
             redetect_each_target: false,
