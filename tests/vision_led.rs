@@ -333,6 +333,30 @@ fn a_tools_leds_are_told_apart_by_their_blink_codes() {
     );
 }
 
+/// The LED's centre in `frames` by the deviation's centroid, then by the blink amplitude's
+/// (the default): for each, the detection nearest `want` (px) less `want`, as its component
+/// along the unit direction `toward`, its squared length (px²), and how many LEDs were found.
+fn centre_errors(
+    frames: &[RgbImage],
+    want: (f64, f64),
+    toward: (f64, f64),
+) -> [(f64, f64, usize); 2] {
+    [LedCentre::Deviation, LedCentre::BlinkAmplitude].map(|centre| {
+        let o = LedOptions {
+            centre,
+            ..LedOptions::default()
+        };
+        let d = detect_leds(&refs(frames), &o).unwrap();
+        let at = nalgebra::Vector2::new(want.0, want.1);
+        let near = d
+            .iter()
+            .min_by(|a, b| (a.uv - at).norm().total_cmp(&(b.uv - at).norm()))
+            .unwrap_or_else(|| panic!("{centre:?}: no LED"));
+        let e = near.uv - at;
+        (e.x * toward.0 + e.y * toward.1, e.norm_squared(), d.len())
+    })
+}
+
 /// A still bright edge a few pixels from the LED, the whole image shaken by the camera
 /// support's vibration (0.1 px at 8 Hz, the twin's, seen at 15 FPS). The reference is where
 /// the LED is, moved by the shake averaged over the frames it is lit in (the analytic twin's
@@ -387,19 +411,13 @@ fn a_still_edge_shaken_by_vibration_does_not_pull_the_centre() {
             w += f;
         }
         let (want_u, want_v) = (u + wu / w, v + wv / w);
-        for (i, centre) in [LedCentre::Deviation, LedCentre::BlinkAmplitude]
+        for (i, (along, norm_sq, found)) in centre_errors(&frames, (want_u, want_v), (eu, ev))
             .into_iter()
             .enumerate()
         {
-            let o = LedOptions {
-                centre,
-                ..LedOptions::default()
-            };
-            let d = detect_leds(&refs(&frames), &o).unwrap();
-            assert_eq!(d.len(), 1, "{centre:?}, trial {t}: {d:?}");
-            let (eu_px, ev_px) = (d[0].uv.x - want_u, d[0].uv.y - want_v);
-            toward[i] += (eu_px * eu + ev_px * ev) / trials as f64;
-            sq[i] += (eu_px * eu_px + ev_px * ev_px) / trials as f64;
+            assert_eq!(found, 1, "centre {i}, trial {t}");
+            toward[i] += along / trials as f64;
+            sq[i] += norm_sq / trials as f64;
         }
     }
     let rms = sq.map(f64::sqrt);
@@ -458,23 +476,12 @@ fn a_still_highlight_clipping_in_the_flicker_does_not_pull_the_centre() {
             phase_rad: rng.random_range(0.0..std::f64::consts::TAU),
         });
         let frames = s.burst(10, 2.0, 1500 + t);
-        for (i, centre) in [LedCentre::Deviation, LedCentre::BlinkAmplitude]
+        for (i, (along, norm_sq, _)) in centre_errors(&frames, (u, v), (eu, ev))
             .into_iter()
             .enumerate()
         {
-            let o = LedOptions {
-                centre,
-                ..LedOptions::default()
-            };
-            let d = detect_leds(&refs(&frames), &o).unwrap();
-            let at = nalgebra::Vector2::new(u, v);
-            let near = d
-                .iter()
-                .min_by(|a, b| (a.uv - at).norm().total_cmp(&(b.uv - at).norm()))
-                .unwrap_or_else(|| panic!("{centre:?}, trial {t}: no LED"));
-            let (eu_px, ev_px) = (near.uv.x - u, near.uv.y - v);
-            toward[i] += (eu_px * eu + ev_px * ev) / trials as f64;
-            sq[i] += (eu_px * eu_px + ev_px * ev_px) / trials as f64;
+            toward[i] += along / trials as f64;
+            sq[i] += norm_sq / trials as f64;
         }
     }
     let rms = sq.map(f64::sqrt);

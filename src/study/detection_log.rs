@@ -152,16 +152,7 @@ impl DetectionLog {
             else {
                 continue;
             };
-            self.rows.push(DetectionRow {
-                stage: stage_label(stage),
-                clock_s: twin.clock_s(),
-                camera: cam,
-                what: Detected::Led(k),
-                exact_px: exact,
-                detected_px: nearest(found, &exact),
-                candidates: found.len(),
-                other_px: nearest_other(found, &exact, nearest(found, &exact)),
-            });
+            self.push(twin, stage, cam, Detected::Led(k), exact, found);
         }
     }
 
@@ -194,17 +185,32 @@ impl DetectionLog {
         );
         for (k, exact) in exact.into_iter().enumerate() {
             let Some(exact) = exact else { continue };
-            self.rows.push(DetectionRow {
-                stage: stage_label(stage),
-                clock_s: twin.clock_s(),
-                camera: cam,
-                what: Detected::Cue(k),
-                exact_px: exact,
-                detected_px: nearest(found, &exact),
-                candidates: found.len(),
-                other_px: nearest_other(found, &exact, nearest(found, &exact)),
-            });
+            self.push(twin, stage, cam, Detected::Cue(k), exact, found);
         }
+    }
+
+    /// Adds the row of `what`, at `exact` in camera `cam`, among the camera's candidates
+    /// `found`.
+    fn push(
+        &mut self,
+        twin: &TwinWorld,
+        stage: Option<&SampleStage>,
+        cam: usize,
+        what: Detected,
+        exact: Vector2<f64>,
+        found: &[Vector2<f64>],
+    ) {
+        let detected = nearest(found, &exact);
+        self.rows.push(DetectionRow {
+            stage: stage_label(stage),
+            clock_s: twin.clock_s(),
+            camera: cam,
+            what,
+            exact_px: exact,
+            detected_px: detected,
+            candidates: found.len(),
+            other_px: nearest_other(found, &exact, detected),
+        });
     }
 
     /// The log as CSV: a header and a row per expected detection (px; the detected and error
