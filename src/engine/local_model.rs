@@ -37,9 +37,9 @@ pub fn mean_shift(near: &[NearSample]) -> Vector3<f64> {
 /// local shift is good to σ_s ≈ 0.18 mm (the pair's depth noise). Two LEDs 79 mm apart
 /// measure the rotation to about 2σ_s / 79 mm = 4.6 mrad, worse than the prior, so the
 /// rotation is held toward zero and the two LEDs' shifts are mostly averaged. Swept over 40
-/// placements (seed 1, the two-LED tool, then `scenes/axis_leds_cell.toml`): p95 1.12 mm at 1e-10 (no prior), 1.00
-/// at 5e-4, 0.94 at 1.5e-3, 0.87 at 5e-3, 0.90 at 5e-2, 0.89 with no rotation at all
-/// (docs/findings.md, "Two LEDs along the nozzle").
+/// placements (seed 1, the two-LED tool, then `scenes/axis_leds_cell.toml`): p95 1.12 mm at
+/// 1e-10 (no prior), 1.00 at 5e-4, 0.94 at 1.5e-3, 0.87 at 5e-3, 0.90 at 5e-2, 0.89 with no
+/// rotation at all (docs/findings.md, "Two LEDs along the nozzle").
 pub const TOOL_ROTATION_RIDGE_M2: f64 = 5e-3;
 
 /// The shift at `at_bf` (BF, m) of a small rigid motion of the tool fitted to the shifts

@@ -19,8 +19,7 @@ use crate::sim::{analytic_blinking_led, analytic_cues, Scene, TwinWorld};
 pub const DETECTION_MATCH_PX: f64 = 2.0;
 
 /// What a row is of.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Detected {
     /// The tool's LED of this index (the design's order).
     Led(usize),

@@ -19,10 +19,10 @@
 //!    saturates while on or is on for part of a frame, on its rim, where the mean is steep but
 //!    its centre still varies more than motion explains.
 //!    And it must vary at least `min_peak_snr` thresholds at its peak (see
-//!    [`LedOptions::min_peak_snr`]), and not be a still highlight that clips in the brightest
-//!    frames of a flickering light: one whose unclipped frames agree, gain divided out, on a
-//!    level bright enough to clip in the others (a blinking light's unclipped frames are its
-//!    off frames, far too dark).
+//!    [`LedOptions::min_peak_snr`]). A still highlight that clips in the brightest frames of a
+//!    flickering light — one whose unclipped frames agree, gain divided out, on a level bright
+//!    enough to clip in the others (a blinking light's unclipped frames are its off frames,
+//!    far too dark) — is no LED: its pixels were left out at step 3.
 //! 5. Its centre is the centroid of the standard-deviation image over the component's box
 //!    grown by 2 px, weighted by `std − 2σ_noise` (clipped at 0). A pixel's deviation is
 //!    proportional to how much LED light it receives (on/off amplitude × √(p(1 − p))), so this
@@ -477,8 +477,6 @@ fn detect_with_noise(
         box_: (usize, usize, usize, usize),
         max_mean: f32,
         peak_std: f32,
-        /// The pixel of the peak deviation.
-        peak_at: usize,
         /// The largest `std − max_motion_px · |∇ mean|` over its pixels: how much of its
         /// deviation motion cannot explain somewhere.
         unexplained: f32,
@@ -489,7 +487,6 @@ fn detect_with_noise(
             box_: (usize::MAX, usize::MAX, 0, 0),
             max_mean: 0.0,
             peak_std: 0.0,
-            peak_at: 0,
             unexplained: f32::MIN
         };
         n_labels + 1
@@ -507,10 +504,7 @@ fn detect_with_noise(
         );
         c.max_mean = c.max_mean.max(stats.mean_at(i));
         let sd = stats.std_at(i);
-        if sd > c.peak_std {
-            c.peak_std = sd;
-            c.peak_at = i;
-        }
+        c.peak_std = c.peak_std.max(sd);
         let m = |u: usize, v: usize| stats.mean_at(v * w + u);
         let gx = (m((u + 1).min(w - 1), v) - m(u.saturating_sub(1), v)) / 2.0;
         let gy = (m(u, (v + 1).min(h - 1)) - m(u, v.saturating_sub(1))) / 2.0;
@@ -533,9 +527,6 @@ fn detect_with_noise(
         }
         // A moving edge: the mean image's gradient explains the deviation at every pixel.
         if c.unexplained <= 0.0 {
-            continue;
-        }
-        if frames.is_some_and(|f| clipped_still_highlight(f, &stats.gains, c.peak_at)) {
             continue;
         }
         // Weighted moments over the box grown by 2 px.
