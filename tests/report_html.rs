@@ -370,9 +370,9 @@ fn the_reports_render_in_chromium_with_their_figures_and_pictures() {
             "error_histogram.png",
         ],
     );
-    let rows = std::fs::read_to_string(compare.join("compare.csv")).unwrap();
-    let p95 = rows.lines().nth(1).unwrap().split(',').nth(3).unwrap();
-    let p95 = format!("{:.3}", p95.parse::<f64>().unwrap());
+    // From compare.json, whose figures are whole: compare.csv's are rounded to 4 decimals, and
+    // rounding those again to 3 can differ from the page's (0.50754 → 0.5075 → 0.507).
+    let p95 = p95_of(&compare.join("compare.json"), "/rows/0/p95_error_mm");
     assert_loaded(
         "comparison",
         &compare.join("report.html"),
