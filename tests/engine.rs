@@ -39,9 +39,10 @@ fn out_dir(name: &str) -> PathBuf {
 /// The two-LED tool (the default's, scenes/glue_cell_design.toml: the near-tip LED and one 78 mm up the
 /// nozzle, told apart by their blink codes): the preplan samples both LEDs at every pose, and
 /// the rehearsal teaches every target with the tip's shift taken from both LEDs. Measured on
-/// the default seed (analytic, 48 cue observations): p95 0.440 mm against the baseline's
-/// 1.092 mm, where the one-LED near-tip tool gives 0.565 mm on the same seed (with 12 cue
-/// observations: 0.48, 1.17 and 0.63 mm; with the LED's noise at 0.088 px, before
+/// the default seed (analytic, 48 cue observations, the local shift's prior weight 5): p95
+/// 0.501 mm against the baseline's 1.092 mm, where the one-LED near-tip tool gives 0.570 mm
+/// on the same seed (with no prior: 0.440 and 0.565 mm; with 12 cue observations: 0.48, 1.17
+/// and 0.63 mm; with the LED's noise at 0.088 px, before
 /// 2026-12-24: 0.64, 1.27 and 1.43 mm; over 40 placements, seeds 1 and 7: 0.87 and 0.94 mm
 /// against 1.03 and 1.05 mm; docs/findings.md, "Two LEDs along the nozzle"). Bounds: 1.5× the
 /// measured p95, and better than the one-LED tool.
@@ -99,7 +100,7 @@ fn the_two_led_tool_samples_both_leds_and_teaches_every_target() {
         two.summary.p95_error_mm, two.summary.baseline_p95_error_mm, one.summary.p95_error_mm
     );
     assert!(
-        two.summary.p95_error_mm <= 0.66,
+        two.summary.p95_error_mm <= 0.75,
         "p95 {} mm",
         two.summary.p95_error_mm
     );
@@ -122,8 +123,9 @@ fn the_two_led_tool_samples_both_leds_and_teaches_every_target() {
 }
 
 /// The local affine correction (`[teach] local_model = "local_affine"`) runs the whole
-/// rehearsal: every target taught. Measured on the default seed: p95 0.440 mm, as the rigid
-/// shift's 0.440 mm (the default's two-LED tool, 48 cue observations; 0.43 and 0.43 mm with
+/// rehearsal: every target taught. Measured on the default seed: p95 0.501 mm, as the rigid
+/// shift's 0.501 mm (the default's two-LED tool, 48 cue observations, the local shift's prior
+/// weight 5; 0.440 and 0.440 mm without the prior; 0.43 and 0.43 mm with
 /// the paper's tool and 12; 0.71 and 0.47 mm with the LED's noise at 0.088 px, before 2026-12-24;
 /// docs/findings.md, "A local affine correction", has the 40-placement comparison, where the
 /// two are even); bound at 1.5×.
@@ -146,7 +148,7 @@ fn the_local_affine_model_teaches_every_target() {
     assert_eq!(r.summary.targets_taught, 15, "skipped: {:?}", r.skipped);
     eprintln!("local affine: p95 {:.3} mm", r.summary.p95_error_mm);
     assert!(
-        r.summary.p95_error_mm <= 0.65,
+        r.summary.p95_error_mm <= 0.75,
         "p95 {} mm",
         r.summary.p95_error_mm
     );
@@ -156,8 +158,9 @@ fn the_local_affine_model_teaches_every_target() {
 /// `[teach] camera_no_skew`: the engine fits its camera models with the image axes held
 /// orthogonal, and the taught `.cahvor` files say they are skew-free, where the default's
 /// free fit leaves a skew and its files say what it costs a reader that drops it. Measured on
-/// the default seed (analytic): 15/15 targets, p95 0.694 mm skew-free against 0.440 mm free
-/// (the default's two-LED tool, 48 cue observations; with the paper's tool and 12, 1.10 and
+/// the default seed (analytic): 15/15 targets, p95 0.692 mm skew-free against 0.501 mm free
+/// (the default's two-LED tool, 48 cue observations, the local shift's prior weight 5; 0.694
+/// and 0.440 mm without the prior; with the paper's tool and 12, 1.10 and
 /// 0.43 mm; 1.36 and 0.47 mm with the LED's noise at 0.088 px, before 2026-12-24)
 /// (the free skew takes in part of the arm's error: docs/findings.md, "Skew-free camera
 /// models"); the bound is 1.5× that, and the free default is asked to stay better.
@@ -211,11 +214,13 @@ fn the_engine_fits_skew_free_models_when_asked() {
 /// The rehearsal on the analytic sensor: every target taught, repeat re-teaches when (and only
 /// when) the fixture moved, the method beats the calibrated-once baseline, and the outputs
 /// carry the keys other tools read. The bounds are 1.5× what the default seed measures with
-/// the default's two-LED tool and 48 cue observations a detection (`teachless rehearse
-/// --sensor analytic`; docs/results.md): p95 0.440 mm against 1.092 mm for the baseline, the
-/// tool's orientation within 0.143°, 0.512 mm after the re-teach; on the bend the drawn path
-/// runs 0.329 mm RMS (0.491 mm at most) from the bead with circular moves, 0.456 mm RMS
-/// (0.879 mm) with as many straight ones (1.39×). (With 12 cue observations: 0.476,
+/// the default's two-LED tool, 48 cue observations a detection and the local shift's prior
+/// weight 5 (`teachless rehearse --sensor analytic`; docs/results.md): p95 0.501 mm against
+/// 1.092 mm for the baseline, the tool's orientation within 0.143°, 0.467 mm after the
+/// re-teach; on the bend the drawn path runs 0.360 mm RMS (0.501 mm at most) from the bead
+/// with circular moves, 0.490 mm RMS (0.909 mm) with as many straight ones (1.36×). (Without
+/// the prior: 0.440, 1.092 mm, 0.143°, 0.512 mm; 0.329 / 0.491 and 0.456 / 0.879 mm. With 12
+/// cue observations: 0.476,
 /// 1.172 mm, 0.140°, 0.445 mm; 0.280 / 0.426 and 0.441 / 0.860 mm. With the paper's tool,
 /// the default's before 2026-12-24: 0.43, 0.61 mm, 0.151°, 0.71 mm; 0.14 / 0.25 mm and
 /// 0.37 / 0.86 mm on the bend.)
@@ -240,7 +245,7 @@ fn analytic_rehearsal_end_to_end() {
             && r.reteach.as_ref().unwrap().cue_shift_without_move_px < 1.0
     );
     let s = &r.summary;
-    assert!(s.p95_error_mm <= 0.66, "p95 {} mm", s.p95_error_mm);
+    assert!(s.p95_error_mm <= 0.75, "p95 {} mm", s.p95_error_mm);
     assert!(s.max_error_deg <= 0.22, "orientation {}°", s.max_error_deg);
     // Every taught pose far from the wrist singularity (joint 5 from 0 or 180°): measured
     // 35.5° at the closest on this seed, 31.2–35.4° over seeds 1–8 (docs/results.md's runs).
@@ -253,12 +258,12 @@ fn analytic_rehearsal_end_to_end() {
     let arcs = r.arcs.as_ref().expect("the default path has arcs");
     assert_eq!(arcs.circular_moves, 3);
     assert!(
-        arcs.arcs.rms_mm <= 0.49 && arcs.arcs.max_mm <= 0.74,
+        arcs.arcs.rms_mm <= 0.54 && arcs.arcs.max_mm <= 0.75,
         "arcs {:?}",
         arcs.arcs
     );
     assert!(
-        arcs.lines.rms_mm <= 0.68 && arcs.lines.rms_mm > 1.2 * arcs.arcs.rms_mm,
+        arcs.lines.rms_mm <= 0.73 && arcs.lines.rms_mm > 1.2 * arcs.arcs.rms_mm,
         "lines {:?} against arcs {:?}",
         arcs.lines,
         arcs.arcs
@@ -270,7 +275,7 @@ fn analytic_rehearsal_end_to_end() {
         s.baseline_p95_error_mm
     );
     assert!(
-        r.reteach.as_ref().unwrap().p95_error_mm < 0.77,
+        r.reteach.as_ref().unwrap().p95_error_mm < 0.70,
         "{}",
         r.reteach.as_ref().unwrap().p95_error_mm
     );
@@ -350,10 +355,11 @@ fn rendered_rehearsal_end_to_end() {
     // The quick start's figures (seed 2012; every effect of the harsh twin on: the room light
     // flickering 25 %, the LED's mirror images, the lamp's highlights, the Bayer sensor, the
     // lens's vignetting and bloom, a glue drop on a cue; the LED read in its window;
-    // docs/results.md), with the default's two-LED tool and 48 cue observations: p95
-    // 0.433 mm against 0.938 mm for the baseline, orientation within 0.143°, 0.420 mm after
-    // the re-teach, the drawn path on the bend 0.195 mm RMS with circular moves against
-    // 0.337 mm with straight ones. Bounds at 1.5×. (With 12 cue observations: 0.595, 0.913 mm,
+    // docs/results.md), with the default's two-LED tool, 48 cue observations and the local
+    // shift's prior weight 5: p95 0.429 mm against 0.938 mm for the baseline, orientation
+    // within 0.143°, 0.395 mm after the re-teach, the drawn path on the bend 0.191 mm RMS
+    // with circular moves against 0.340 mm with straight ones. Bounds at 1.5×. (Without the
+    // prior: 0.433, 0.938 mm, 0.143°, 0.420, 0.195 mm. With 12 cue observations: 0.595, 0.913 mm,
     // 0.143°, 0.401, 0.211 mm. Before the LED detector left out still highlights that clip, the upper LED
     // beside the white nozzle: 0.418, 0.927 mm, 0.143°, 0.549, 0.200 mm; the p95 is one
     // target's, bead01's, whose LED sightings are as good in both; docs/findings.md, "The
@@ -366,7 +372,7 @@ fn rendered_rehearsal_end_to_end() {
     let s = &r.summary;
     // The mirror images that fall in the window the LED is read in (its gate and a margin:
     // 160 px a side at least) were seen and refused, and at most one LED sighting in 50 lost
-    // (measured: 978 candidates refused and 5 sightings missed in 906 bursts; with the
+    // (measured: 956 candidates refused and 5 sightings missed in 898 bursts; with the
     // paper's tool, whose LED is 11 cm from the part's steel, 8 in 882 and none).
     let v = &r.vision;
     assert!(v.led_candidates_rejected >= 4, "{v:?}");

@@ -359,8 +359,9 @@ fn a_small_study_shows_the_gain_over_the_baseline_and_the_ablation() {
 }
 
 // Measured by `a_small_study_shows_the_gain_over_the_baseline_and_the_ablation` (20 analytic
-// trials, seed 1), mm; the default cell with its two-LED tool and 48 cue observations a
-// detection (2026-12-24). With the paper's tool, 12 cue observations and the LED's noise at
+// trials, seed 1), mm; the default cell with its two-LED tool, 48 cue observations a
+// detection and the local shift's prior weight 5 (2026-12-24). With no prior: 0.576, 1.335,
+// 1.335, 0.871. With the paper's tool, 12 cue observations and the LED's noise at
 // 0.058 px (the LED's centre from its blink amplitude): 1.245, 1.838, 1.838, 2.786. Before,
 // at 0.088 px: 1.984, 2.133, 2.133, 3.954, with the analytic
 // covered cue of the fiducial detector's arcs scored against points outside the fit
@@ -369,10 +370,10 @@ fn a_small_study_shows_the_gain_over_the_baseline_and_the_ablation() {
 // Then 1.822, 2.097, 2.097, 4.330, until the design's table moved 3 cm away from the arm's
 // base (the fixture settles on it in rapier, so every placement moved by float rounding) and
 // the engine's moves were checked for clearance (docs/findings.md, 2026-12-18).
-const P95_MM: f64 = 0.576;
+const P95_MM: f64 = 0.532;
 const BASELINE_P95_MM: f64 = 1.335;
 const NO_REFIT_P95_MM: f64 = 1.335;
-const SPREAD_MM: f64 = 0.871;
+const SPREAD_MM: f64 = 0.924;
 
 /// Bad study input, each a reproduction from the hostile-input review: a clear error naming
 /// what is wrong, and nothing left behind.

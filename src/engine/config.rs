@@ -124,6 +124,13 @@ pub struct TeachConfig {
     /// each other is known far better than the rotation times their spacing (0.2 mm for 79
     /// mm): docs/findings.md, "Two LEDs along the nozzle".
     pub tool_rotation_ridge_m2: f64,
+    /// The prior weight of a zero local shift (in sample weights `exp(−(d/r)²)`): each LED's
+    /// local shift is `Σ w (reported − seen) / (Σ w + local_shift_prior_weight)`, so that a
+    /// neighbourhood of few samples is held toward the preplan's models instead of trusted
+    /// whole. Default 5, the best of 0–16 on 200 analytic placements of two seeds: the
+    /// first target's spread 1.72 → 1.42 mm (docs/findings.md, "The local shift held toward
+    /// zero where few samples are").
+    pub local_shift_prior_weight: f64,
     /// Fit the camera models with their image axes held orthogonal (no skew; see `camera fit
     /// --no-skew`), so that the models the engine writes are read exactly by mrcal, OpenCV and
     /// ROS. Default false: the paper's full 18-parameter model, whose free skew takes in part
@@ -183,6 +190,7 @@ impl Default for TeachConfig {
             max_led_misses: 3,
             local_model: LocalModel::RigidShift,
             tool_rotation_ridge_m2: TOOL_ROTATION_RIDGE_M2,
+            local_shift_prior_weight: 5.0,
             camera_no_skew: false,
             cue_observations: 48,
             dwell_observations: 4,
@@ -223,6 +231,7 @@ impl TeachConfig {
         }
         let non_negative = [
             ("near_weight", self.near_weight),
+            ("local_shift_prior_weight", self.local_shift_prior_weight),
             ("preplan_clearance_m", self.preplan_clearance_m),
             ("cue_visit_height_m", self.cue_visit_height_m),
             ("image_margin_px", self.image_margin_px),

@@ -17,15 +17,17 @@ pub struct NearSample {
     pub seen_bf_m: Vector3<f64>,
 }
 
-/// The rigid shift: the weighted mean of `reported − seen` (BF, m); zero with no weight.
-pub fn mean_shift(near: &[NearSample]) -> Vector3<f64> {
+/// The rigid shift: the weighted mean of `reported − seen` (BF, m), with `prior_weight` more
+/// weight on a zero shift (`Σ w (reported − seen) / (Σ w + prior_weight)`); zero with no
+/// weight.
+pub fn mean_shift(near: &[NearSample], prior_weight: f64) -> Vector3<f64> {
     let (mut sum, mut wsum) = (Vector3::zeros(), 0.0);
     for n in near {
         sum += n.weight * (n.reported_bf_m - n.seen_bf_m);
         wsum += n.weight;
     }
     if wsum > 0.0 {
-        sum / wsum
+        sum / (wsum + prior_weight)
     } else {
         Vector3::zeros()
     }
@@ -223,7 +225,7 @@ mod tests {
             .collect();
         let near = field(s, g, f, &xs);
         // The mean is off by the gradient times the samples' mean height (20 mm): 0.2 mm.
-        let mean = mean_shift(&near);
+        let mean = mean_shift(&near, 0.0);
         assert!(((mean - s).z - 0.2e-3).abs() < 1e-12, "{mean}");
         // The intercept is not, with a ridge small against the samples' spread (it only holds
         // the unspanned x and y at zero) ...
@@ -240,8 +242,26 @@ mod tests {
     }
 
     #[test]
+    fn the_prior_weight_holds_a_thin_neighbourhood_toward_zero() {
+        // Two samples of weight 0.5 each, both 1 mm off in x: their mean is 1 mm; with one
+        // sample-weight of prior on zero it is half that, and with many samples (50 of
+        // weight 1) nearly all of it.
+        let one = |w: f64| NearSample {
+            weight: w,
+            reported_bf_m: Vector3::new(0.501, 0.0, 0.2),
+            seen_bf_m: Vector3::new(0.5, 0.0, 0.2),
+        };
+        let thin = [one(0.5), one(0.5)];
+        assert!((mean_shift(&thin, 0.0).x - 1e-3).abs() < 1e-15);
+        assert!((mean_shift(&thin, 1.0).x - 0.5e-3).abs() < 1e-15);
+        let dense = vec![one(1.0); 50];
+        assert!((mean_shift(&dense, 5.0).x - 1e-3 * 50.0 / 55.0).abs() < 1e-15);
+        assert_eq!(mean_shift(&thin, 5.0).y, 0.0);
+    }
+
+    #[test]
     fn no_weight_is_no_fit() {
         assert_eq!(fit_local_affine(&[], &Vector3::zeros(), 0.02), None);
-        assert_eq!(mean_shift(&[]), Vector3::zeros());
+        assert_eq!(mean_shift(&[], 0.0), Vector3::zeros());
     }
 }

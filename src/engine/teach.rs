@@ -54,7 +54,10 @@ impl Engine {
     /// not flag it an outlier), of the reported LED minus the LED triangulated with the
     /// current models, weights `exp(−(d/r)²)` around `focus_bf`. Zero with no sample near.
     pub(super) fn update_local_shift(&mut self, focus_bf: &Vector3<f64>) {
-        self.local_shift_bf = mean_shift(&self.near_samples(0, focus_bf));
+        self.local_shift_bf = mean_shift(
+            &self.near_samples(0, focus_bf),
+            self.config.local_shift_prior_weight,
+        );
         self.local_gradient = Matrix3::zeros();
         self.local_focus_bf = *focus_bf;
     }
@@ -84,7 +87,8 @@ impl Engine {
             .enumerate()
             .filter_map(|(k, p)| {
                 let near = self.near_samples(k, p);
-                (!near.is_empty()).then(|| (*p, mean_shift(&near)))
+                (!near.is_empty())
+                    .then(|| (*p, mean_shift(&near, self.config.local_shift_prior_weight)))
             })
             .collect();
         let tip = goal_bf.translation.vector;
