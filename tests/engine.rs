@@ -833,6 +833,11 @@ fn teach_parameters_are_checked_by_name() {
     let err = Scene::load(&bad).unwrap_err().to_string();
     let _ = std::fs::remove_file(&bad);
     assert!(err.contains("teach.alpha"), "{err}");
+    // A negative prior on the local shift would divide by less than the samples' weight.
+    let bad = write("prior", "[teach]\nlocal_shift_prior_weight = -1.0\n");
+    let err = Scene::load(&bad).unwrap_err().to_string();
+    let _ = std::fs::remove_file(&bad);
+    assert!(err.contains("teach.local_shift_prior_weight"), "{err}");
     let unknown = write("unknown", "[teach]\nalfa = 0.5\n");
     let err = Scene::load(&unknown).unwrap_err().to_string();
     let _ = std::fs::remove_file(&unknown);
