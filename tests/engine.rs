@@ -589,6 +589,46 @@ fn paper_twin(seed: u64) -> TwinWorld {
     TwinWorld::new(Scene::load(&p).unwrap(), seed, SensorMode::Analytic).unwrap()
 }
 
+/// `[teach] preplan_observations`: n bursts at each preplan pose, one sample of each LED there
+/// (the mean of its n detections), so the preplan's fit keeps its poses and weights and sees
+/// 1/√n of the LED's noise. With a perfect arm, a still camera and the LEDs where the URDF
+/// puts them, the LED's noise is all the fit leaves: measured on the analytic twin, seed 3, the
+/// larger camera's fit RMS is 0.0755 px with one burst and 0.0391 px with four (0.52×; 1/√4
+/// is the physics). Bound: 0.6×, which two bursts' mean (1/√2 = 0.71×) would fail. (With the
+/// default's placement errors of its two LEDs, 0.3–0.5 mm, the RMS is 0.24 px either way:
+/// one model cannot take two LEDs' different offsets.)
+#[test]
+fn more_preplan_observations_are_averaged_into_one_sample_per_pose() {
+    let run = |n: usize| {
+        let mut scene = scene();
+        scene.teach.preplan_observations = n;
+        // A perfect arm, a still camera and exactly placed LEDs (the URDF's `led` and
+        // `led_upper` frames): the LED's detection noise is what the fit leaves.
+        scene.robot.errors = None;
+        scene.vibration.amplitude_px = 0.0;
+        scene.vibration.drift_px = 0.0;
+        scene.robot.led_true_m = [-0.019, 0.0, 0.128];
+        scene.robot.more_leds_true_m = vec![[-0.030, 0.0, 0.050]];
+        let mut twin = TwinWorld::new(scene.clone(), 3, SensorMode::Analytic).unwrap();
+        let mut engine = Engine::new(&mut twin, scene.teach.clone()).unwrap();
+        let preplan = engine.preplan(&mut twin).unwrap();
+        let rms = preplan.rms_px.iter().copied().fold(0.0, f64::max);
+        (engine.samples().len(), engine.vision().led_bursts, rms)
+    };
+    let (samples1, bursts1, rms1) = run(1);
+    let (samples4, bursts4, rms4) = run(4);
+    eprintln!("preplan: 1 burst {samples1} samples, {bursts1} bursts, RMS {rms1:.4} px; 4 bursts {samples4} samples, {bursts4} bursts, RMS {rms4:.4} px");
+    assert_eq!(samples4, samples1, "one sample of each LED per pose");
+    assert!(
+        bursts4 >= 4 * bursts1 - 8,
+        "{bursts4} bursts against {bursts1}"
+    );
+    assert!(
+        rms4 < 0.6 * rms1,
+        "RMS {rms4} px with four bursts, {rms1} px with one"
+    );
+}
+
 /// An LED hidden at a few approach steps: the engine asks again, goes on without the sample,
 /// notes it, and still reaches the target.
 #[test]
@@ -838,6 +878,10 @@ fn teach_parameters_are_checked_by_name() {
     let err = Scene::load(&bad).unwrap_err().to_string();
     let _ = std::fs::remove_file(&bad);
     assert!(err.contains("teach.local_shift_prior_weight"), "{err}");
+    let bad = write("observations", "[teach]\npreplan_observations = 0\n");
+    let err = Scene::load(&bad).unwrap_err().to_string();
+    let _ = std::fs::remove_file(&bad);
+    assert!(err.contains("teach.preplan_observations"), "{err}");
     let unknown = write("unknown", "[teach]\nalfa = 0.5\n");
     let err = Scene::load(&unknown).unwrap_err().to_string();
     let _ = std::fs::remove_file(&unknown);

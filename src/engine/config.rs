@@ -151,6 +151,12 @@ pub struct TeachConfig {
     /// LED observations added at the reached pose before the target is accepted (their mean
     /// beats the noise of one stereo sample, ~1 mm in depth at this baseline). Default 4.
     pub dwell_observations: usize,
+    /// LED observations (bursts) at each preplan pose; each LED's sample there is their mean
+    /// image position, so the preplan's fit sees 1/√n of one detection's noise with the same
+    /// poses and weights. Default 1: 4 lowers the analytic p95 by ~9 % (200 placements, seeds
+    /// 1–3) but leaves the spread and the ratio to the baseline as they were, and adds 13 % to
+    /// a rendered rehearsal (docs/findings.md, "The preplan's LED noise").
+    pub preplan_observations: usize,
     /// Detect the cues again before each target, so slow drift of the camera support
     /// between detection and the LED samples near the target does not bias it. Each new
     /// detection brings its own noise, which in the twin costs more than the drift saves.
@@ -194,6 +200,7 @@ impl Default for TeachConfig {
             camera_no_skew: false,
             cue_observations: 48,
             dwell_observations: 4,
+            preplan_observations: 1,
             level_fixture: true,
             redetect_each_target: false,
             circular_moves: true,
@@ -252,6 +259,9 @@ impl TeachConfig {
         }
         if self.cue_observations == 0 {
             return Err(bad("cue_observations", "must be at least 1".into()));
+        }
+        if self.preplan_observations == 0 {
+            return Err(bad("preplan_observations", "must be at least 1".into()));
         }
         if !(self.preplan_tilt_deg.is_finite() && self.preplan_tilt_deg.abs() <= 80.0) {
             return Err(bad(

@@ -7,7 +7,7 @@ use serde::Serialize;
 
 use super::aim::in_configuration;
 use super::cell::Cell;
-use super::samples::{refit_camera, SampleStage, MIN_FIT_SAMPLES};
+use super::samples::{mean_sample, refit_camera, Sample, SampleStage, MIN_FIT_SAMPLES};
 use super::Engine;
 use crate::camera::{fit_cahvor, initial_cahvor_from_nominal, Cahvor, FitOptions, Observation};
 use crate::error::{Error, Result};
@@ -106,8 +106,20 @@ impl Engine {
                 other => other?,
             }
             let leds = self.reported_leds(cell)?;
-            let samples = self.observe_tool(cell, &leds, &SampleStage::Preplan)?;
-            if samples[0].uv_px.iter().all(Option::is_some) {
+            // Each LED's sample is the mean of its observations at this pose.
+            let mut per_led: Vec<Vec<Sample>> = vec![Vec::new(); leds.len()];
+            for _ in 0..self.config.preplan_observations {
+                for s in self.observe_tool(cell, &leds, &SampleStage::Preplan)? {
+                    if let Some(v) = per_led.get_mut(s.led) {
+                        v.push(s);
+                    }
+                }
+            }
+            let samples: Vec<Sample> = per_led.iter().filter_map(|v| mean_sample(v)).collect();
+            if samples
+                .first()
+                .is_some_and(|s| s.uv_px.iter().all(Option::is_some))
+            {
                 seen += 1;
             }
             self.samples.extend(samples);

@@ -69,6 +69,31 @@ impl Sample {
     }
 }
 
+/// One sample from repeated observations of one LED at one pose: in each camera, the mean
+/// image position (px) of the observations that saw it (None where none did). The first
+/// observation gives the LED, its reported position and the stage; None for no observations.
+/// The mean of n observations has 1/√n of one detection's noise, while the sample keeps the
+/// weight of one pose in the fits.
+pub fn mean_sample(observations: &[Sample]) -> Option<Sample> {
+    let first = observations.first()?;
+    let cameras = first.uv_px.len();
+    let uv_px = (0..cameras)
+        .map(|cam| {
+            let seen: Vec<Vector2<f64>> = observations
+                .iter()
+                .filter_map(|s| *s.uv_px.get(cam)?)
+                .collect();
+            (!seen.is_empty()).then(|| seen.iter().sum::<Vector2<f64>>() / seen.len() as f64)
+        })
+        .collect();
+    Some(Sample::of_led(
+        first.led,
+        first.led_bf_m,
+        uv_px,
+        first.stage.clone(),
+    ))
+}
+
 /// The outcome of refitting one camera.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RefitReport {
@@ -181,5 +206,34 @@ pub fn refit_camera(
             });
         }
         pass += 1;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Each camera's mean is over the observations that saw the LED there; a camera that saw
+    /// it in none stays unseen.
+    #[test]
+    fn the_mean_sample_takes_each_camera_over_its_own_sightings() {
+        let p = Vector3::new(0.5, 0.1, 0.3);
+        let obs = |a: Option<(f64, f64)>, b: Option<(f64, f64)>| {
+            let uv = [a, b]
+                .iter()
+                .map(|o| o.map(|(u, v)| Vector2::new(u, v)))
+                .collect();
+            Sample::of_led(1, p, uv, SampleStage::Preplan)
+        };
+        let m = mean_sample(&[
+            obs(Some((10.0, 20.0)), None),
+            obs(Some((12.0, 22.0)), None),
+            obs(None, None),
+        ])
+        .unwrap();
+        assert_eq!(m.uv_px, vec![Some(Vector2::new(11.0, 21.0)), None]);
+        assert_eq!((m.led, m.led_bf_m), (1, p));
+        assert_eq!(m.outlier, vec![false, false]);
+        assert!(mean_sample(&[]).is_none());
     }
 }
