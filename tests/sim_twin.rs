@@ -418,6 +418,10 @@ fn bad_scene_files_name_the_key() {
         ),
         (good.replacen("duty = 0.5", "duty = 1.5", 1), "led.duty"),
         (
+            good.replacen("bayer = true", "bayer = true\nantialias_samples = 2", 1),
+            "sensor.antialias_samples",
+        ),
+        (
             good.replacen("focal_px = [812.0, 809.5]", "focal_px = [812.0, nan]", 1),
             "cameras[0].true.focal_px",
         ),
@@ -532,6 +536,89 @@ fn analytic_sensor_matches_rendered_detections_in(scene: &str) {
             "{scene}: {what}: the detectors scatter {measured:.4} px on rendered frames, the analytic sensor is set to {configured} px"
         );
     }
+}
+
+/// The renderer's aliasing of the cues' rims (`[sensor] antialias_samples`): with the
+/// cameras still (no vibration, no drift), a burst's mean cue centre less the exact image
+/// ellipse centre is the detector's systematic error at that placement, which averaging does
+/// not remove. Over 8 placements of the default cell (seed 11), both cameras, every uncovered
+/// cue, RMS per coordinate: 0.0375 px in each camera with one sample a render pixel and
+/// 0.0293 px with 4× multisampling; of the difference between the two cameras' errors, which
+/// is what moves a cue's depth (14 mm a pixel of disparity), 0.0473 and 0.0214 px. (Seed 4's
+/// rendered rehearsal, still cameras, ends 1.46 mm off at every target with one sample and
+/// 0.40 mm with four: docs/findings.md, "The renderer's aliasing".) Bounds: four samples'
+/// difference at most 1.5× its measure, and one sample's at least 1.5× four's.
+#[test]
+fn multisampling_takes_out_most_of_the_cues_rendered_bias() {
+    let still = |samples: f64| {
+        vec![
+            ("vibration.amplitude_px".to_string(), 0.0),
+            ("vibration.drift_px".to_string(), 0.0),
+            ("sensor.antialias_samples".to_string(), samples),
+        ]
+    };
+    // Per placement and cue, the error in each camera (px), and the RMS per coordinate of
+    // each and of their difference between the two cameras (what moves the cue's depth).
+    let bias = |samples: f64| -> Option<(f64, f64)> {
+        let (twin, mut rng) = twin_of("scenes/glue_cell.toml", 11, &still(samples))?;
+        assert_eq!(twin.scene.sensor.antialias_samples, samples as u32);
+        let mut exact = twin.scene.clone();
+        exact.analytic.cue_sigma_px = 0.0;
+        let q = twin.scene.robot.home_joints_deg.map(f64::to_radians);
+        let (mut sq, mut dsq, mut n, mut nd) = (0.0, 0.0, 0.0, 0.0);
+        for _ in 0..8 {
+            let fixture = twin.random_bf_from_pf(&mut rng);
+            let truth = twin.truth(&q, &fixture, Some(&mut rng)).unwrap();
+            let covered = truth.cue_cover.map(|c| c.cue);
+            let mut errors = Vec::new();
+            for (i, cam) in twin.cameras.iter().enumerate() {
+                let (frames, draw, _) = burst_and_leds(&twin, i, &truth, &mut rng);
+                let found = cues_in_burst(&frames, 3);
+                let exact_cues = analytic_cues(
+                    &exact,
+                    i,
+                    &cam.true_model,
+                    &truth.bf_from_pf,
+                    &truth.cues_bf,
+                    None,
+                    &draw,
+                    &mut rng,
+                );
+                let mut e_cam = Vec::new();
+                for a in exact_cues {
+                    let a = a.unwrap();
+                    let d = found
+                        .iter()
+                        .map(|d| d - a)
+                        .min_by(|x, y| x.norm().total_cmp(&y.norm()))
+                        .unwrap();
+                    assert!(d.norm() < 0.3, "cue {} px from its exact centre", d.norm());
+                    e_cam.push(d);
+                }
+                errors.push(e_cam);
+            }
+            for k in 0..truth.cues_bf.len() {
+                if covered == Some(k) {
+                    continue;
+                }
+                for e in &errors {
+                    sq += e[k].norm_squared();
+                    n += 2.0;
+                }
+                dsq += (errors[0][k] - errors[1][k]).norm_squared();
+                nd += 2.0;
+            }
+        }
+        Some(((sq / n).sqrt(), (dsq / nd).sqrt()))
+    };
+    let Some(one) = bias(1.0) else { return };
+    let four = bias(4.0).unwrap();
+    eprintln!("cues' systematic error on still rendered frames (RMS per coordinate; of the two cameras' difference): {:.4} / {:.4} px with one sample a pixel, {:.4} / {:.4} px with four", one.0, one.1, four.0, four.1);
+    assert!(four.1 <= 1.5 * 0.0214, "{four:?} px with four samples");
+    assert!(
+        one.1 >= 1.5 * four.1,
+        "{one:?} px with one sample, {four:?} px with four"
+    );
 }
 
 /// A swept key the scene does not have is an error naming it, also inside an array of tables
@@ -963,7 +1050,21 @@ fn a_steeply_seen_covered_cue_is_fitted_on_its_uncovered_arc() {
 /// The view-cache tests' twin (vignetting off, so that a clean frame is the remap rounded
 /// to grey levels), its nominal fixture and the arm's home joints (rad).
 fn view_cache_twin() -> Option<(CellRenderer, nalgebra::Isometry3<f64>, [f64; 6])> {
-    let (twin, _) = twin_with(7, &[("optics.vignetting_corner".into(), 0.0)])?;
+    view_cache_twin_sampled(1)
+}
+
+/// As [`view_cache_twin`], rendering with `samples` samples a pixel
+/// (`sensor.antialias_samples`).
+fn view_cache_twin_sampled(
+    samples: u32,
+) -> Option<(CellRenderer, nalgebra::Isometry3<f64>, [f64; 6])> {
+    let (twin, _) = twin_with(
+        7,
+        &[
+            ("optics.vignetting_corner".into(), 0.0),
+            ("sensor.antialias_samples".into(), samples as f64),
+        ],
+    )?;
     let fixture = twin.nominal_bf_from_pf();
     let home = twin.scene.robot.home_joints_deg.map(f64::to_radians);
     Some((twin, fixture, home))
@@ -995,7 +1096,12 @@ fn reference_renderer(
         teachless::sim::RENDER_SCALE,
     )
     .unwrap();
-    let gpu = teachless::sim::OffscreenRenderer::new(map.view.width, map.view.height).unwrap();
+    let gpu = teachless::sim::OffscreenRenderer::with_samples(
+        map.view.width,
+        map.view.height,
+        twin.scene.sensor.antialias_samples,
+    )
+    .unwrap();
     (map, gpu)
 }
 
@@ -1004,11 +1110,21 @@ fn a_view_redrawn_where_the_arm_moved_is_the_full_redraw() {
     // Each camera keeps its last LED-off view and redraws only the rectangle the moved links
     // cover (src/sim/render_cache.rs). Reference: the same vertices drawn whole by a renderer
     // of its own and remapped whole, at small and large moves, back and forth. Vignetting
-    // off, so that the clean frame is that remap rounded to grey levels.
+    // off, so that the clean frame is that remap rounded to grey levels. With one sample a
+    // pixel and with 4× multisampling (`sensor.antialias_samples`).
+    for samples in [1, 4] {
+        let Some(twin) = view_cache_twin_sampled(samples) else {
+            return;
+        };
+        view_redrawn_where_the_arm_moved_is_the_full_redraw(twin);
+    }
+}
+
+fn view_redrawn_where_the_arm_moved_is_the_full_redraw(
+    (twin, fixture, home): (CellRenderer, nalgebra::Isometry3<f64>, [f64; 6]),
+) {
     use teachless::sim::Lamp;
-    let Some((twin, fixture, home)) = view_cache_twin() else {
-        return;
-    };
+    let samples = twin.scene.sensor.antialias_samples;
     let poses = [
         home,
         nudged(&home, [0.2, -0.1, 0.15, 0.3, -0.2, 0.5]),
@@ -1033,7 +1149,10 @@ fn a_view_redrawn_where_the_arm_moved_is_the_full_redraw() {
                 .zip(full.as_raw())
                 .filter(|(a, b)| a != b)
                 .count();
-            assert_eq!(differ, 0, "camera {cam}, pose {i}: {differ} samples differ");
+            assert_eq!(
+                differ, 0,
+                "{samples} samples a pixel, camera {cam}, pose {i}: {differ} samples differ"
+            );
         }
     }
 }

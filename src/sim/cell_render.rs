@@ -175,7 +175,11 @@ impl CellRenderer {
             let true_model = c.true_model()?;
             let render = if rendered {
                 let map = DistortionMap::new(&true_model, c.width, c.height, RENDER_SCALE)?;
-                let gpu = OffscreenRenderer::new(map.view.width, map.view.height)?;
+                let gpu = OffscreenRenderer::with_samples(
+                    map.view.width,
+                    map.view.height,
+                    scene.sensor.antialias_samples,
+                )?;
                 Some((map, gpu))
             } else {
                 None

@@ -123,6 +123,9 @@ pub struct OffscreenRenderer {
     /// Triangles without one (colour only).
     matte: wgpu::RenderPipeline,
     target: wgpu::Texture,
+    /// The multisampled colour target, resolved into `target` after each draw (None for one
+    /// sample a pixel).
+    msaa: Option<wgpu::Texture>,
     depth: wgpu::Texture,
     readback: wgpu::Buffer,
     width: u32,
@@ -144,16 +147,45 @@ impl OffscreenRenderer {
     /// Opens a graphics adapter (any, software included) and a `width × height` target.
     /// Without one, the error says so and names the way out (the analytic sensor).
     pub fn new(width: u32, height: u32) -> Result<Self> {
-        Self::with_backends(width, height, wgpu::Backends::GL | wgpu::Backends::VULKAN)
+        Self::with_samples(width, height, 1)
+    }
+
+    /// As [`OffscreenRenderer::new`], with `samples` coverage samples a pixel (1, or 4 for
+    /// 4× multisampling: each pixel's colour is the share of its area each triangle covers,
+    /// to a quarter, instead of the triangle at its centre).
+    pub fn with_samples(width: u32, height: u32, samples: u32) -> Result<Self> {
+        Self::with_options(
+            width,
+            height,
+            wgpu::Backends::GL | wgpu::Backends::VULKAN,
+            samples,
+        )
     }
 
     /// As [`OffscreenRenderer::new`], with a choice of wgpu backends.
     pub fn with_backends(width: u32, height: u32, backends: wgpu::Backends) -> Result<Self> {
+        Self::with_options(width, height, backends, 1)
+    }
+
+    /// The renderer with a choice of wgpu backends and of samples a pixel (1 or 4, the counts
+    /// every WebGPU adapter supports for these formats).
+    fn with_options(
+        width: u32,
+        height: u32,
+        backends: wgpu::Backends,
+        samples: u32,
+    ) -> Result<Self> {
         let no_adapter = |why: String| Error::NoGraphicsAdapter(why);
         if width == 0 || height == 0 || width > 8192 || height > 8192 {
             return Err(Error::InvalidArgument {
                 name: "render size".into(),
                 message: format!("{width}×{height} is outside 1..8192"),
+            });
+        }
+        if !matches!(samples, 1 | 4) {
+            return Err(Error::InvalidArgument {
+                name: "render samples".into(),
+                message: format!("{samples} samples a pixel: 1 or 4"),
             });
         }
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
@@ -215,7 +247,10 @@ impl OffscreenRenderer {
                     stencil: Default::default(),
                     bias: Default::default(),
                 }),
-                multisample: Default::default(),
+                multisample: wgpu::MultisampleState {
+                    count: samples,
+                    ..Default::default()
+                },
                 fragment: Some(wgpu::FragmentState {
                     module: &module,
                     entry_point: Some(fs),
@@ -236,12 +271,12 @@ impl OffscreenRenderer {
             height,
             depth_or_array_layers: 1,
         };
-        let texture = |format, usage| {
+        let texture = |format, usage, sample_count| {
             device.create_texture(&wgpu::TextureDescriptor {
                 label: None,
                 size: extent,
                 mip_level_count: 1,
-                sample_count: 1,
+                sample_count,
                 dimension: wgpu::TextureDimension::D2,
                 format,
                 usage,
@@ -251,10 +286,19 @@ impl OffscreenRenderer {
         let target = texture(
             wgpu::TextureFormat::Rgba8Unorm,
             wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            1,
         );
+        let msaa = (samples > 1).then(|| {
+            texture(
+                wgpu::TextureFormat::Rgba8Unorm,
+                wgpu::TextureUsages::RENDER_ATTACHMENT,
+                samples,
+            )
+        });
         let depth = texture(
             wgpu::TextureFormat::Depth32Float,
             wgpu::TextureUsages::RENDER_ATTACHMENT,
+            samples,
         );
         let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
         let padded_row = (4 * width).div_ceil(align) * align;
@@ -270,6 +314,7 @@ impl OffscreenRenderer {
             glossy,
             matte,
             target,
+            msaa,
             depth,
             readback,
             width,
@@ -316,15 +361,19 @@ impl OffscreenRenderer {
                 })
         });
         let tview = self.target.create_view(&Default::default());
+        let mview = self
+            .msaa
+            .as_ref()
+            .map(|t| t.create_view(&Default::default()));
         let dview = self.depth.create_view(&Default::default());
         let mut enc = self.device.create_command_encoder(&Default::default());
         {
             let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: None,
                 color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &tview,
+                    view: mview.as_ref().unwrap_or(&tview),
                     depth_slice: None,
-                    resolve_target: None,
+                    resolve_target: mview.as_ref().map(|_| &tview),
                     ops: wgpu::Operations {
                         load: wgpu::LoadOp::Clear(wgpu::Color {
                             r: background[0] as f64,

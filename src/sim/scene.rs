@@ -255,6 +255,19 @@ pub struct SensorSpec {
     /// (the Flea2 of the paper). Default false (three full channels per pixel).
     #[serde(default)]
     pub bayer: bool,
+    /// Coverage samples a render pixel (1, or 4 for 4× multisampling): with 1, a disc's rim
+    /// is placed in the 2 × 2 supersampled render only to a half pixel of the render, and
+    /// the cues' detected centres carry a bias of a few hundredths of a pixel that differs
+    /// from placement to placement, which a real sensor integrating each pixel's area does
+    /// not have (docs/findings.md, "The renderer's aliasing"). 4 halves the part of it that
+    /// differs between the cameras (what moves a cue's depth), for about 40 % more time a
+    /// rendered rehearsal on llvmpipe. Default 1.
+    #[serde(default = "default_antialias_samples")]
+    pub antialias_samples: u32,
+}
+
+fn default_antialias_samples() -> u32 {
+    1
 }
 
 /// Lighting of the cell.
@@ -545,6 +558,7 @@ impl Scene {
                 shot_noise_dn2_per_dn: 0.0,
                 saturation_dn: 255.0,
                 bayer: false,
+                antialias_samples: default_antialias_samples(),
             },
             lighting: LightingSpec {
                 direction: [0.4, 0.3, 1.0],
@@ -759,6 +773,12 @@ impl Scene {
             10.0,
         )?;
         in_range("sensor.saturation_dn", s.saturation_dn, 1.0, 255.0)?;
+        if !matches!(s.antialias_samples, 1 | 4) {
+            return bad(
+                "sensor.antialias_samples",
+                format!("{} samples a pixel: 1 or 4", s.antialias_samples),
+            );
+        }
         in_range("lighting.mains_hz", self.lighting.mains_hz, 1.0, 1000.0)?;
         in_range(
             "lighting.flicker_depth",
