@@ -54,6 +54,34 @@ fn twin(seed: u64) -> Option<(CellRenderer, ChaCha8Rng)> {
     twin_with(seed, &[])
 }
 
+/// A burst of camera `cam` at `truth`: the cues found in it (the mean over its frames) and
+/// where the analytic sensor of `exact` (its cue noise set to 0) puts them, in the order of
+/// `truth.cues_bf`.
+fn found_and_exact_cues(
+    twin: &CellRenderer,
+    exact: &Scene,
+    cam: usize,
+    truth: &teachless::sim::CellTruth,
+    rng: &mut ChaCha8Rng,
+) -> (
+    Vec<nalgebra::Vector2<f64>>,
+    Vec<Option<nalgebra::Vector2<f64>>>,
+) {
+    let (frames, draw, _) = burst_and_leds(twin, cam, truth, rng);
+    let found = cues_in_burst(&frames, 3);
+    let want = analytic_cues(
+        exact,
+        cam,
+        &twin.cameras[cam].true_model,
+        &truth.bf_from_pf,
+        &truth.cues_bf,
+        None,
+        &draw,
+        rng,
+    );
+    (found, want)
+}
+
 /// The paper's cell's twin (scenes/paper_cell.toml: the default's cameras, fixture, part and
 /// effects, and the paper's one-LED tool, which [`LED_FACING_POSES_DEG`] face to the cameras)
 /// with some of its numbers replaced (`Scene::load_with`). The default's two LEDs are
@@ -571,19 +599,8 @@ fn multisampling_takes_out_most_of_the_cues_rendered_bias() {
             let truth = twin.truth(&q, &fixture, Some(&mut rng)).unwrap();
             let covered = truth.cue_cover.map(|c| c.cue);
             let mut errors = Vec::new();
-            for (i, cam) in twin.cameras.iter().enumerate() {
-                let (frames, draw, _) = burst_and_leds(&twin, i, &truth, &mut rng);
-                let found = cues_in_burst(&frames, 3);
-                let exact_cues = analytic_cues(
-                    &exact,
-                    i,
-                    &cam.true_model,
-                    &truth.bf_from_pf,
-                    &truth.cues_bf,
-                    None,
-                    &draw,
-                    &mut rng,
-                );
+            for i in 0..twin.cameras.len() {
+                let (found, exact_cues) = found_and_exact_cues(&twin, &exact, i, &truth, &mut rng);
                 let mut e_cam = Vec::new();
                 for a in exact_cues {
                     let a = a.unwrap();
@@ -930,19 +947,8 @@ fn a_partly_covered_cue_is_found_at_its_centre_or_not_at_all() {
         let fixture = twin.random_bf_from_pf(&mut rng);
         let truth = twin.truth(&q, &fixture, Some(&mut rng)).unwrap();
         let cover = truth.cue_cover.expect("every placement covered");
-        for (i, cam) in twin.cameras.iter().enumerate() {
-            let (frames, draw, _) = burst_and_leds(&twin, i, &truth, &mut rng);
-            let cues = cues_in_burst(&frames, 3);
-            let want = analytic_cues(
-                &exact,
-                i,
-                &cam.true_model,
-                &truth.bf_from_pf,
-                &truth.cues_bf,
-                None,
-                &draw,
-                &mut rng,
-            );
+        for i in 0..twin.cameras.len() {
+            let (cues, want) = found_and_exact_cues(&twin, &exact, i, &truth, &mut rng);
             spurious += cues
                 .iter()
                 .filter(|d| want.iter().flatten().all(|a| (*d - a).norm() > 5.0))
