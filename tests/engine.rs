@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use image::RgbImage;
 use nalgebra::{Isometry3, Vector2};
 use teachless::engine::{Cell, CellSetup, Engine, Motion, PathMove, Target, TaughtProgram};
-use teachless::robot::{Joints, OpwArm};
+use teachless::robot::{Joints, OpwArm, SerialChain};
 use teachless::sim::{Scene, SensorMode, TwinWorld};
 use teachless::study::{rehearse, RehearsalOptions};
 use teachless::Error;
@@ -602,13 +602,19 @@ fn more_preplan_observations_are_averaged_into_one_sample_per_pose() {
     let run = |n: usize| {
         let mut scene = scene();
         scene.teach.preplan_observations = n;
-        // A perfect arm, a still camera and exactly placed LEDs (the URDF's `led` and
-        // `led_upper` frames): the LED's detection noise is what the fit leaves.
+        // A perfect arm, a still camera and exactly placed LEDs (at the URDF's `led` and
+        // `led_upper` frames, in tool0): the LED's detection noise is what the fit leaves.
         scene.robot.errors = None;
         scene.vibration.amplitude_px = 0.0;
         scene.vibration.drift_px = 0.0;
-        scene.robot.led_true_m = [-0.019, 0.0, 0.128];
-        scene.robot.more_leds_true_m = vec![[-0.030, 0.0, 0.050]];
+        let chain = SerialChain::from_urdf_file(&scene.resolve(&scene.robot.urdf)).unwrap();
+        let in_tool0 = |frame: &str| -> [f64; 3] {
+            let tool0 = chain.frame("tool0").unwrap().fixed_from;
+            let t = tool0.inverse() * chain.frame(frame).unwrap().fixed_from;
+            t.translation.vector.into()
+        };
+        scene.robot.led_true_m = in_tool0("led");
+        scene.robot.more_leds_true_m = vec![in_tool0("led_upper")];
         let mut twin = TwinWorld::new(scene.clone(), 3, SensorMode::Analytic).unwrap();
         let mut engine = Engine::new(&mut twin, scene.teach.clone()).unwrap();
         let preplan = engine.preplan(&mut twin).unwrap();
@@ -619,6 +625,7 @@ fn more_preplan_observations_are_averaged_into_one_sample_per_pose() {
     let (samples4, bursts4, rms4) = run(4);
     eprintln!("preplan: 1 burst {samples1} samples, {bursts1} bursts, RMS {rms1:.4} px; 4 bursts {samples4} samples, {bursts4} bursts, RMS {rms4:.4} px");
     assert_eq!(samples4, samples1, "one sample of each LED per pose");
+    // A camera that sees none of the LEDs is asked once more: a few bursts more or less.
     assert!(
         bursts4 >= 4 * bursts1 - 8,
         "{bursts4} bursts against {bursts1}"

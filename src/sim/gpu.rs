@@ -143,6 +143,10 @@ impl std::fmt::Debug for OffscreenRenderer {
     }
 }
 
+/// The samples a render pixel the renderer takes: 1, or 4 for 4× multisampling (the counts
+/// every WebGPU adapter supports for its colour and depth formats).
+pub const RENDER_SAMPLE_COUNTS: [u32; 2] = [1, 4];
+
 impl OffscreenRenderer {
     /// Opens a graphics adapter (any, software included) and a `width × height` target.
     /// Without one, the error says so and names the way out (the analytic sensor).
@@ -167,8 +171,8 @@ impl OffscreenRenderer {
         Self::with_options(width, height, backends, 1)
     }
 
-    /// The renderer with a choice of wgpu backends and of samples a pixel (1 or 4, the counts
-    /// every WebGPU adapter supports for these formats).
+    /// The renderer with a choice of wgpu backends and of samples a pixel (one of
+    /// [`RENDER_SAMPLE_COUNTS`]).
     fn with_options(
         width: u32,
         height: u32,
@@ -182,7 +186,7 @@ impl OffscreenRenderer {
                 message: format!("{width}×{height} is outside 1..8192"),
             });
         }
-        if !matches!(samples, 1 | 4) {
+        if !RENDER_SAMPLE_COUNTS.contains(&samples) {
             return Err(Error::InvalidArgument {
                 name: "render samples".into(),
                 message: format!("{samples} samples a pixel: 1 or 4"),

@@ -773,7 +773,7 @@ impl Scene {
             10.0,
         )?;
         in_range("sensor.saturation_dn", s.saturation_dn, 1.0, 255.0)?;
-        if !matches!(s.antialias_samples, 1 | 4) {
+        if !super::gpu::RENDER_SAMPLE_COUNTS.contains(&s.antialias_samples) {
             return bad(
                 "sensor.antialias_samples",
                 format!("{} samples a pixel: 1 or 4", s.antialias_samples),
