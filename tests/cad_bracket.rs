@@ -4,9 +4,9 @@
 //! fixture plate, a 60° bend of 60 mm radius, and an inclined flange. Made by `make_bracket`
 //! below (profile in the xy-plane of PF, extruded along z); this test checks that the shipped
 //! files are exactly its output — rewrite them with
-//! `TEACHLESS_REGENERATE=1 cargo test --release --test cad_bracket` — and checks the geometry.
+//! `TEACHLESS_REGENERATE=1 cargo test --release cad_bracket::` — and checks the geometry.
 
-mod common;
+use crate::common;
 
 use std::collections::HashMap;
 use std::path::Path;

@@ -2,7 +2,7 @@
 //! mrcal (Debian's python3-mrcal, which `.ci/run` installs) reads what we write and projects
 //! like us.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 

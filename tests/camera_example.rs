@@ -4,12 +4,12 @@
 //! scene's (true CAHVOR with r1 = −0.15, r2 = 0.03), 200 preplan points per camera with
 //! 0.2 px Gaussian noise, and 20 stereo pixel pairs of known points. This test checks that the
 //! shipped files are exactly what the generator makes; to rewrite them after a deliberate
-//! change, run `TEACHLESS_REGENERATE=1 cargo test --release --test camera_example`.
+//! change, run `TEACHLESS_REGENERATE=1 cargo test --release camera_example::`.
 //! These are golden files made by our own code: beside that check, an independent one has
 //! Debian's python3-mrcal read the shipped `*_true.cahvor` and project the shipped points — its
 //! pixels must sit from the shipped ones by the 0.2 px noise the generator added, and no more.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 

@@ -2,7 +2,7 @@
 //! covariance against a Monte Carlo spread, weights, the nominal-K start (eqs 6–7), and errors.
 //! Truth is a synthetic camera like the default scene's (tests/common).
 
-mod common;
+use crate::common;
 
 use nalgebra::{Isometry3, Vector2, Vector3};
 use teachless::camera::{

@@ -5,7 +5,7 @@
 //! `cv2.projectPoints`), which `.ci/run` installs, and PyYAML for the ROS file. The tools
 //! also write the files read back here, so our readers are checked against their writers.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

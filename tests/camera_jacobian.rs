@@ -1,7 +1,7 @@
 //! Analytic derivatives against central finite differences, and the inverse ray against the
 //! projection.
 
-mod common;
+use crate::common;
 
 use nalgebra::{SVector, Vector2, Vector3};
 use teachless::camera::{Cahv, Cahvor, Internal, Pinhole};

@@ -8,7 +8,7 @@
 //! - OpenCV's radial model, written out from its documentation, which CAHVOR equals when
 //!   `O = A` and `r0 = 0` (k1 = r1, k2 = r2).
 
-mod common;
+use crate::common;
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector2, Vector3};
 use teachless::camera::{Cahv, Cahvor, Intrinsics, Pinhole};

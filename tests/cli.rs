@@ -1,6 +1,6 @@
 //! The `teachless camera` command line on the shipped example: formats, precision, errors.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

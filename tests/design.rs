@@ -1,7 +1,7 @@
 //! The cell's design file: what a live cell reads, with no TRUE value in it. The twin's
 //! scene names a design and adds the truth; the design alone refuses any twin key.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 

@@ -955,16 +955,13 @@ fn loaded_program_repeats_without_teaching() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
-#[path = "common/failing_cell.rs"]
-mod failing_cell;
-
 /// Every stage that ends in an error tells the cell to stop, once, and passes the error on;
 /// one that unwinds from a panic stops it too; one that succeeds does not. A motion fails in
 /// the preplan, mid-teach and in repeat's program run; the teach's handled failures (a target
 /// skipped) are not errors of the stage.
 #[test]
 fn the_engine_stops_the_cell_on_every_error() {
-    use failing_cell::{FailingCell, Failure};
+    use crate::common::failing_cell::{FailingCell, Failure};
     let s = scene();
     let targets = s.teach_targets().unwrap();
     // Motions of a clean run: preplan, detection, three targets' teach, a program run.

@@ -160,7 +160,7 @@ fn analytic_twin() -> Arc<Mutex<TwinWorld>> {
 /// A hardware cell on a virtual controller of a fresh twin, behind `safety`.
 fn guarded_cell(name: &str, safety: Safety) -> (GuardedCell<SerialCell>, ControllerThread) {
     let twin = analytic_twin();
-    let link = std::env::temp_dir().join(format!("teachless-{name}-{}", std::process::id()));
+    let link = std::env::temp_dir().join(format!("teachless-hwlink-{name}-{}", std::process::id()));
     let vc = twin_controller(twin.clone(), &link, None, FaultSpec::default()).unwrap();
     let thread = ControllerThread::spawn(vc).unwrap();
     let client = ControllerClient::connect(LinkConfig::new(&link)).unwrap();
@@ -376,7 +376,7 @@ fn slow_controller(
     reply_timeout_ms: u64,
     controller_timeout_s: f64,
 ) -> (teachless::Result<ControllerClient>, ControllerThread) {
-    let link = std::env::temp_dir().join(format!("teachless-{name}-{}", std::process::id()));
+    let link = std::env::temp_dir().join(format!("teachless-hwlink-{name}-{}", std::process::id()));
     let faults = FaultSpec::parse(&format!("delay_ms={delay_ms}")).unwrap();
     let vc = VirtualController::with_executor(Box::new(AnswersAtOnce), &link, faults);
     let thread = ControllerThread::spawn(vc).unwrap();
@@ -596,15 +596,12 @@ fn the_virtual_controller_given_a_cell_file_refuses_what_the_rapid_server_does()
     assert!(std::fs::symlink_metadata(&link).is_err());
 }
 
-#[path = "common/failing_cell.rs"]
-mod failing_cell;
-
 /// A motion that fails mid-preplan on the hardware path: the engine tells the cell to stop,
 /// and the stop reaches the controller (the serial cell's `SS`, answered `OK`), after which
 /// nothing more moves.
 #[test]
 fn a_failure_mid_run_stops_the_controller() {
-    use failing_cell::{FailingCell, Failure};
+    use crate::common::failing_cell::{FailingCell, Failure};
     let safety = Safety {
         work_zone_min_mm: [-2000.0, -2000.0, -500.0],
         work_zone_max_mm: [2000.0, 2000.0, 2000.0],

@@ -10,7 +10,7 @@
 //! so that the case can be replayed. The seed is fixed: the same cases every run. (The
 //! protocol's lines have their own such test, in tests/hardware_protocol.rs.)
 
-mod common;
+use crate::common;
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};

@@ -9,8 +9,6 @@
 //! (the overlays are camera frames, the plots are coloured; text and table lines alone give
 //! a few hundred anti-aliased greys): both are measured for every page, so the check can fail.
 
-mod common;
-
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 use std::process::Command;

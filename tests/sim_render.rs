@@ -3,7 +3,7 @@
 //! in rendered frames within 0.2 px of their true centres projected through the model, at the
 //! image centre and near the corners, where the distortion is strongest.
 
-mod common;
+use crate::common;
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector2, Vector3};
 use teachless::camera::Cahvor;

@@ -2,7 +2,7 @@
 //! study resumed after an interruption equals one run straight through, shards merge into the
 //! whole, and a trial can be re-run alone with `rehearse --seed`.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 

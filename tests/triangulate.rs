@@ -1,7 +1,7 @@
 //! Stereo / multi-camera triangulation (paper eq 5) and the fixture frame from three cues
 //! (paper IV-C), against synthetic truth.
 
-mod common;
+use crate::common;
 
 use nalgebra::{Isometry3, Point3, Vector2, Vector3};
 use rand::SeedableRng;

@@ -1,7 +1,7 @@
 //! The Bayer sensor (src/vision/bayer.rs): the bilinear demosaic against OpenCV's, and the LED
 //! detector on frames through an RGGB mosaic and that demosaic.
 
-mod common;
+use crate::common;
 
 use common::synthetic::{Mirror, Scene2d};
 use image::{GrayImage, RgbImage};

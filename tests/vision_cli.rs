@@ -1,7 +1,7 @@
 //! `teachless detect led|fiducials` on synthetic frames written as PNG: output formats, the
 //! overlay, and bad input.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

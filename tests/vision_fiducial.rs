@@ -3,7 +3,7 @@
 //! with 2 grey levels of Gaussian noise; measured beside OpenCV's SimpleBlobDetector (Debian's
 //! python3-opencv, which python3-mrcal pulls in and `.ci/run` installs) on the same frames.
 
-mod common;
+use crate::common;
 
 use common::synthetic::{Ellipse, Scene2d};
 use image::RgbImage;

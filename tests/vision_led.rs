@@ -2,7 +2,7 @@
 //! with a 3-frame period and random phase, not synchronised with the frames, on a textured
 //! background with 2 grey levels of Gaussian noise and a bright distractor that does not blink.
 
-mod common;
+use crate::common;
 
 use common::synthetic::{Ellipse, Flicker, Led, Mirror, Scene2d};
 use image::RgbImage;

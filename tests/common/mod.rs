@@ -163,6 +163,7 @@ pub fn check_shipped(dir: &std::path::Path, files: &[(String, String)]) {
     }
 }
 
+pub mod failing_cell;
 pub mod synthetic;
 
 /// The default scene's text (`scenes/glue_cell.toml`) with the paths it gives made absolute
