@@ -39,7 +39,9 @@ pub struct ClipVertex {
 /// the vertex colour: `D(h) V(l, v) F(v·h) (n·l) E`. Two-sided: the normal is turned towards
 /// the viewer. Triangles without a highlight go through the matte pair (`vs_matte`,
 /// `fs_matte`), which interpolates the colour alone: the same pixels at a fraction of
-/// llvmpipe's cost per fragment (four varyings fewer).
+/// llvmpipe's cost per fragment (four varyings fewer). The clear pair (`vs_clear`,
+/// `fs_clear`) draws the background (a flat colour at the far depth) over the scissored
+/// rectangle only.
 const SHADER: &str = r#"
 struct VOut {
     @builtin(position) pos: vec4<f32>,
@@ -65,6 +67,18 @@ struct MatteOut {
     return o;
 }
 @fragment fn fs_matte(i: MatteOut) -> @location(0) vec4<f32> {
+    return vec4<f32>(i.rgb.rgb, 1.0);
+}
+struct ClearOut {
+    @builtin(position) pos: vec4<f32>,
+    @location(0) @interpolate(flat) rgb: vec4<f32>,
+};
+@vertex fn vs_clear(@location(0) clip: vec4<f32>, @location(1) rgb: vec4<f32>) -> ClearOut {
+    var o: ClearOut;
+    o.pos = clip; o.rgb = rgb;
+    return o;
+}
+@fragment fn fs_clear(i: ClearOut) -> @location(0) vec4<f32> {
     return vec4<f32>(i.rgb.rgb, 1.0);
 }
 @fragment fn fs(i: VOut) -> @location(0) vec4<f32> {
@@ -99,6 +113,19 @@ fn has_highlight(v: &ClipVertex) -> bool {
     v.eye[3] > 0.0 && v.lamp[3] > 0.0
 }
 
+/// One triangle over the whole target (its corners at clip (−1, −1), (3, −1), (−1, 3)) at the
+/// far depth (z = w = 1: depth 1), of the uniform `background` colour (linear RGB, 0..1).
+fn background_triangle(background: [f32; 3]) -> [ClipVertex; 3] {
+    let [r, g, b] = background;
+    [[-1.0, -1.0], [3.0, -1.0], [-1.0, 3.0]].map(|[x, y]| ClipVertex {
+        clip: [x, y, 1.0, 1.0],
+        rgb: [r, g, b, 1.0],
+        eye: [0.0; 4],
+        normal: [0.0; 4],
+        lamp: [0.0; 4],
+    })
+}
+
 /// The vertex ranges of consecutive triangles that all have a highlight or all lack one, in
 /// order, with which.
 fn highlight_runs(vertices: &[ClipVertex]) -> Vec<(std::ops::Range<u32>, bool)> {
@@ -122,6 +149,9 @@ pub struct OffscreenRenderer {
     glossy: wgpu::RenderPipeline,
     /// Triangles without one (colour only).
     matte: wgpu::RenderPipeline,
+    /// The background: one triangle over the whole target at the far depth, drawn first
+    /// (depth test off, depth written), which clears the scissored rectangle alone.
+    clear: wgpu::RenderPipeline,
     target: wgpu::Texture,
     /// The multisampled colour target, resolved into `target` after each draw (None for one
     /// sample a pixel).
@@ -222,7 +252,7 @@ impl OffscreenRenderer {
             bind_group_layouts: &[],
             immediate_size: 0,
         });
-        let pipeline = |vs: &str, fs: &str| {
+        let pipeline = |vs: &str, fs: &str, depth_compare: wgpu::CompareFunction| {
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some(fs),
                 layout: Some(&layout),
@@ -247,7 +277,7 @@ impl OffscreenRenderer {
                 depth_stencil: Some(wgpu::DepthStencilState {
                     format: wgpu::TextureFormat::Depth32Float,
                     depth_write_enabled: Some(true),
-                    depth_compare: Some(wgpu::CompareFunction::Less),
+                    depth_compare: Some(depth_compare),
                     stencil: Default::default(),
                     bias: Default::default(),
                 }),
@@ -269,7 +299,12 @@ impl OffscreenRenderer {
                 cache: None,
             })
         };
-        let (glossy, matte) = (pipeline("vs", "fs"), pipeline("vs_matte", "fs_matte"));
+        let less = wgpu::CompareFunction::Less;
+        let (glossy, matte) = (
+            pipeline("vs", "fs", less),
+            pipeline("vs_matte", "fs_matte", less),
+        );
+        let clear = pipeline("vs_clear", "fs_clear", wgpu::CompareFunction::Always);
         let extent = wgpu::Extent3d {
             width,
             height,
@@ -317,6 +352,7 @@ impl OffscreenRenderer {
             queue,
             glossy,
             matte,
+            clear,
             target,
             msaa,
             depth,
@@ -356,14 +392,17 @@ impl OffscreenRenderer {
         let padded_row = (4 * rw).div_ceil(align) * align;
         let gpu_err =
             |what: &str, e: String| Error::NoGraphicsAdapter(format!("{} failed: {e}", what));
-        let vbuf = (!vertices.is_empty()).then(|| {
-            self.device
-                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                    label: Some("vertices"),
-                    contents: bytemuck::cast_slice(vertices),
-                    usage: wgpu::BufferUsages::VERTEX,
-                })
-        });
+        // The background triangle first, then the scene's.
+        let mut all = Vec::with_capacity(vertices.len() + 3);
+        all.extend(background_triangle(background));
+        all.extend_from_slice(vertices);
+        let vbuf = self
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("vertices"),
+                contents: bytemuck::cast_slice(&all),
+                usage: wgpu::BufferUsages::VERTEX,
+            });
         let tview = self.target.create_view(&Default::default());
         let mview = self
             .msaa
@@ -378,20 +417,18 @@ impl OffscreenRenderer {
                     view: mview.as_ref().unwrap_or(&tview),
                     depth_slice: None,
                     resolve_target: mview.as_ref().map(|_| &tview),
+                    // Not cleared: the background triangle clears the scissored rectangle,
+                    // and a clear of the whole target (four samples a pixel, and the depth)
+                    // was most of llvmpipe's time when little is drawn again.
                     ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color {
-                            r: background[0] as f64,
-                            g: background[1] as f64,
-                            b: background[2] as f64,
-                            a: 1.0,
-                        }),
+                        load: wgpu::LoadOp::Load,
                         store: wgpu::StoreOp::Store,
                     },
                 })],
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
                     view: &dview,
                     depth_ops: Some(wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(1.0),
+                        load: wgpu::LoadOp::Load,
                         store: wgpu::StoreOp::Store,
                     }),
                     stencil_ops: None,
@@ -400,15 +437,15 @@ impl OffscreenRenderer {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            if let Some(vb) = &vbuf {
-                pass.set_scissor_rect(x, y, rw, rh);
-                pass.set_vertex_buffer(0, vb.slice(..));
-                // Runs of triangles in their given order (so that ties in depth resolve as
-                // in one draw), each through the pipeline its highlight needs.
-                for (range, shiny) in highlight_runs(vertices) {
-                    pass.set_pipeline(if shiny { &self.glossy } else { &self.matte });
-                    pass.draw(range, 0..1);
-                }
+            pass.set_scissor_rect(x, y, rw, rh);
+            pass.set_vertex_buffer(0, vbuf.slice(..));
+            pass.set_pipeline(&self.clear);
+            pass.draw(0..3, 0..1);
+            // Runs of triangles in their given order (so that ties in depth resolve as in one
+            // draw), each through the pipeline its highlight needs.
+            for (range, shiny) in highlight_runs(vertices) {
+                pass.set_pipeline(if shiny { &self.glossy } else { &self.matte });
+                pass.draw(range.start + 3..range.end + 3, 0..1);
             }
         }
         enc.copy_texture_to_buffer(
