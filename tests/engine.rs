@@ -355,10 +355,14 @@ fn rendered_rehearsal_end_to_end() {
     // The quick start's figures (seed 2012; every effect of the harsh twin on: the room light
     // flickering 25 %, the LED's mirror images, the lamp's highlights, the Bayer sensor, the
     // lens's vignetting and bloom, a glue drop on a cue; the LED read in its window;
-    // docs/results.md), with the default's two-LED tool, 48 cue observations and the local
-    // shift's prior weight 5: p95 0.429 mm against 0.938 mm for the baseline, orientation
-    // within 0.143°, 0.395 mm after the re-teach, the drawn path on the bend 0.191 mm RMS
-    // with circular moves against 0.340 mm with straight ones. Bounds at 1.5×. (Without the
+    // docs/results.md), with the default's two-LED tool, 48 cue observations, the local
+    // shift's prior weight 5 and 4× multisampling: p95 0.698 mm against 1.377 mm for the
+    // baseline, orientation within 0.141°, 0.424 mm after the re-teach, the drawn path on the
+    // bend 0.419 mm RMS with circular moves against 0.587 mm with straight ones. Bounds at
+    // 1.5×. (With one sample a render pixel, the default before: 0.429, 0.938 mm, 0.143°,
+    // 0.395, 0.191 mm: this seed's aliasing happened to help it; over 10 rendered placements
+    // multisampling takes the p95 from 1.04 to 0.65 mm, docs/findings.md, "Multisampling as
+    // the default". Without the
     // prior: 0.433, 0.938 mm, 0.143°, 0.420, 0.195 mm. With 12 cue observations: 0.595, 0.913 mm,
     // 0.143°, 0.401, 0.211 mm. Before the LED detector left out still highlights that clip, the upper LED
     // beside the white nozzle: 0.418, 0.927 mm, 0.143°, 0.549, 0.200 mm; the p95 is one
@@ -372,18 +376,18 @@ fn rendered_rehearsal_end_to_end() {
     let s = &r.summary;
     // The mirror images that fall in the window the LED is read in (its gate and a margin:
     // 160 px a side at least) were seen and refused, and at most one LED sighting in 50 lost
-    // (measured: 956 candidates refused and 5 sightings missed in 898 bursts; with the
+    // (measured: 950 candidates refused and 5 sightings missed in 894 bursts; with the
     // paper's tool, whose LED is 11 cm from the part's steel, 8 in 882 and none).
     let v = &r.vision;
     assert!(v.led_candidates_rejected >= 4, "{v:?}");
     assert!(v.led_missed * 50 <= v.led_bursts, "{v:?}");
-    assert!(s.p95_error_mm <= 0.65, "p95 {}", s.p95_error_mm);
+    assert!(s.p95_error_mm <= 1.05, "p95 {}", s.p95_error_mm);
     assert!(s.max_error_deg <= 0.22, "orientation {}°", s.max_error_deg);
     let reteach = r.reteach.as_ref().unwrap().p95_error_mm;
-    assert!(reteach <= 0.63, "re-teach p95 {reteach}");
+    assert!(reteach <= 0.64, "re-teach p95 {reteach}");
     let arcs = r.arcs.as_ref().unwrap();
     assert!(
-        arcs.arcs.rms_mm <= 0.29 && arcs.arcs.rms_mm < arcs.lines.rms_mm,
+        arcs.arcs.rms_mm <= 0.63 && arcs.arcs.rms_mm < arcs.lines.rms_mm,
         "{:?} against {:?}",
         arcs.arcs,
         arcs.lines

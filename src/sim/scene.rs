@@ -260,14 +260,14 @@ pub struct SensorSpec {
     /// the cues' detected centres carry a bias of a few hundredths of a pixel that differs
     /// from placement to placement, which a real sensor integrating each pixel's area does
     /// not have (docs/findings.md, "The renderer's aliasing"). 4 halves the part of it that
-    /// differs between the cameras (what moves a cue's depth), for about 40 % more time a
-    /// rendered rehearsal on llvmpipe. Default 1.
+    /// differs between the cameras (what moves a cue's depth), for about 70 % more time a
+    /// rendered rehearsal on llvmpipe. Default 4; 1 is the faster, aliased render.
     #[serde(default = "default_antialias_samples")]
     pub antialias_samples: u32,
 }
 
 fn default_antialias_samples() -> u32 {
-    1
+    4
 }
 
 /// Lighting of the cell.
