@@ -361,11 +361,11 @@ fn rendered_rehearsal_end_to_end() {
     // bend 0.419 mm RMS with circular moves against 0.587 mm with straight ones. Bounds at
     // 1.5×. (With one sample a render pixel, the default before: 0.429, 0.938 mm, 0.143°,
     // 0.395, 0.191 mm: this seed's aliasing happened to help it; over 10 rendered placements
-    // multisampling takes the p95 from 1.04 to 0.65 mm, docs/findings.md, "Multisampling as
-    // the default". Without the
-    // prior: 0.433, 0.938 mm, 0.143°, 0.420, 0.195 mm. With 12 cue observations: 0.595, 0.913 mm,
-    // 0.143°, 0.401, 0.211 mm. Before the LED detector left out still highlights that clip, the upper LED
-    // beside the white nozzle: 0.418, 0.927 mm, 0.143°, 0.549, 0.200 mm; the p95 is one
+    // multisampling takes the p95 from 1.04 to 0.65 mm; docs/findings.md, "The renderer's
+    // clears, and multisampling as the default". The figures below are with one sample.
+    // Without the prior: 0.433, 0.938 mm, 0.143°, 0.420, 0.195 mm. With 12 cue observations:
+    // 0.595, 0.913 mm, 0.143°, 0.401, 0.211 mm. Before the LED detector left out still
+    // highlights that clip, the upper LED beside the white nozzle: 0.418, 0.927 mm, 0.143°, 0.549, 0.200 mm; the p95 is one
     // target's, bead01's, whose LED sightings are as good in both; docs/findings.md, "The
     // upper LED beside the white nozzle". With the paper's tool, the default's before
     // 2026-12-24: 0.462, 0.899 mm,

@@ -169,7 +169,7 @@ fn detections_in_rendered_frames_match_the_true_models() {
     // centroid away from the clipped core was tried: 0.21 px). With one sample a render pixel
     // (before 4× multisampling became the default) the cues were 0.074 px at worst: the
     // aliased rims' errors happened to be smaller at this placement, not over placements
-    // (docs/findings.md, "Multisampling as the default").
+    // (docs/findings.md, "The renderer's clears, and multisampling as the default").
     assert!(worst_led < 0.2, "LED {worst_led} px");
     assert!(worst_cue < 0.2, "cues {worst_cue} px");
 }
