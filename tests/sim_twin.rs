@@ -162,14 +162,17 @@ fn detections_in_rendered_frames_match_the_true_models() {
     }
     eprintln!("rendered vs true model: LED worst {worst_led:.3} px, cues worst {worst_cue:.3} px");
     // Measured: LED 0.136 px (0.129 px with the centroid of the deviation, before the blink
-    // amplitude's), cues 0.131 px at worst (cue 0 in the left camera, −0.125 px in u; the
-    // others within 0.04 px). The LED was 0.069 px before the lens (src/sim/optics.rs): its
+    // amplitude's), cues 0.131 px at worst: cue 0 in the left camera, −0.125 px in u, under
+    // this twin's glue drop, whose detector fits the uncovered arc (without the drop,
+    // `cue_cover.probability = 0`, the worst cue is 0.040 px; the others here within 0.04 px).
+    // The LED was 0.069 px before the lens (src/sim/optics.rs): its
     // halo lifts the LED's graded rim into the clipped core, whose edge then falls on whole
     // pixels (0.091 px with the halo alone; vignetting alone changes nothing; weighting the
     // centroid away from the clipped core was tried: 0.21 px). With one sample a render pixel
-    // (before 4× multisampling became the default) the cues were 0.074 px at worst: the
-    // aliased rims' errors happened to be smaller at this placement, not over placements
-    // (docs/findings.md, "The renderer's clears, and multisampling as the default").
+    // (before 4× multisampling became the default) the cues were 0.074 px at worst, with or
+    // without the glue drop: four samples halve the uncovered cues' worst error and move the
+    // covered one's fit (docs/findings.md, "The renderer's clears, and multisampling
+    // as the default").
     assert!(worst_led < 0.2, "LED {worst_led} px");
     assert!(worst_cue < 0.2, "cues {worst_cue} px");
 }
