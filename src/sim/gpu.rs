@@ -392,17 +392,16 @@ impl OffscreenRenderer {
         let padded_row = (4 * rw).div_ceil(align) * align;
         let gpu_err =
             |what: &str, e: String| Error::NoGraphicsAdapter(format!("{} failed: {e}", what));
-        // The background triangle first, then the scene's.
-        let mut all = Vec::with_capacity(vertices.len() + 3);
-        all.extend(background_triangle(background));
-        all.extend_from_slice(vertices);
-        let vbuf = self
-            .device
-            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("vertices"),
-                contents: bytemuck::cast_slice(&all),
-                usage: wgpu::BufferUsages::VERTEX,
-            });
+        let buffer = |label: &str, v: &[ClipVertex]| {
+            self.device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some(label),
+                    contents: bytemuck::cast_slice(v),
+                    usage: wgpu::BufferUsages::VERTEX,
+                })
+        };
+        let bg_buf = buffer("background", &background_triangle(background));
+        let vbuf = (!vertices.is_empty()).then(|| buffer("vertices", vertices));
         let tview = self.target.create_view(&Default::default());
         let mview = self
             .msaa
@@ -438,14 +437,17 @@ impl OffscreenRenderer {
                 multiview_mask: None,
             });
             pass.set_scissor_rect(x, y, rw, rh);
-            pass.set_vertex_buffer(0, vbuf.slice(..));
+            pass.set_vertex_buffer(0, bg_buf.slice(..));
             pass.set_pipeline(&self.clear);
             pass.draw(0..3, 0..1);
-            // Runs of triangles in their given order (so that ties in depth resolve as in one
-            // draw), each through the pipeline its highlight needs.
-            for (range, shiny) in highlight_runs(vertices) {
-                pass.set_pipeline(if shiny { &self.glossy } else { &self.matte });
-                pass.draw(range.start + 3..range.end + 3, 0..1);
+            if let Some(vb) = &vbuf {
+                pass.set_vertex_buffer(0, vb.slice(..));
+                // Runs of triangles in their given order (so that ties in depth resolve as
+                // in one draw), each through the pipeline its highlight needs.
+                for (range, shiny) in highlight_runs(vertices) {
+                    pass.set_pipeline(if shiny { &self.glossy } else { &self.matte });
+                    pass.draw(range, 0..1);
+                }
             }
         }
         enc.copy_texture_to_buffer(
