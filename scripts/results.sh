@@ -93,6 +93,36 @@ printf 'extends = "../../../scenes/glue_cell.toml"\n[teach]\ncamera_no_skew = tr
 log "study compare --scenes scenes/glue_cell.toml (skew-free) --trials 200 --seed 1"
 "$bin" study compare --scenes scenes/glue_cell.toml "$out/skew_scenes/glue_cell_no_skew.toml" \
   --trials 200 --seed 1 --out "$out/compare_skew" >/dev/null 2>&1
+# What remains, by source: the default scene with each of the twin's error sources taken out
+# alone (one key group each, the scenes written beside the results), and all of them at once,
+# on the same 200 placements: how much of the method's error and of the baseline's each source
+# makes.
+src="$out/source_scenes"
+mkdir -p "$src"
+sed 's/^enabled = true/enabled = false/' robots/abb_irb140/error_model.toml >"$src/error_model_off.toml"
+ext='extends = "../../../scenes/glue_cell.toml"\n'
+arm='[robot]\nerrors = "error_model_off.toml"\n'
+# The two-LED tool's nominal offsets (robots/abb_irb140/irb140_axis_leds.urdf).
+tool='[robot]\nled_true_m = [-0.019, 0.0, 0.128]\nmore_leds_true_m = [[-0.030, 0.0, 0.050]]\ntip_true_m = [0.0, 0.0, 0.150]\n'
+cues='[analytic]\ncue_sigma_px = 0.0\ncovered_cue_sigma_px = 0.0\n'
+print='[fixture]\ncue_print_sigma_m = 0.0\n'
+glue='[cue_cover]\nprobability = 0.0\n'
+led='[analytic]\nled_sigma_px = 0.0\n'
+still='[vibration]\namplitude_px = 0.0\ndrift_px = 0.0\n'
+printf "$ext$arm" >"$src/1_arm_exact.toml"
+printf "$ext$tool" >"$src/2_tool_as_designed.toml"
+printf "$ext$cues" >"$src/3_cues_without_noise.toml"
+printf "$ext$print" >"$src/4_cues_printed_exactly.toml"
+printf "$ext$glue" >"$src/5_no_glue_on_cues.toml"
+printf "$ext$led" >"$src/6_led_without_noise.toml"
+printf "$ext$still" >"$src/7_cameras_still.toml"
+# Every source at once ([robot] and [analytic] each given once).
+printf "$ext"'[robot]\nerrors = "error_model_off.toml"\nled_true_m = [-0.019, 0.0, 0.128]\nmore_leds_true_m = [[-0.030, 0.0, 0.050]]\ntip_true_m = [0.0, 0.0, 0.150]\n[analytic]\ncue_sigma_px = 0.0\ncovered_cue_sigma_px = 0.0\nled_sigma_px = 0.0\n'"$print$glue$still" \
+  >"$src/8_every_source_out.toml"
+source_scenes="scenes/glue_cell.toml $(ls "$src"/[0-9]_*.toml | tr '\n' ' ')"
+log "study compare --scenes (each source out) --trials 200 --seed 1"
+# shellcheck disable=SC2086
+"$bin" study compare --scenes $source_scenes --trials 200 --seed 1 --out "$out/compare_sources" >/dev/null 2>&1
 if [ $quick = 0 ]; then
   log "study compare --scenes $compare_scenes --trials 10 --seed 1 --sensor rendered"
   # shellcheck disable=SC2086
