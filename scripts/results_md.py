@@ -49,7 +49,10 @@ def load(path):
 
 
 def mm(x):
-    return "–" if x is None else f"{x:.2f}"
+    # Two decimals; a figure below 0.01 mm (the exact twin's) to four.
+    if x is None:
+        return "–"
+    return f"{x:.4f}" if abs(x) < 0.01 else f"{x:.2f}"
 
 
 def rehearsal_rows(out, sensor, seeds):
@@ -224,6 +227,7 @@ def main():
             ("compare_rendered_10", "--trials 10 --seed 1 --sensor rendered"),
             ("compare_local_models", "--trials 40 --seed 1"),
             ("compare_skew", "--trials 200 --seed 1"),
+            ("compare_sources", "--trials 200 --seed 1"),
         ) if os.path.exists(os.path.join(out, d, "compare.json"))
     ]
     if comparisons:
@@ -252,6 +256,17 @@ def main():
                       "`out/results/skew_scenes/`; why it costs: [findings.md](findings.md), "
                       "\"Skew-free camera models\"):")
                 print()
+            if d == "compare_sources":
+                print("What remains, by source: the default scene with each of the twin's error "
+                      "sources taken out alone, and all of them at once (the scenes written by "
+                      "the script into `out/results/source_scenes/`: 1 the arm as its URDF says, "
+                      "no joint offsets, link errors, compliance or repeatability; 2 the tool's "
+                      "LEDs and tip where its URDF puts them; 3 the cues found without noise, "
+                      "covered or not; 4 the cues printed where the fixture's drawing puts them; "
+                      "5 no glue on a cue; 6 the LEDs found without noise; 7 the cameras without "
+                      "vibration or drift; 8 all of these). What a row gains on the first is "
+                      "what that source costs; what the last leaves is the method's own error:")
+                print()
             print(f"`teachless study compare --scenes {scenes} {cmd}`")
             print()
             print("| scene | trials | p50 | p95 | max | baseline p95 | baseline / method | "
@@ -262,7 +277,9 @@ def main():
                 if r.get("trials_failed"):
                     trials += f" ({r['trials_failed']} stopped)"
                 p95, base = r["p95_error_mm"], r["baseline_p95_error_mm"]
-                gain = f"{base / p95:.2f}×" if p95 and base is not None else "–"
+                # No ratio of two errors both under 0.01 mm (the exact twin's rounding).
+                gain = (f"{base / p95:.2f}×" if p95 and base is not None and p95 >= 0.01
+                        else "–")
                 print(f"| `{r['path']}` | {trials} | {mm(r['p50_error_mm'])} mm | "
                       f"{mm(r['p95_error_mm'])} mm | {mm(r['max_error_mm'])} mm | "
                       f"{mm(r['baseline_p95_error_mm'])} mm | {gain} | "
