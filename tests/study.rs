@@ -382,6 +382,78 @@ const BASELINE_P95_MM: f64 = 1.335;
 const NO_REFIT_P95_MM: f64 = 1.335;
 const SPREAD_MM: f64 = 0.924;
 
+/// With every source of error the twin has taken out (the arm as its URDF says, the tool's
+/// LEDs and tip where its URDF puts them, the cues and the LEDs found without noise, the cues
+/// printed exactly and never glued over, the cameras still), the method and the
+/// calibrated-once baseline reach every target exactly, to the servo's in-position window (5
+/// µrad a joint: a few µm at the tip): nothing in the engine's geometry (the arm's kinematics,
+/// CAHVOR, triangulation, the fixture's frame, the approach) is biased. The reference is the
+/// twin's physical truth. Two analytic trials, seed 77; measured p95 0.0017 mm and baseline
+/// 0.0013 mm (`EXACT_P95_MM`), bounded at 2×. The same scene is scripts/results.sh's
+/// `8_every_source_out` (docs/results.md, "What remains, by source").
+#[test]
+fn with_every_error_source_out_the_method_and_the_baseline_are_exact() {
+    let d = out("exact");
+    let scenes = out("exact-scene");
+    std::fs::create_dir_all(&scenes).unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let errors = std::fs::read_to_string(root.join("robots/abb_irb140/error_model.toml"))
+        .unwrap()
+        .replace("enabled = true", "enabled = false");
+    std::fs::write(scenes.join("error_model_off.toml"), errors).unwrap();
+    let scene = scenes.join("every_source_out.toml");
+    std::fs::write(
+        &scene,
+        format!(
+            r#"extends = "{}"
+[robot]
+errors = "error_model_off.toml"
+led_true_m = [-0.019, 0.0, 0.128]
+more_leds_true_m = [[-0.030, 0.0, 0.050]]
+tip_true_m = [0.0, 0.0, 0.150]
+[analytic]
+cue_sigma_px = 0.0
+covered_cue_sigma_px = 0.0
+led_sigma_px = 0.0
+[fixture]
+cue_print_sigma_m = 0.0
+[cue_cover]
+probability = 0.0
+[vibration]
+amplitude_px = 0.0
+drift_px = 0.0
+"#,
+            root.join("scenes/glue_cell.toml").display()
+        ),
+    )
+    .unwrap();
+    let mut o = options(d.clone(), 2, 2);
+    o.scene = scene;
+    let s = run_study(&o, &|_, _| {}).unwrap();
+    eprintln!(
+        "every source out: p95 {:.4} mm, baseline {:.4} mm, max {:.4} mm (expected {EXACT_P95_MM:?})",
+        s.p95_error_mm, s.baseline_p95_error_mm, s.max_error_mm
+    );
+    assert_eq!((s.trials, s.trials_failed), (2, 0));
+    assert!(
+        s.p95_error_mm <= 2.0 * EXACT_P95_MM[0],
+        "p95 {}",
+        s.p95_error_mm
+    );
+    assert!(
+        s.baseline_p95_error_mm <= 2.0 * EXACT_P95_MM[1],
+        "baseline {}",
+        s.baseline_p95_error_mm
+    );
+    for dir in [d, scenes] {
+        let _ = std::fs::remove_dir_all(dir);
+    }
+}
+
+// Measured by `with_every_error_source_out_the_method_and_the_baseline_are_exact`: the
+// method's p95 and the baseline's, mm.
+const EXACT_P95_MM: [f64; 2] = [0.0017, 0.0013];
+
 /// Bad study input, each a reproduction from the hostile-input review: a clear error naming
 /// what is wrong, and nothing left behind.
 #[test]
