@@ -4,9 +4,9 @@
 # them with the commit and the machine they were measured on. Nothing in docs/results.md is
 # typed by hand.
 #
-#   scripts/results.sh              everything (about 55 min on 2 cores)
-#   scripts/results.sh --no-bench   all but the benchmarks (about 30 min)
-#   scripts/results.sh --quick      the analytic rehearsals and studies only (about 9 min)
+#   scripts/results.sh              everything (about 65 min on 2 cores)
+#   scripts/results.sh --no-bench   all but the benchmarks (about 57 min)
+#   scripts/results.sh --quick      the analytic rehearsals and studies only (about 28 min)
 #
 # Runs from anywhere; needs cargo and python3.
 set -euo pipefail
