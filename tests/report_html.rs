@@ -368,8 +368,8 @@ fn the_reports_render_in_chromium_with_their_figures_and_pictures() {
             "error_histogram.png",
         ],
     );
-    // From compare.json, whose figures are whole: compare.csv's are rounded to 4 decimals, and
-    // rounding those again to 3 can differ from the page's (0.50754 → 0.5075 → 0.507).
+    // From compare.json, whose figures are whole: compare.csv's are rounded to 6 decimals, and
+    // rounding those again to 3 can differ from the page's (a double rounding).
     let p95 = p95_of(&compare.join("compare.json"), "/rows/0/p95_error_mm");
     assert_loaded(
         "comparison",

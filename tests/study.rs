@@ -717,7 +717,8 @@ fn a_comparison_runs_the_same_trials_on_each_scene_and_tabulates_them() {
         ]) {
             let v: f64 = cell.parse().unwrap();
             assert!(
-                (v - summary[key].as_f64().unwrap()).abs() < 1e-4,
+                // Written to 6 decimals (mm): within half a millionth of the summary's.
+                (v - summary[key].as_f64().unwrap()).abs() <= 5e-7 + 1e-12,
                 "{key}: {line}"
             );
         }

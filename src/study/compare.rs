@@ -263,7 +263,7 @@ pub fn compare_csv(rows: &[CompareRow]) -> String {
     );
     for r in rows {
         s.push_str(&format!(
-            "{},{},{:.4},{:.4},{:.4},{:.4},{:.4}\n",
+            "{},{},{:.6},{:.6},{:.6},{:.6},{:.6}\n",
             r.scene,
             r.trials,
             r.p50_error_mm,
@@ -331,7 +331,7 @@ mod tests {
         assert_eq!(
             compare_csv(&[row]),
             "scene,trials,p50_error_mm,p95_error_mm,max_error_mm,baseline_p95_error_mm,max_spread_mm\n\
-             glue_cell,3,0.5000,1.0000,1.2500,2.0000,1.5000\n"
+             glue_cell,3,0.500000,1.000000,1.250000,2.000000,1.500000\n"
         );
     }
 }

@@ -166,7 +166,7 @@ pub fn summary_csv(s: &StudySummary) -> String {
     );
     for t in &s.per_target {
         out += &format!(
-            "{},{},{:.4},{:.4},{:.4},{:.4},{:.4}\n",
+            "{},{},{:.6},{:.6},{:.6},{:.6},{:.6}\n",
             t.id,
             t.trials,
             t.p50_error_mm,
@@ -177,7 +177,7 @@ pub fn summary_csv(s: &StudySummary) -> String {
         );
     }
     out += &format!(
-        "all,{},{:.4},{:.4},{:.4},{:.4},{:.4}\n",
+        "all,{},{:.6},{:.6},{:.6},{:.6},{:.6}\n",
         s.trials,
         s.p50_error_mm,
         s.p95_error_mm,
@@ -208,7 +208,7 @@ pub fn write_summary(dir: &Path, records: &[TrialRecord], wall_s: f64) -> Result
         );
         for p in &points {
             csv += &format!(
-                "{},{},{},{},{:.4},{:.4},{:.4}\n",
+                "{},{},{},{},{:.6},{:.6},{:.6}\n",
                 p.key,
                 p.value,
                 p.trials,
