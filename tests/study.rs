@@ -388,19 +388,23 @@ const SPREAD_MM: f64 = 0.924;
 /// calibrated-once baseline reach every target exactly, to the servo's in-position window (5
 /// µrad a joint: a few µm at the tip): nothing in the engine's geometry (the arm's kinematics,
 /// CAHVOR, triangulation, the fixture's frame, the approach) is biased. The reference is the
-/// twin's physical truth. Two analytic trials, seed 77; measured p95 0.0017 mm and baseline
-/// 0.0013 mm (`EXACT_P95_MM`), bounded at 2×. The same scene is scripts/results.sh's
-/// `8_every_source_out` (docs/results.md, "What remains, by source").
+/// twin's physical truth. Two analytic trials, seed 77; measured p95 0.0017 mm, baseline
+/// 0.0013 mm, largest error 0.0018 mm (`EXACT_P95_MM`), each bounded at 2×. The same scene is
+/// scripts/results.sh's `8_every_source_out` (docs/results.md, "What remains, by source").
 #[test]
 fn with_every_error_source_out_the_method_and_the_baseline_are_exact() {
     let d = out("exact");
     let scenes = out("exact-scene");
     std::fs::create_dir_all(&scenes).unwrap();
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let errors = std::fs::read_to_string(root.join("robots/abb_irb140/error_model.toml"))
-        .unwrap()
-        .replace("enabled = true", "enabled = false");
+    let errors = std::fs::read_to_string(root.join("robots/abb_irb140/error_model.toml")).unwrap();
+    assert!(
+        errors.contains("\nenabled = true\n"),
+        "the error model's switch moved"
+    );
+    let errors = errors.replace("\nenabled = true\n", "\nenabled = false\n");
     std::fs::write(scenes.join("error_model_off.toml"), errors).unwrap();
+    // The tool's true offsets set to the nominal ones of robots/abb_irb140/irb140_axis_leds.urdf.
     let scene = scenes.join("every_source_out.toml");
     std::fs::write(
         &scene,
@@ -445,14 +449,19 @@ drift_px = 0.0
         "baseline {}",
         s.baseline_p95_error_mm
     );
+    assert!(
+        s.max_error_mm <= 2.0 * EXACT_P95_MM[2],
+        "max {}",
+        s.max_error_mm
+    );
     for dir in [d, scenes] {
         let _ = std::fs::remove_dir_all(dir);
     }
 }
 
 // Measured by `with_every_error_source_out_the_method_and_the_baseline_are_exact`: the
-// method's p95 and the baseline's, mm.
-const EXACT_P95_MM: [f64; 2] = [0.0017, 0.0013];
+// method's p95, the baseline's and the method's largest error, mm.
+const EXACT_P95_MM: [f64; 3] = [0.0017, 0.0013, 0.0018];
 
 /// Bad study input, each a reproduction from the hostile-input review: a clear error naming
 /// what is wrong, and nothing left behind.
